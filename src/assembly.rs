@@ -1,0 +1,181 @@
+//! Global assembly (SPEC §2): the sparsity pattern over the free DOFs is
+//! built once from the local contributions (bonds, the mass diagonal); M and
+//! K are sprs CSC matrices on that one shared pattern, so `K* = a M + b K`
+//! is a linear combination of value arrays. Each bond keeps the positions of
+//! its 16 entries, so a changed bond refills values in place (4/5).
+
+#![allow(non_snake_case)]
+
+use sprs::CsMat;
+
+use crate::model::{Model, PRESCRIBED};
+
+/// Marker for a bond entry that touches a prescribed DOF.
+const NONE: u32 = u32::MAX;
+
+/// The semi-discrete system `M ü + K u = F(t)` on the free DOFs.
+#[derive(Debug, Clone)]
+pub struct System {
+    /// Mass matrix (pattern shared with K).
+    pub M: CsMat<f64>,
+    /// Stiffness matrix.
+    pub K: CsMat<f64>,
+    /// The diagonal of M when M is diagonal (lumped PD mass), else None.
+    pub mass_diagonal: Option<Vec<f64>>,
+    /// Positions in the value arrays of each bond's 4×4 block entries
+    /// (`NONE` where a DOF is prescribed), order `[ix, iy, jx, jy]²`.
+    pub bond_slots: Vec<[u32; 16]>,
+    /// `K_fp`: coupling of free rows to prescribed DOFs, (free row,
+    /// prescribed index, value), for non-zero prescribed motion.
+    pub K_fp: Vec<(usize, usize, f64)>,
+    /// Load vectors as dense arrays over the free DOFs, with their time
+    /// function index.
+    pub loads: Vec<(usize, Vec<f64>)>,
+}
+
+impl System {
+    /// Assembles M and K of `model`.
+    pub fn assemble(model: &Model) -> Self {
+        let n = model.dofs.n_free();
+        let free = &model.dofs.free_of;
+        // 1. the pattern: every free diagonal plus each bond's entries.
+        let mut pairs: Vec<(u32, u32)> = (0..n as u32).map(|d| (d, d)).collect();
+        pairs.reserve(16 * model.bonds.len());
+        for b in 0..model.bonds.len() {
+            let d = bond_dofs(model, b);
+            for &c in &d {
+                for &r in &d {
+                    if free[c] != PRESCRIBED && free[r] != PRESCRIBED {
+                        pairs.push((free[c] as u32, free[r] as u32));
+                    }
+                }
+            }
+        }
+        pairs.sort_unstable();
+        pairs.dedup();
+        let mut indptr = vec![0usize; n + 1];
+        for &(c, _) in &pairs {
+            indptr[c as usize + 1] += 1;
+        }
+        for j in 0..n {
+            indptr[j + 1] += indptr[j];
+        }
+        let indices: Vec<usize> = pairs.iter().map(|&(_, r)| r as usize).collect();
+        let slot = |r: usize, c: usize| -> u32 {
+            let col = &indices[indptr[c]..indptr[c + 1]];
+            (indptr[c] + col.binary_search(&r).expect("entry in pattern")) as u32
+        };
+        // 2. bond slots and values.
+        let nnz = indices.len();
+        let mut k_vals = vec![0.0; nnz];
+        let mut bond_slots = Vec::with_capacity(model.bonds.len());
+        let mut K_fp = Vec::new();
+        let prescribed_index: std::collections::HashMap<usize, usize> = model
+            .dofs
+            .prescribed
+            .iter()
+            .enumerate()
+            .map(|(k, p)| (p.dof, k))
+            .collect();
+        for b in 0..model.bonds.len() {
+            let d = bond_dofs(model, b);
+            let w = bond_w(model, b);
+            let kb = if model.bonds.intact[b] {
+                model.bonds.stiffness[b]
+            } else {
+                0.0
+            };
+            let mut slots = [NONE; 16];
+            for (a, &c) in d.iter().enumerate() {
+                for (r_, &r) in d.iter().enumerate() {
+                    let v = kb * w[r_] * w[a];
+                    match (free[r] != PRESCRIBED, free[c] != PRESCRIBED) {
+                        (true, true) => {
+                            let s = slot(free[r], free[c]);
+                            slots[4 * a + r_] = s;
+                            k_vals[s as usize] += v;
+                        }
+                        (true, false) if v != 0.0 => {
+                            K_fp.push((free[r], prescribed_index[&c], v));
+                        }
+                        _ => {}
+                    }
+                }
+            }
+            bond_slots.push(slots);
+        }
+        let mut m_vals = vec![0.0; nnz];
+        let mut diag = vec![0.0; n];
+        for (k, &g) in model.dofs.global_of.iter().enumerate() {
+            let m = model.mass[g / 2];
+            m_vals[slot(k, k) as usize] = m;
+            diag[k] = m;
+        }
+        let loads = model
+            .loads
+            .iter()
+            .map(|l| {
+                let mut f = vec![0.0; n];
+                for &(d, v) in &l.entries {
+                    f[d] += v;
+                }
+                (l.time, f)
+            })
+            .collect();
+        let M = CsMat::new_csc((n, n), indptr.clone(), indices.clone(), m_vals);
+        let K = CsMat::new_csc((n, n), indptr, indices, k_vals);
+        Self {
+            M,
+            K,
+            mass_diagonal: Some(diag),
+            bond_slots,
+            K_fp,
+            loads,
+        }
+    }
+
+    /// Number of free DOFs.
+    pub fn n(&self) -> usize {
+        self.K.rows()
+    }
+
+    /// `a M + b K` on the shared pattern.
+    pub fn combination(&self, a: f64, b: f64) -> CsMat<f64> {
+        let mut out = self.K.clone();
+        for ((o, &m), &k) in out.data_mut().iter_mut().zip(self.M.data()).zip(self.K.data()) {
+            *o = a * m + b * k;
+        }
+        out
+    }
+
+    /// `F(t)` on the free DOFs from the loads (`g` evaluates time function
+    /// k at t) and the prescribed displacements `u_p`: `F = Σ g_l f_l − K_fp u_p`.
+    pub fn load_into(&self, g: impl Fn(usize) -> f64, u_p: Option<&[f64]>, f: &mut [f64]) {
+        f.fill(0.0);
+        for (time, vec) in &self.loads {
+            let s = g(*time);
+            if s != 0.0 {
+                for (fi, vi) in f.iter_mut().zip(vec) {
+                    *fi += s * vi;
+                }
+            }
+        }
+        if let Some(u_p) = u_p {
+            for &(r, p, v) in &self.K_fp {
+                f[r] -= v * u_p[p];
+            }
+        }
+    }
+}
+
+/// Global DOFs `[ix, iy, jx, jy]` of bond b.
+fn bond_dofs(model: &Model, b: usize) -> [usize; 4] {
+    let (i, j) = (model.bonds.i[b] as usize, model.bonds.j[b] as usize);
+    [2 * i, 2 * i + 1, 2 * j, 2 * j + 1]
+}
+
+/// `w = [−e; e]` of bond b.
+fn bond_w(model: &Model, b: usize) -> [f64; 4] {
+    let e = model.bonds.e[b];
+    [-e[0], -e[1], e[0], e[1]]
+}

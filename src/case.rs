@@ -1,0 +1,641 @@
+//! The case file (SPEC §3.3): TOML read with serde, `deny_unknown_fields`
+//! everywhere, defaults for what an engineer would expect, and a `validate()`
+//! that names the key path of every bad value.
+//!
+//! Units are SI: lengths in m, stresses in Pa, density in kg/m³, forces per
+//! unit thickness in N/m... a 2D body has unit thickness, so a "total force"
+//! on an edge is in N (per metre of thickness).
+
+use std::path::Path;
+
+use serde::{Deserialize, Serialize};
+
+use crate::error::{Error, InputError};
+use crate::geometry::{Point, Rect, Segment};
+use crate::integrate::Method;
+use crate::timefn::TimeFn;
+
+/// A whole case.
+#[derive(Debug, Clone, Serialize, Deserialize)]
+#[serde(deny_unknown_fields)]
+pub struct Case {
+    /// Case name; also the default output folder `results/<name>/`.
+    pub name: String,
+    /// Free text shown by `bempd check`.
+    #[serde(default)]
+    pub description: String,
+    /// Elastic (and fracture) constants.
+    pub material: Material,
+    /// The regions the body is made of.
+    #[serde(rename = "region")]
+    pub regions: Vec<RegionSpec>,
+    /// Prescribed displacements / velocities.
+    #[serde(default, rename = "bc")]
+    pub bcs: Vec<BcSpec>,
+    /// Edge loads.
+    #[serde(default, rename = "load")]
+    pub loads: Vec<LoadSpec>,
+    /// Initial displacement and velocity (Eq. 40); zero where not given.
+    #[serde(default, rename = "initial")]
+    pub initial: Vec<InitialSpec>,
+    /// Points whose displacement history is recorded.
+    #[serde(default, rename = "probe")]
+    pub probes: Vec<ProbeSpec>,
+    /// Time integration.
+    pub time: TimeSettings,
+    /// What is written and how often.
+    #[serde(default)]
+    pub output: OutputSettings,
+    /// Linear solver.
+    #[serde(default)]
+    pub solver: SolverSettings,
+}
+
+/// Plane stress or plane strain.
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Serialize, Deserialize)]
+#[serde(rename_all = "lowercase")]
+pub enum Plane {
+    /// σzz = 0.
+    Stress,
+    /// εzz = 0.
+    Strain,
+}
+
+/// `[material]`.
+#[derive(Debug, Clone, Serialize, Deserialize)]
+#[serde(deny_unknown_fields)]
+pub struct Material {
+    /// Young's modulus E, Pa.
+    pub young: f64,
+    /// Poisson's ratio ν (used by BEM regions; bond-based PD implies 1/3 in
+    /// plane stress and 1/4 in plane strain whatever is given here).
+    pub poisson: f64,
+    /// Mass density ρ, kg/m³.
+    pub density: f64,
+    /// `"stress"` or `"strain"`.
+    pub plane: Plane,
+    /// Critical energy release rate G0, J/m² (fracture runs only).
+    #[serde(default)]
+    pub fracture_energy: Option<f64>,
+}
+
+/// A lattice edge of a rectangle.
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Serialize, Deserialize)]
+#[serde(rename_all = "lowercase")]
+pub enum Side {
+    /// x = min.x
+    Left,
+    /// x = max.x
+    Right,
+    /// y = min.y
+    Bottom,
+    /// y = max.y
+    Top,
+}
+
+/// `[[region]]`, tagged by `kind`.
+#[derive(Debug, Clone, Serialize, Deserialize)]
+#[serde(tag = "kind", rename_all = "lowercase")]
+pub enum RegionSpec {
+    /// A bond-based peridynamic lattice.
+    Pd(PdRegionSpec),
+}
+
+/// `[[region]] kind = "pd"`: a rectangle filled with a square lattice.
+///
+/// Volume rule: every node owns the square cell of side `spacing` centred on
+/// it, clipped to the rectangle. Nodes sit half a spacing inside an edge
+/// (cell-centred, the usual PD practice) unless the edge is listed in
+/// `nodes_on_edges`, where a row of nodes lies on the edge and owns half
+/// cells. The nodal volumes therefore add up to the rectangle's area.
+#[derive(Debug, Clone, Serialize, Deserialize)]
+#[serde(deny_unknown_fields)]
+pub struct PdRegionSpec {
+    /// Optional name, shown in messages.
+    #[serde(default)]
+    pub name: Option<String>,
+    /// Lower-left corner, m.
+    pub min: [f64; 2],
+    /// Upper-right corner, m.
+    pub max: [f64; 2],
+    /// Lattice spacing Δx, m.
+    pub spacing: f64,
+    /// m = δ/Δx (default 3, the paper's value).
+    #[serde(default = "default_horizon_factor")]
+    pub horizon_factor: f64,
+    /// Edges with a row of nodes on them (for interfaces with BEM regions).
+    #[serde(default)]
+    pub nodes_on_edges: Vec<Side>,
+}
+
+fn default_horizon_factor() -> f64 {
+    3.0
+}
+
+impl RegionSpec {
+    /// The region's bounding rectangle.
+    pub fn rect(&self) -> Rect {
+        match self {
+            Self::Pd(p) => Rect::new(p.min, p.max),
+        }
+    }
+}
+
+/// Which components a boundary condition prescribes.
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Serialize, Deserialize)]
+#[serde(rename_all = "lowercase")]
+pub enum Component {
+    /// x displacement
+    Ux,
+    /// y displacement
+    Uy,
+}
+
+/// Displacement or velocity prescription.
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Default, Serialize, Deserialize)]
+#[serde(rename_all = "lowercase")]
+pub enum BcKind {
+    /// `u = value · g(t)`.
+    #[default]
+    Displacement,
+    /// `v = value · g(t)`, i.e. `u = value · ∫g`.
+    Velocity,
+}
+
+/// Where a clamp on a PD edge acts.
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Default, Serialize, Deserialize)]
+#[serde(rename_all = "lowercase")]
+pub enum PdLayer {
+    /// Fictitious nodes in a layer of width δ outside the edge (default, the
+    /// usual PD practice; they add no mass to the body).
+    #[default]
+    Outside,
+    /// The body's own nodes within δ of the edge.
+    Inside,
+}
+
+/// `[[bc]]`: prescribed motion on an edge segment of the body.
+#[derive(Debug, Clone, Serialize, Deserialize)]
+#[serde(deny_unknown_fields)]
+pub struct BcSpec {
+    /// The segment `[[x0, y0], [x1, y1]]` on the body's boundary, m.
+    pub segment: [[f64; 2]; 2],
+    /// Prescribed components (default both).
+    #[serde(default = "both_components")]
+    pub fix: Vec<Component>,
+    /// `"displacement"` (default) or `"velocity"`.
+    #[serde(default)]
+    pub kind: BcKind,
+    /// Amplitude `[x, y]` in m (displacement) or m/s (velocity); default 0.
+    #[serde(default)]
+    pub value: [f64; 2],
+    /// Time function (default constant).
+    #[serde(default)]
+    pub time: TimeFn,
+    /// On a PD edge: fictitious layer outside (default) or nodes inside.
+    #[serde(default)]
+    pub pd_layer: PdLayer,
+}
+
+fn both_components() -> Vec<Component> {
+    vec![Component::Ux, Component::Uy]
+}
+
+/// How a load is spread along its segment.
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Default, Serialize, Deserialize)]
+#[serde(rename_all = "lowercase")]
+pub enum Distribution {
+    /// Constant traction.
+    #[default]
+    Uniform,
+    /// `τ(s) ∝ 1 − (2s/L − 1)²`, zero at the ends: the end shear of
+    /// Timoshenko's cantilever solution.
+    Parabolic,
+}
+
+/// `[[load]]`: a traction on an edge segment. Exactly one of `traction`
+/// (Pa = N/m² on unit thickness) or `total_force` (N) is given.
+#[derive(Debug, Clone, Serialize, Deserialize)]
+#[serde(deny_unknown_fields)]
+pub struct LoadSpec {
+    /// The segment `[[x0, y0], [x1, y1]]` on the body's boundary, m.
+    pub segment: [[f64; 2]; 2],
+    /// Mean traction `[tx, ty]`, Pa.
+    #[serde(default)]
+    pub traction: Option<[f64; 2]>,
+    /// Resultant force `[Fx, Fy]`, N.
+    #[serde(default)]
+    pub total_force: Option<[f64; 2]>,
+    /// Shape along the segment.
+    #[serde(default)]
+    pub distribution: Distribution,
+    /// Time function.
+    #[serde(default)]
+    pub time: TimeFn,
+}
+
+/// `[[initial]]`: initial displacement and velocity on the nodes in a box.
+#[derive(Debug, Clone, Serialize, Deserialize)]
+#[serde(deny_unknown_fields)]
+pub struct InitialSpec {
+    /// Lower-left corner of the box (default: the whole body).
+    #[serde(default)]
+    pub min: Option<[f64; 2]>,
+    /// Upper-right corner of the box.
+    #[serde(default)]
+    pub max: Option<[f64; 2]>,
+    /// Initial displacement, m.
+    #[serde(default)]
+    pub displacement: [f64; 2],
+    /// Initial velocity, m/s.
+    #[serde(default)]
+    pub velocity: [f64; 2],
+}
+
+/// `[[probe]]`: a point whose displacement is recorded.
+#[derive(Debug, Clone, Serialize, Deserialize)]
+#[serde(deny_unknown_fields)]
+pub struct ProbeSpec {
+    /// Column prefix in `history.csv`.
+    pub name: String,
+    /// Position, m (inside the body or on its boundary).
+    pub at: [f64; 2],
+}
+
+/// `[time]`.
+#[derive(Debug, Clone, Serialize, Deserialize)]
+#[serde(deny_unknown_fields)]
+pub struct TimeSettings {
+    /// Integration scheme (default `newmark-modified`, the paper's choice).
+    #[serde(default)]
+    pub integrator: Method,
+    /// Time step Δt, s.
+    pub dt: f64,
+    /// End time, s.
+    pub t_end: f64,
+    /// Newmark γ for `newmark` (default 1/2) and `newmark-modified` (0.7).
+    #[serde(default)]
+    pub newmark_gamma: Option<f64>,
+    /// Newmark β for `newmark` (default 1/4) and `newmark-modified` (0.5).
+    #[serde(default)]
+    pub newmark_beta: Option<f64>,
+    /// Wilson θ (default 1.4).
+    #[serde(default = "default_theta")]
+    pub wilson_theta: f64,
+    /// Generalized-α spectral radius at infinite frequency ρ∞ ∈ [0, 1]
+    /// (default 0.8).
+    #[serde(default = "default_rho_inf")]
+    pub rho_inf: f64,
+    /// Run an explicit scheme even above its stable step estimate.
+    #[serde(default)]
+    pub force: bool,
+}
+
+fn default_theta() -> f64 {
+    1.4
+}
+
+fn default_rho_inf() -> f64 {
+    0.8
+}
+
+/// `[output]`.
+#[derive(Debug, Clone, Serialize, Deserialize)]
+#[serde(deny_unknown_fields)]
+pub struct OutputSettings {
+    /// Record a history row every this many steps (default 1).
+    #[serde(default = "one")]
+    pub record_every: usize,
+    /// Write a VTU field every this many steps; 0 = initial and final only
+    /// (default 0).
+    #[serde(default)]
+    pub field_every: usize,
+    /// Write PNG plots (default true).
+    #[serde(default = "yes")]
+    pub plots: bool,
+}
+
+fn one() -> usize {
+    1
+}
+
+fn yes() -> bool {
+    true
+}
+
+impl Default for OutputSettings {
+    fn default() -> Self {
+        Self {
+            record_every: 1,
+            field_every: 0,
+            plots: true,
+        }
+    }
+}
+
+/// Linear solver backend.
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Default, Serialize, Deserialize, clap::ValueEnum)]
+#[serde(rename_all = "lowercase")]
+pub enum Backend {
+    /// Pure-Rust faer (always built): Cholesky for SPD, LU otherwise.
+    #[default]
+    Faer,
+    /// SuiteSparse UMFPACK (feature `suitesparse`).
+    Umfpack,
+    /// SuiteSparse CHOLMOD (feature `suitesparse`).
+    Cholmod,
+}
+
+impl Backend {
+    /// Name as written in case files and summaries.
+    pub fn name(self) -> &'static str {
+        match self {
+            Self::Faer => "faer",
+            Self::Umfpack => "umfpack",
+            Self::Cholmod => "cholmod",
+        }
+    }
+}
+
+/// `[solver]`.
+#[derive(Debug, Clone, Default, Serialize, Deserialize)]
+#[serde(deny_unknown_fields)]
+pub struct SolverSettings {
+    /// Backend (default faer).
+    #[serde(default)]
+    pub backend: Backend,
+}
+
+impl Case {
+    /// Reads, parses and validates a case file.
+    pub fn from_toml_file(path: &Path) -> Result<Self, Error> {
+        let text = std::fs::read_to_string(path).map_err(|e| Error::io(path, e))?;
+        Ok(Self::from_toml_str(&text)?)
+    }
+
+    /// Parses and validates a case from TOML text.
+    pub fn from_toml_str(text: &str) -> Result<Self, InputError> {
+        let case = parse(text)?;
+        case.validate()?;
+        Ok(case)
+    }
+
+    /// Checks every value that the types alone do not; the first bad one is
+    /// reported with its key path.
+    pub fn validate(&self) -> Result<(), InputError> {
+        if self.name.trim().is_empty()
+            || self.name.contains(['/', '\\'])
+            || self.name == "."
+            || self.name == ".."
+        {
+            return Err(InputError::new(
+                "name",
+                format!("must be a non-empty file name without '/', got {:?}", self.name),
+            ));
+        }
+        self.validate_material()?;
+        self.validate_regions()?;
+        let body = self.regions.iter().map(RegionSpec::rect).collect::<Vec<_>>();
+        for (i, bc) in self.bcs.iter().enumerate() {
+            let key = format!("bc[{i}]");
+            check_segment(&format!("{key}.segment"), bc.segment, &body)?;
+            if bc.fix.is_empty() {
+                return Err(InputError::new(format!("{key}.fix"), "must list ux and/or uy"));
+            }
+            check_finite2(&format!("{key}.value"), bc.value)?;
+            bc.time.validate(&format!("{key}.time"))?;
+        }
+        for (i, load) in self.loads.iter().enumerate() {
+            let key = format!("load[{i}]");
+            check_segment(&format!("{key}.segment"), load.segment, &body)?;
+            match (load.traction, load.total_force) {
+                (Some(t), None) => check_finite2(&format!("{key}.traction"), t)?,
+                (None, Some(f)) => check_finite2(&format!("{key}.total_force"), f)?,
+                _ => {
+                    return Err(InputError::new(
+                        key,
+                        "give exactly one of traction or total_force",
+                    ))
+                }
+            }
+            load.time.validate(&format!("{key}.time"))?;
+        }
+        for (i, init) in self.initial.iter().enumerate() {
+            let key = format!("initial[{i}]");
+            check_finite2(&format!("{key}.displacement"), init.displacement)?;
+            check_finite2(&format!("{key}.velocity"), init.velocity)?;
+            if let (Some(a), Some(b)) = (init.min, init.max) {
+                check_finite2(&format!("{key}.min"), a)?;
+                check_finite2(&format!("{key}.max"), b)?;
+                if b[0] < a[0] || b[1] < a[1] {
+                    return Err(InputError::new(
+                        format!("{key}.max"),
+                        format!("must be >= min componentwise, got {b:?} < {a:?}"),
+                    ));
+                }
+            } else if init.min.is_some() != init.max.is_some() {
+                return Err(InputError::new(key, "give both min and max, or neither"));
+            }
+        }
+        let mut names = std::collections::HashSet::new();
+        for (i, probe) in self.probes.iter().enumerate() {
+            let key = format!("probe[{i}]");
+            if probe.name.is_empty() || probe.name.contains([',', '"', '\n']) {
+                return Err(InputError::new(
+                    format!("{key}.name"),
+                    format!("must be non-empty without commas or quotes, got {:?}", probe.name),
+                ));
+            }
+            if !names.insert(probe.name.as_str()) {
+                return Err(InputError::new(
+                    format!("{key}.name"),
+                    format!("duplicate probe name {:?}", probe.name),
+                ));
+            }
+            check_finite2(&format!("{key}.at"), probe.at)?;
+            let p = Point::from(probe.at);
+            if !body.iter().any(|r| r.contains(p, 1e-9 * r.diameter())) {
+                return Err(InputError::new(
+                    format!("{key}.at"),
+                    format!("{:?} is outside the body", probe.at),
+                ));
+            }
+        }
+        self.validate_time()?;
+        if self.output.record_every == 0 {
+            return Err(InputError::new("output.record_every", "must be >= 1, got 0"));
+        }
+        Ok(())
+    }
+
+    fn validate_material(&self) -> Result<(), InputError> {
+        let m = &self.material;
+        positive("material.young", m.young)?;
+        positive("material.density", m.density)?;
+        if !(m.poisson > -1.0 && m.poisson < 0.5) {
+            return Err(InputError::new(
+                "material.poisson",
+                format!("must be in (-1, 0.5), got {}", m.poisson),
+            ));
+        }
+        if let Some(g0) = m.fracture_energy {
+            positive("material.fracture_energy", g0)?;
+        }
+        Ok(())
+    }
+
+    fn validate_regions(&self) -> Result<(), InputError> {
+        if self.regions.is_empty() {
+            return Err(InputError::new("region", "the case needs at least one [[region]]"));
+        }
+        for (i, region) in self.regions.iter().enumerate() {
+            let key = format!("region[{i}]");
+            match region {
+                RegionSpec::Pd(pd) => {
+                    check_finite2(&format!("{key}.min"), pd.min)?;
+                    check_finite2(&format!("{key}.max"), pd.max)?;
+                    positive(&format!("{key}.spacing"), pd.spacing)?;
+                    if !(pd.horizon_factor.is_finite() && pd.horizon_factor >= 1.0) {
+                        return Err(InputError::new(
+                            format!("{key}.horizon_factor"),
+                            format!("must be >= 1, got {}", pd.horizon_factor),
+                        ));
+                    }
+                    for axis in 0..2 {
+                        let (lo, hi) = (pd.min[axis], pd.max[axis]);
+                        if hi <= lo {
+                            return Err(InputError::new(
+                                format!("{key}.max"),
+                                format!("must exceed min in every coordinate, got {:?} vs {:?}", pd.max, pd.min),
+                            ));
+                        }
+                    }
+                    crate::pd::lattice::LatticeAxis::check_region(pd, &key)?;
+                }
+            }
+        }
+        for i in 0..self.regions.len() {
+            for j in 0..i {
+                let (a, b) = (self.regions[i].rect(), self.regions[j].rect());
+                if a.overlap_area(&b) > 1e-9 * a.area().min(b.area()) {
+                    return Err(InputError::new(
+                        format!("region[{i}]"),
+                        format!("overlaps region[{j}]"),
+                    ));
+                }
+                if a.touches(&b) {
+                    return Err(InputError::new(
+                        format!("region[{i}]"),
+                        format!(
+                            "touches region[{j}]: two PD regions must be one region (PD-PD interfaces are not supported)"
+                        ),
+                    ));
+                }
+            }
+        }
+        Ok(())
+    }
+
+    fn validate_time(&self) -> Result<(), InputError> {
+        let t = &self.time;
+        positive("time.dt", t.dt)?;
+        positive("time.t_end", t.t_end)?;
+        if t.dt > t.t_end {
+            return Err(InputError::new(
+                "time.dt",
+                format!("must be <= t_end = {}, got {}", t.t_end, t.dt),
+            ));
+        }
+        if let Some(g) = t.newmark_gamma {
+            if !(g.is_finite() && g >= 0.5) {
+                return Err(InputError::new(
+                    "time.newmark_gamma",
+                    format!("must be >= 0.5 (unconditional stability needs γ ≥ 1/2), got {g}"),
+                ));
+            }
+        }
+        if let Some(b) = t.newmark_beta {
+            if !(b.is_finite() && b > 0.0) {
+                return Err(InputError::new(
+                    "time.newmark_beta",
+                    format!("must be > 0 (β = 0 is explicit; use cdm), got {b}"),
+                ));
+            }
+        }
+        if !(t.wilson_theta.is_finite() && t.wilson_theta >= 1.0) {
+            return Err(InputError::new(
+                "time.wilson_theta",
+                format!("must be >= 1 (>= 1.37 for unconditional stability), got {}", t.wilson_theta),
+            ));
+        }
+        if !(0.0..=1.0).contains(&t.rho_inf) {
+            return Err(InputError::new(
+                "time.rho_inf",
+                format!("must be in [0, 1], got {}", t.rho_inf),
+            ));
+        }
+        Ok(())
+    }
+
+    /// The characteristic size of the body (diagonal of its bounding box), m.
+    pub fn body_diameter(&self) -> f64 {
+        let mut bb = self.regions[0].rect();
+        for r in &self.regions[1..] {
+            bb = bb.union(&r.rect());
+        }
+        bb.diameter()
+    }
+}
+
+/// Parses TOML into a [`Case`] with the key path of any type error.
+fn parse(text: &str) -> Result<Case, InputError> {
+    let value: toml::Table = text
+        .parse()
+        .map_err(|e: toml::de::Error| InputError::new("toml", one_line(&e.to_string())))?;
+    serde_path_to_error::deserialize(toml::Value::Table(value)).map_err(|e| {
+        let path = e.path().to_string();
+        let key = if path == "." || path.is_empty() {
+            "case".to_string()
+        } else {
+            path
+        };
+        InputError::new(key, one_line(&e.into_inner().to_string()))
+    })
+}
+
+fn one_line(s: &str) -> String {
+    s.split_whitespace().collect::<Vec<_>>().join(" ")
+}
+
+fn positive(key: &str, v: f64) -> Result<(), InputError> {
+    if v.is_finite() && v > 0.0 {
+        Ok(())
+    } else {
+        Err(InputError::new(key, format!("must be > 0, got {v}")))
+    }
+}
+
+fn check_finite2(key: &str, v: [f64; 2]) -> Result<(), InputError> {
+    if v.iter().all(|x| x.is_finite()) {
+        Ok(())
+    } else {
+        Err(InputError::new(key, format!("must be finite, got {v:?}")))
+    }
+}
+
+/// A BC or load segment must have length and lie on the body's boundary.
+fn check_segment(key: &str, seg: [[f64; 2]; 2], body: &[Rect]) -> Result<(), InputError> {
+    check_finite2(&format!("{key}[0]"), seg[0])?;
+    check_finite2(&format!("{key}[1]"), seg[1])?;
+    let s = Segment::new(seg[0].into(), seg[1].into());
+    if s.length() <= 0.0 {
+        return Err(InputError::new(key, "has zero length"));
+    }
+    if !body.iter().any(|r| r.edge_containing(&s).is_some()) {
+        return Err(InputError::new(
+            key,
+            format!("{seg:?} does not lie on an edge of the body's boundary"),
+        ));
+    }
+    Ok(())
+}

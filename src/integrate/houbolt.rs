@@ -1,0 +1,71 @@
+//! Houbolt's method (Eqs. 34–35) with the corrected effective matrix
+//! `K* = 2M/Δt² + K` (the paper prints `2M/Δt²`, a typo):
+//! `K* u_{n+1} = F_{n+1} + M(5u_n − 4u_{n−1} + u_{n−2})/Δt²`.
+//!
+//! Starting procedure: the first two steps are taken with the Newmark scheme
+//! γ = 1/2, β = 1/2. It is second-order accurate and unconditionally stable,
+//! and its `K* = M/(βΔt²) + K = 2M/Δt² + K` is exactly Houbolt's, so a
+//! linear Houbolt run still factors once (average acceleration, β = 1/4,
+//! would need a second factorization for two steps).
+
+use super::newmark::newmark_step;
+use super::{mul_into, Integrator, State, StepCx};
+use crate::error::Error;
+
+/// Houbolt with its two-step starter.
+pub struct Houbolt {
+    /// u_{n−1}
+    prev: Vec<f64>,
+    /// u_{n−2}
+    prev2: Vec<f64>,
+    steps: usize,
+}
+
+impl Houbolt {
+    /// Houbolt for n DOFs.
+    pub fn new(n: usize) -> Self {
+        Self {
+            prev: vec![0.0; n],
+            prev2: vec![0.0; n],
+            steps: 0,
+        }
+    }
+}
+
+impl Integrator for Houbolt {
+    fn effective_matrix(&self, dt: f64) -> Option<(f64, f64)> {
+        Some((2.0 / (dt * dt), 1.0))
+    }
+
+    fn step(&mut self, cx: &mut StepCx<'_>, s: &mut State) -> Result<(), Error> {
+        if self.steps < 2 {
+            self.prev2.copy_from_slice(&self.prev);
+            self.prev.copy_from_slice(&s.u);
+            newmark_step(0.5, 0.5, cx, s)?;
+            self.steps += 1;
+            return Ok(());
+        }
+        let h2 = cx.dt * cx.dt;
+        // effective_rhs: F_{n+1} + M (5u_n − 4u_{n−1} + u_{n−2}) / Δt²
+        for i in 0..s.u.len() {
+            cx.ws.tmp[i] = (5.0 * s.u[i] - 4.0 * self.prev[i] + self.prev2[i]) / h2;
+        }
+        mul_into(cx.M, &cx.ws.tmp, &mut cx.ws.rhs);
+        for (r, f) in cx.ws.rhs.iter_mut().zip(cx.f_np1) {
+            *r += f;
+        }
+        cx.solve_rhs()?;
+        // correct: Eq. 34 backward differences
+        for i in 0..s.u.len() {
+            let (u1, u0, um1, um2) = (cx.ws.rhs[i], s.u[i], self.prev[i], self.prev2[i]);
+            s.a[i] = (2.0 * u1 - 5.0 * u0 + 4.0 * um1 - um2) / h2;
+            s.v[i] = (11.0 * u1 - 18.0 * u0 + 9.0 * um1 - 2.0 * um2) / (6.0 * cx.dt);
+            self.prev2[i] = um1;
+            self.prev[i] = u0;
+            s.u[i] = u1;
+        }
+        s.t += cx.dt;
+        self.steps += 1;
+        Ok(())
+    }
+}

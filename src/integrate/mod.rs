@@ -1,0 +1,249 @@
+//! Time integration of `M ü + K u = F(t)` (paper §2.4, with the errata of
+//! SPEC §1.5).
+//!
+//! The user's choice is the serializable [`Method`]; each scheme implements
+//! the crate-private [`Integrator`] trait in its own file, and [`build`] is
+//! the one factory. A step reads `predict → effective_rhs → solve → correct`.
+//!
+//! | method | kind | K* | order | numerical damping |
+//! |---|---|---|---|---|
+//! | `cdm` | explicit | M | 2 | none |
+//! | `verlet` | explicit | M | 2 | none |
+//! | `houbolt` | implicit | 2M/Δt² + K | 2 | strong (ρ∞ = 0) |
+//! | `newmark` (γ=½, β=¼) | implicit | M/(βΔt²) + K | 2 | none |
+//! | `newmark-modified` (γ=0.7, β=0.5) | implicit | M/(βΔt²) + K | 1 | ρ∞ ≈ 0.775 |
+//! | `wilson` (θ=1.4) | implicit | 6M/(θΔt)² + K | 2 | yes |
+//! | `generalized-alpha` (ρ∞) | implicit | (1−α_m)M/(βΔt²) + (1−α_f)K | 2 | ρ∞ |
+
+#![allow(non_snake_case)]
+
+mod cdm;
+mod galpha;
+mod houbolt;
+mod newmark;
+mod verlet;
+mod wilson;
+
+use serde::{Deserialize, Serialize};
+use sprs::CsMat;
+
+use crate::case::TimeSettings;
+use crate::error::Error;
+use crate::linsolve::{csc_mul_acc, csc_mul_into, LinearSolver};
+
+/// The integration schemes a case or the CLI can ask for.
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Hash, Default, Serialize, Deserialize, clap::ValueEnum)]
+#[serde(rename_all = "kebab-case")]
+pub enum Method {
+    /// Central difference method (explicit).
+    Cdm,
+    /// Velocity Verlet (explicit).
+    Verlet,
+    /// Houbolt's backward-difference scheme.
+    Houbolt,
+    /// Newmark average acceleration (γ = 1/2, β = 1/4) unless overridden.
+    Newmark,
+    /// The paper's modified Newmark (γ = 0.7, β = 0.5), dissipative.
+    #[default]
+    NewmarkModified,
+    /// Wilson-θ (θ = 1.4).
+    Wilson,
+    /// Chung–Hulbert generalized-α with spectral radius ρ∞.
+    GeneralizedAlpha,
+}
+
+impl Method {
+    /// All methods, in the order of the paper and then generalized-α.
+    pub const ALL: [Method; 7] = [
+        Method::Cdm,
+        Method::Verlet,
+        Method::Houbolt,
+        Method::Newmark,
+        Method::NewmarkModified,
+        Method::Wilson,
+        Method::GeneralizedAlpha,
+    ];
+
+    /// The name used in case files and on the command line.
+    pub fn name(self) -> &'static str {
+        match self {
+            Method::Cdm => "cdm",
+            Method::Verlet => "verlet",
+            Method::Houbolt => "houbolt",
+            Method::Newmark => "newmark",
+            Method::NewmarkModified => "newmark-modified",
+            Method::Wilson => "wilson",
+            Method::GeneralizedAlpha => "generalized-alpha",
+        }
+    }
+
+    /// True for the explicit schemes (they factor only M, and have a stable
+    /// step limit).
+    pub fn is_explicit(self) -> bool {
+        matches!(self, Method::Cdm | Method::Verlet)
+    }
+
+    /// Parses a name as written on the command line.
+    pub fn from_name(s: &str) -> Option<Method> {
+        Self::ALL.into_iter().find(|m| m.name() == s)
+    }
+}
+
+impl std::fmt::Display for Method {
+    fn fmt(&self, f: &mut std::fmt::Formatter<'_>) -> std::fmt::Result {
+        f.write_str(self.name())
+    }
+}
+
+/// Solves with the mass matrix: elementwise when M is diagonal (lumped PD
+/// mass, no factorization at all), else with a factorization of M.
+pub enum MassSolver {
+    /// `1/m_i`.
+    Diagonal(Vec<f64>),
+    /// A factored M.
+    Factored(Box<dyn LinearSolver>),
+}
+
+impl MassSolver {
+    /// `x ← M⁻¹ x`.
+    pub fn solve_in_place(&mut self, x: &mut [f64]) -> Result<(), Error> {
+        match self {
+            MassSolver::Diagonal(inv) => {
+                for (xi, mi) in x.iter_mut().zip(inv.iter()) {
+                    *xi *= mi;
+                }
+                Ok(())
+            }
+            MassSolver::Factored(s) => s.solve_in_place(x),
+        }
+    }
+}
+
+/// Displacement, velocity and acceleration on the free DOFs at time `t`.
+#[derive(Debug, Clone)]
+pub struct State {
+    /// Time, s.
+    pub t: f64,
+    /// Displacement, m.
+    pub u: Vec<f64>,
+    /// Velocity, m/s.
+    pub v: Vec<f64>,
+    /// Acceleration, m/s².
+    pub a: Vec<f64>,
+}
+
+/// What a step needs besides the state: the matrices, the factored K* (for
+/// implicit schemes) or mass solver, the loads at both ends of the step and
+/// scratch vectors. Nothing in a step allocates.
+pub struct StepCx<'a> {
+    /// Mass matrix.
+    pub M: &'a CsMat<f64>,
+    /// Stiffness matrix.
+    pub K: &'a CsMat<f64>,
+    /// The factored effective matrix of an implicit scheme.
+    pub kstar: Option<&'a mut (dyn LinearSolver + 'static)>,
+    /// Solves with M (explicit schemes, initial acceleration).
+    pub mass: &'a mut MassSolver,
+    /// Time step Δt, s.
+    pub dt: f64,
+    /// F(t_n).
+    pub f_n: &'a [f64],
+    /// F(t_{n+1}).
+    pub f_np1: &'a [f64],
+    /// Scratch vectors of length n.
+    pub ws: &'a mut Workspace,
+}
+
+impl StepCx<'_> {
+    /// `ws.rhs ← K*⁻¹ ws.rhs`.
+    fn solve_rhs(&mut self) -> Result<(), Error> {
+        self.kstar
+            .as_deref_mut()
+            .expect("implicit scheme is given its factored K*")
+            .solve_in_place(&mut self.ws.rhs)
+    }
+}
+
+/// Scratch vectors reused by every step.
+pub struct Workspace {
+    /// Right-hand side / solution.
+    pub rhs: Vec<f64>,
+    /// Temporary.
+    pub tmp: Vec<f64>,
+    /// Temporary.
+    pub tmp2: Vec<f64>,
+}
+
+impl Workspace {
+    /// Scratch for n DOFs.
+    pub fn new(n: usize) -> Self {
+        Self {
+            rhs: vec![0.0; n],
+            tmp: vec![0.0; n],
+            tmp2: vec![0.0; n],
+        }
+    }
+}
+
+/// One time-stepping scheme.
+pub(crate) trait Integrator {
+    /// `(c_M, c_K)` of the effective matrix `K* = c_M M + c_K K` that the
+    /// scheme factors once; None for explicit schemes.
+    fn effective_matrix(&self, dt: f64) -> Option<(f64, f64)>;
+    /// Advances the state by one step.
+    fn step(&mut self, cx: &mut StepCx<'_>, s: &mut State) -> Result<(), Error>;
+}
+
+/// Newmark parameters (γ, β) of a Newmark-family method, with the case's
+/// overrides.
+pub fn newmark_parameters(method: Method, t: &TimeSettings) -> (f64, f64) {
+    let (g, b) = match method {
+        Method::NewmarkModified => (0.7, 0.5),
+        _ => (0.5, 0.25),
+    };
+    (t.newmark_gamma.unwrap_or(g), t.newmark_beta.unwrap_or(b))
+}
+
+/// The factory.
+pub(crate) fn build(method: Method, t: &TimeSettings, n: usize) -> Box<dyn Integrator> {
+    match method {
+        Method::Cdm => Box::new(cdm::CentralDifference::new(n)),
+        Method::Verlet => Box::new(verlet::VelocityVerlet),
+        Method::Houbolt => Box::new(houbolt::Houbolt::new(n)),
+        Method::Newmark | Method::NewmarkModified => {
+            let (gamma, beta) = newmark_parameters(method, t);
+            Box::new(newmark::Newmark { gamma, beta })
+        }
+        Method::Wilson => Box::new(wilson::WilsonTheta {
+            theta: t.wilson_theta,
+        }),
+        Method::GeneralizedAlpha => Box::new(galpha::GeneralizedAlpha::new(t.rho_inf)),
+    }
+}
+
+/// `a ← M⁻¹ (f − K u)` (uses `ws.rhs`).
+pub(crate) fn acceleration_into(
+    M_solver: &mut MassSolver,
+    K: &CsMat<f64>,
+    f: &[f64],
+    u: &[f64],
+    a: &mut [f64],
+) -> Result<(), Error> {
+    csc_mul_into(K, u, a);
+    for (ai, fi) in a.iter_mut().zip(f) {
+        *ai = fi - *ai;
+    }
+    M_solver.solve_in_place(a)
+}
+
+/// `out = M x` and `out += M x` shorthands.
+pub(crate) fn mul_into(A: &CsMat<f64>, x: &[f64], out: &mut [f64]) {
+    csc_mul_into(A, x, out);
+}
+
+pub(crate) fn mul_acc(A: &CsMat<f64>, alpha: f64, x: &[f64], out: &mut [f64]) {
+    csc_mul_acc(A, alpha, x, out);
+}
+
+#[cfg(test)]
+mod tests;

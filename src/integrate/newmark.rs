@@ -1,0 +1,51 @@
+//! Newmark's method (Eqs. 36–37, parameters γ = the paper's δ and β = the
+//! paper's α). `K* = M/(βΔt²) + K`,
+//! `F* = F_{n+1} + M[u_n/(βΔt²) + v_n/(βΔt) + (1/(2β) − 1) a_n]`.
+
+use super::{mul_into, Integrator, State, StepCx};
+use crate::error::Error;
+
+/// Newmark with parameters (γ, β).
+pub struct Newmark {
+    /// γ (the paper's δ).
+    pub gamma: f64,
+    /// β (the paper's α).
+    pub beta: f64,
+}
+
+impl Integrator for Newmark {
+    fn effective_matrix(&self, dt: f64) -> Option<(f64, f64)> {
+        Some((1.0 / (self.beta * dt * dt), 1.0))
+    }
+
+    fn step(&mut self, cx: &mut StepCx<'_>, s: &mut State) -> Result<(), Error> {
+        newmark_step(self.gamma, self.beta, cx, s)
+    }
+}
+
+/// One Newmark step (shared with Houbolt's starter).
+pub(crate) fn newmark_step(gamma: f64, beta: f64, cx: &mut StepCx<'_>, s: &mut State) -> Result<(), Error> {
+    let h = cx.dt;
+    let (c0, c1, c2) = (1.0 / (beta * h * h), 1.0 / (beta * h), 0.5 / beta - 1.0);
+    // predict: tmp = c0 u + c1 v + c2 a
+    for i in 0..s.u.len() {
+        cx.ws.tmp[i] = c0 * s.u[i] + c1 * s.v[i] + c2 * s.a[i];
+    }
+    // effective_rhs: F_{n+1} + M tmp
+    mul_into(cx.M, &cx.ws.tmp, &mut cx.ws.rhs);
+    for (r, f) in cx.ws.rhs.iter_mut().zip(cx.f_np1) {
+        *r += f;
+    }
+    // solve
+    cx.solve_rhs()?;
+    // correct
+    for i in 0..s.u.len() {
+        let u_new = cx.ws.rhs[i];
+        let a_new = c0 * (u_new - s.u[i]) - c1 * s.v[i] - c2 * s.a[i];
+        s.v[i] += h * ((1.0 - gamma) * s.a[i] + gamma * a_new);
+        s.a[i] = a_new;
+        s.u[i] = u_new;
+    }
+    s.t += h;
+    Ok(())
+}

@@ -1,0 +1,29 @@
+//! Velocity Verlet (SPEC §1.5; Eq. 33 of the paper is not a usable statement
+//! of it): `u_{n+1} = u_n + Δt v_n + Δt²/2 a_n`, `M a_{n+1} = F_{n+1} − K u_{n+1}`,
+//! `v_{n+1} = v_n + Δt/2 (a_n + a_{n+1})`.
+
+use super::{acceleration_into, Integrator, State, StepCx};
+use crate::error::Error;
+
+/// Velocity Verlet.
+pub struct VelocityVerlet;
+
+impl Integrator for VelocityVerlet {
+    fn effective_matrix(&self, _dt: f64) -> Option<(f64, f64)> {
+        None
+    }
+
+    fn step(&mut self, cx: &mut StepCx<'_>, s: &mut State) -> Result<(), Error> {
+        let h = cx.dt;
+        for i in 0..s.u.len() {
+            s.u[i] += h * s.v[i] + 0.5 * h * h * s.a[i];
+            s.v[i] += 0.5 * h * s.a[i];
+        }
+        acceleration_into(cx.mass, cx.K, cx.f_np1, &s.u, &mut s.a)?;
+        for i in 0..s.u.len() {
+            s.v[i] += 0.5 * h * s.a[i];
+        }
+        s.t += h;
+        Ok(())
+    }
+}

@@ -1,0 +1,204 @@
+//! faer backend: supernodal/simplicial sparse Cholesky (LLᵀ, AMD ordering)
+//! for SPD matrices and sparse LU (COLAMD, partial pivoting) otherwise.
+//! The symbolic factorization is computed once per pattern; numeric
+//! factorizations write into buffers that are reused; solves use a
+//! preallocated workspace and do not allocate.
+
+use faer::dyn_stack::{MemBuffer, MemStack, StackReq};
+use faer::linalg::cholesky::llt::factor::LltRegularization;
+use faer::sparse::linalg::cholesky::{
+    factorize_symbolic_cholesky, LltRef, SymbolicCholesky, SymmetricOrdering,
+};
+use faer::sparse::linalg::lu::{factorize_symbolic_lu, LuRef, NumericLu, SymbolicLu};
+use faer::sparse::{SparseColMatRef, SymbolicSparseColMatRef};
+use faer::{Conj, MatMut, Par, Side};
+use sprs::CsMat;
+
+use super::{timed, LinearSolver, SolverStats};
+use crate::error::Error;
+
+fn symbolic_ref(a: &CsMat<f64>) -> SymbolicSparseColMatRef<'_, usize> {
+    assert!(a.is_csc(), "faer backend expects CSC storage");
+    SymbolicSparseColMatRef::new_checked(
+        a.rows(),
+        a.cols(),
+        a.indptr().into_raw_storage(),
+        None,
+        a.indices(),
+    )
+}
+
+fn matrix_ref(a: &CsMat<f64>) -> SparseColMatRef<'_, usize, f64> {
+    SparseColMatRef::new(symbolic_ref(a), a.data())
+}
+
+fn solver_err(what: &str, e: impl std::fmt::Debug) -> Error {
+    Error::Solver(format!("faer {what}: {e:?}"))
+}
+
+/// Sparse Cholesky `A = L Lᵀ` (reads the lower triangle of A).
+#[derive(Default)]
+pub struct FaerCholesky {
+    symbolic: Option<SymbolicCholesky<usize>>,
+    l_values: Vec<f64>,
+    factor_mem: Option<MemBuffer>,
+    solve_mem: Option<MemBuffer>,
+    factored: bool,
+    stats: SolverStats,
+}
+
+impl LinearSolver for FaerCholesky {
+    fn name(&self) -> &'static str {
+        "faer-llt"
+    }
+
+    fn analyze(&mut self, a: &CsMat<f64>) -> Result<(), Error> {
+        let sym = timed(&mut self.stats.analyze_s, || {
+            factorize_symbolic_cholesky(
+                symbolic_ref(a),
+                Side::Lower,
+                SymmetricOrdering::Amd,
+                Default::default(),
+            )
+        })
+        .map_err(|e| solver_err("symbolic Cholesky", e))?;
+        self.l_values = vec![0.0; sym.len_val()];
+        self.stats.factor_nnz = sym.len_val();
+        self.factor_mem = Some(MemBuffer::new(
+            sym.factorize_numeric_llt_scratch::<f64>(Par::Seq, Default::default()),
+        ));
+        self.solve_mem = Some(MemBuffer::new(StackReq::any_of(&[
+            sym.solve_in_place_scratch::<f64>(1, Par::Seq)
+        ])));
+        self.symbolic = Some(sym);
+        self.factored = false;
+        self.stats.symbolic_analyses += 1;
+        Ok(())
+    }
+
+    fn factorize(&mut self, a: &CsMat<f64>) -> Result<(), Error> {
+        if self.symbolic.is_none() {
+            self.analyze(a)?;
+        }
+        let (sym, mem) = (self.symbolic.as_ref().unwrap(), self.factor_mem.as_mut().unwrap());
+        let l_values = &mut self.l_values;
+        let result = timed(&mut self.stats.factor_s, || {
+            sym.factorize_numeric_llt::<f64>(
+                l_values,
+                matrix_ref(a),
+                Side::Lower,
+                LltRegularization::default(),
+                Par::Seq,
+                MemStack::new(mem),
+                Default::default(),
+            )
+            .map(|_| ())
+        });
+        self.factored = result.is_ok();
+        result.map_err(|e| solver_err("Cholesky (matrix not positive definite?)", e))?;
+        self.stats.factorizations += 1;
+        Ok(())
+    }
+
+    fn solve_in_place(&mut self, rhs: &mut [f64]) -> Result<(), Error> {
+        if !self.factored {
+            return Err(Error::Solver("solve before a successful factorization".into()));
+        }
+        let sym = self.symbolic.as_ref().unwrap();
+        let mem = self.solve_mem.as_mut().unwrap();
+        let llt = LltRef::new(sym, &self.l_values);
+        let n = rhs.len();
+        timed(&mut self.stats.solve_s, || {
+            llt.solve_in_place_with_conj(
+                Conj::No,
+                MatMut::from_column_major_slice_mut(rhs, n, 1),
+                Par::Seq,
+                MemStack::new(mem),
+            )
+        });
+        self.stats.solves += 1;
+        Ok(())
+    }
+
+    fn stats(&self) -> &SolverStats {
+        &self.stats
+    }
+}
+
+/// Sparse LU with partial pivoting `P A Q = L U`.
+#[derive(Default)]
+pub struct FaerLu {
+    symbolic: Option<SymbolicLu<usize>>,
+    numeric: NumericLu<usize, f64>,
+    factor_mem: Option<MemBuffer>,
+    solve_mem: Option<MemBuffer>,
+    factored: bool,
+    stats: SolverStats,
+}
+
+impl LinearSolver for FaerLu {
+    fn name(&self) -> &'static str {
+        "faer-lu"
+    }
+
+    fn analyze(&mut self, a: &CsMat<f64>) -> Result<(), Error> {
+        let sym = timed(&mut self.stats.analyze_s, || {
+            factorize_symbolic_lu(symbolic_ref(a), Default::default())
+        })
+        .map_err(|e| solver_err("symbolic LU", e))?;
+        self.factor_mem = Some(MemBuffer::new(
+            sym.factorize_numeric_lu_scratch::<f64>(Par::Seq, Default::default()),
+        ));
+        self.solve_mem = Some(MemBuffer::new(sym.solve_in_place_scratch::<f64>(1, Par::Seq)));
+        self.symbolic = Some(sym);
+        self.factored = false;
+        self.stats.symbolic_analyses += 1;
+        Ok(())
+    }
+
+    fn factorize(&mut self, a: &CsMat<f64>) -> Result<(), Error> {
+        if self.symbolic.is_none() {
+            self.analyze(a)?;
+        }
+        let (sym, mem) = (self.symbolic.as_ref().unwrap(), self.factor_mem.as_mut().unwrap());
+        let numeric = &mut self.numeric;
+        let result = timed(&mut self.stats.factor_s, || {
+            sym.factorize_numeric_lu::<f64>(
+                numeric,
+                matrix_ref(a),
+                Par::Seq,
+                MemStack::new(mem),
+                Default::default(),
+            )
+            .map(|_| ())
+        });
+        self.factored = result.is_ok();
+        result.map_err(|e| solver_err("LU (matrix singular?)", e))?;
+        self.stats.factorizations += 1;
+        Ok(())
+    }
+
+    fn solve_in_place(&mut self, rhs: &mut [f64]) -> Result<(), Error> {
+        if !self.factored {
+            return Err(Error::Solver("solve before a successful factorization".into()));
+        }
+        let sym = self.symbolic.as_ref().unwrap();
+        let mem = self.solve_mem.as_mut().unwrap();
+        let lu = LuRef::new_unchecked(sym, &self.numeric);
+        let n = rhs.len();
+        timed(&mut self.stats.solve_s, || {
+            lu.solve_in_place_with_conj(
+                Conj::No,
+                MatMut::from_column_major_slice_mut(rhs, n, 1),
+                Par::Seq,
+                MemStack::new(mem),
+            )
+        });
+        self.stats.solves += 1;
+        Ok(())
+    }
+
+    fn stats(&self) -> &SolverStats {
+        &self.stats
+    }
+}

@@ -1,0 +1,194 @@
+//! The linear solver layer (SPEC §2): a [`LinearSolver`] trait with separate
+//! symbolic analysis (once per pattern), numeric factorization (when the
+//! values change) and solves, and one factory, [`new_solver`].
+//!
+//! faer is always built. The SuiteSparse backends (UMFPACK, CHOLMOD) sit
+//! behind the cargo feature `suitesparse`; asking for one that is not built
+//! in is an [`Error::Input`], never a panic.
+
+mod faer;
+
+use std::time::Instant;
+
+use sprs::CsMat;
+
+use crate::case::Backend;
+use crate::error::{Error, InputError};
+
+/// What the solver may assume about the matrix.
+#[derive(Debug, Clone, Copy, PartialEq, Eq)]
+pub enum MatrixKind {
+    /// Symmetric positive definite (PD-only models): Cholesky.
+    Spd,
+    /// General square (BEM present): LU with partial pivoting.
+    General,
+}
+
+/// Work counters and times of one solver.
+#[derive(Debug, Clone, Default, serde::Serialize)]
+pub struct SolverStats {
+    /// Symbolic analyses (fill-reducing ordering + structure).
+    pub symbolic_analyses: usize,
+    /// Numeric factorizations.
+    pub factorizations: usize,
+    /// Low-rank corrections applied to existing factors.
+    pub low_rank_updates: usize,
+    /// Solves with one right-hand side.
+    pub solves: usize,
+    /// Time in symbolic analysis, s.
+    pub analyze_s: f64,
+    /// Time in numeric factorization, s.
+    pub factor_s: f64,
+    /// Time in solves, s.
+    pub solve_s: f64,
+    /// Stored entries of the factors.
+    pub factor_nnz: usize,
+}
+
+impl SolverStats {
+    /// Adds another solver's counters into this one.
+    pub fn accumulate(&mut self, o: &SolverStats) {
+        self.symbolic_analyses += o.symbolic_analyses;
+        self.factorizations += o.factorizations;
+        self.low_rank_updates += o.low_rank_updates;
+        self.solves += o.solves;
+        self.analyze_s += o.analyze_s;
+        self.factor_s += o.factor_s;
+        self.solve_s += o.solve_s;
+        self.factor_nnz = self.factor_nnz.max(o.factor_nnz);
+    }
+}
+
+/// A sparse direct solver for a square matrix with a fixed pattern.
+pub trait LinearSolver {
+    /// Backend name for reports.
+    fn name(&self) -> &'static str;
+    /// Symbolic analysis of the pattern of `a` (values ignored). Called once
+    /// per pattern; `factorize` calls it itself when it has not been done.
+    fn analyze(&mut self, a: &CsMat<f64>) -> Result<(), Error>;
+    /// Numeric factorization of `a`, whose pattern must be the analysed one.
+    fn factorize(&mut self, a: &CsMat<f64>) -> Result<(), Error>;
+    /// Solves `A x = b` in place (`rhs` holds b on entry, x on exit).
+    fn solve_in_place(&mut self, rhs: &mut [f64]) -> Result<(), Error>;
+    /// Counters and times.
+    fn stats(&self) -> &SolverStats;
+}
+
+/// Builds the solver of `backend` for matrices of `kind`.
+pub fn new_solver(backend: Backend, kind: MatrixKind) -> Result<Box<dyn LinearSolver>, Error> {
+    match backend {
+        Backend::Faer => Ok(match kind {
+            MatrixKind::Spd => Box::new(faer::FaerCholesky::default()),
+            MatrixKind::General => Box::new(faer::FaerLu::default()),
+        }),
+        Backend::Umfpack | Backend::Cholmod => Err(InputError::new(
+            "solver.backend",
+            format!(
+                "backend {:?} needs the cargo feature `suitesparse`, which this build does not have",
+                backend.name()
+            ),
+        )
+        .into()),
+    }
+}
+
+/// Runs `f`, adding its wall time to `*acc`.
+pub(crate) fn timed<T>(acc: &mut f64, f: impl FnOnce() -> T) -> T {
+    let t0 = Instant::now();
+    let r = f();
+    *acc += t0.elapsed().as_secs_f64();
+    r
+}
+
+/// `y = A x` for a CSC matrix.
+pub fn csc_mul_into(a: &CsMat<f64>, x: &[f64], y: &mut [f64]) {
+    debug_assert!(a.is_csc());
+    y.fill(0.0);
+    csc_mul_acc(a, 1.0, x, y);
+}
+
+/// `y += alpha A x` for a CSC matrix.
+pub fn csc_mul_acc(a: &CsMat<f64>, alpha: f64, x: &[f64], y: &mut [f64]) {
+    let ptr = a.indptr();
+    let ptr = ptr.raw_storage();
+    let (idx, val) = (a.indices(), a.data());
+    for j in 0..a.cols() {
+        let xj = alpha * x[j];
+        if xj == 0.0 {
+            continue;
+        }
+        for p in ptr[j]..ptr[j + 1] {
+            y[idx[p]] += val[p] * xj;
+        }
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    /// 1D Laplacian-like SPD matrix plus an unsymmetric perturbation.
+    fn test_matrix(n: usize, skew: f64) -> CsMat<f64> {
+        let mut tri = sprs::TriMat::new((n, n));
+        for i in 0..n {
+            tri.add_triplet(i, i, 4.0);
+            if i + 1 < n {
+                tri.add_triplet(i, i + 1, -1.0 + skew);
+                tri.add_triplet(i + 1, i, -1.0 - skew);
+            }
+            if i + 7 < n {
+                tri.add_triplet(i, i + 7, -0.5);
+                tri.add_triplet(i + 7, i, -0.5);
+            }
+        }
+        tri.to_csc()
+    }
+
+    fn residual(a: &CsMat<f64>, x: &[f64], b: &[f64]) -> f64 {
+        let mut r = vec![0.0; b.len()];
+        csc_mul_into(a, x, &mut r);
+        r.iter().zip(b).map(|(r, b)| (r - b).abs()).fold(0.0, f64::max)
+    }
+
+    #[test]
+    fn faer_solvers_solve_and_count() {
+        for (kind, skew) in [(MatrixKind::Spd, 0.0), (MatrixKind::General, 0.3)] {
+            let a = test_matrix(200, skew);
+            let b: Vec<f64> = (0..200).map(|i| (i as f64 * 0.37).sin()).collect();
+            let mut s = new_solver(Backend::Faer, kind).unwrap();
+            s.factorize(&a).unwrap();
+            let mut x = b.clone();
+            s.solve_in_place(&mut x).unwrap();
+            // Well-conditioned (diagonally dominant) matrix: the residual is
+            // at round-off level, ~1e-15 relative to |b| ≤ 1.
+            assert!(residual(&a, &x, &b) < 1e-12, "{kind:?}");
+            // Refactor new values on the same pattern: no new analysis.
+            let mut a2 = a.clone();
+            a2.data_mut().iter_mut().for_each(|v| *v *= 2.0);
+            s.factorize(&a2).unwrap();
+            let mut x2 = b.clone();
+            s.solve_in_place(&mut x2).unwrap();
+            assert!(residual(&a2, &x2, &b) < 1e-12);
+            let st = s.stats();
+            assert_eq!((st.symbolic_analyses, st.factorizations, st.solves), (1, 2, 2));
+        }
+    }
+
+    #[test]
+    fn cholesky_refuses_indefinite() {
+        let mut a = test_matrix(50, 0.0);
+        a.data_mut().iter_mut().for_each(|v| *v = -*v);
+        let mut s = new_solver(Backend::Faer, MatrixKind::Spd).unwrap();
+        assert!(matches!(s.factorize(&a), Err(Error::Solver(_))));
+    }
+
+    #[test]
+    fn unbuilt_backend_is_an_input_error() {
+        #[cfg(not(feature = "suitesparse"))]
+        for b in [Backend::Umfpack, Backend::Cholmod] {
+            let err = new_solver(b, MatrixKind::General).err().unwrap();
+            assert!(err.is_input(), "{err}");
+            assert!(err.to_string().starts_with("solver.backend:"));
+        }
+    }
+}

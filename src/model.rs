@@ -1,0 +1,496 @@
+//! The discrete model built from a validated case: nodes (real ones first,
+//! then the fictitious nodes of PD clamp layers), nodal volumes, bonds, the
+//! DOF map with the prescribed (eliminated) DOFs, load vectors, initial
+//! conditions and probe stencils.
+//!
+//! DOFs are node-major: `[ux0, uy0, ux1, uy1, ...]` over all nodes; the
+//! solved system runs over the free DOFs only.
+
+use crate::case::{BcKind, Case, Component, Distribution, PdLayer, RegionSpec, Side};
+use crate::error::InputError;
+use crate::geometry::{Point, Rect, Segment};
+use crate::material::micro_modulus_c0;
+use crate::pd::{Bonds, PdLattice};
+use crate::probe::Probe;
+use crate::timefn::TimeFn;
+
+/// Marker in [`DofMap::free_of`] for a prescribed DOF.
+pub const PRESCRIBED: usize = usize::MAX;
+
+/// A prescribed DOF: `u = value · g(t)` (displacement) or `u = value · ∫g`
+/// (velocity).
+#[derive(Debug, Clone)]
+pub struct Prescribed {
+    /// Global DOF.
+    pub dof: usize,
+    /// Amplitude, m or m/s.
+    pub value: f64,
+    /// Displacement or velocity.
+    pub kind: BcKind,
+    /// Index into [`Model::time_fns`].
+    pub time: usize,
+}
+
+/// Which global DOFs are solved for.
+#[derive(Debug, Clone)]
+pub struct DofMap {
+    /// Free index of each global DOF, or [`PRESCRIBED`].
+    pub free_of: Vec<usize>,
+    /// Global DOF of each free index.
+    pub global_of: Vec<usize>,
+    /// The prescribed DOFs.
+    pub prescribed: Vec<Prescribed>,
+}
+
+impl DofMap {
+    /// Number of free DOFs.
+    pub fn n_free(&self) -> usize {
+        self.global_of.len()
+    }
+}
+
+/// A load on the free DOFs: `F(t) = g(t) · f`.
+#[derive(Debug, Clone)]
+pub struct LoadVector {
+    /// Index into [`Model::time_fns`].
+    pub time: usize,
+    /// (free DOF, force in N) pairs.
+    pub entries: Vec<(usize, f64)>,
+}
+
+/// One region's summary for reports.
+#[derive(Debug, Clone)]
+pub struct RegionInfo {
+    /// Display name.
+    pub name: String,
+    /// Lattice spacing, m.
+    pub spacing: f64,
+    /// Horizon δ, m.
+    pub horizon: f64,
+    /// Real nodes of the region.
+    pub nodes: std::ops::Range<usize>,
+}
+
+/// The discrete model.
+#[derive(Debug, Clone)]
+pub struct Model {
+    /// Node positions, m (real nodes `0..n_real`, then fictitious).
+    pub nodes: Vec<Point>,
+    /// Nodal volumes (areas × unit thickness), m³.
+    pub volume: Vec<f64>,
+    /// Region index of each node; −1 for fictitious nodes.
+    pub region_of: Vec<i32>,
+    /// Number of real (body) nodes.
+    pub n_real: usize,
+    /// The regions.
+    pub regions: Vec<RegionInfo>,
+    /// All bonds.
+    pub bonds: Bonds,
+    /// DOF numbering.
+    pub dofs: DofMap,
+    /// Lumped nodal mass ρV of every node, kg.
+    pub mass: Vec<f64>,
+    /// Time functions used by loads and prescribed DOFs.
+    pub time_fns: Vec<TimeFn>,
+    /// Loads.
+    pub loads: Vec<LoadVector>,
+    /// Initial displacement over global DOFs, m.
+    pub u0: Vec<f64>,
+    /// Initial velocity over global DOFs, m/s.
+    pub v0: Vec<f64>,
+    /// Probe stencils.
+    pub probes: Vec<Probe>,
+    /// Smallest lattice spacing, m.
+    pub min_spacing: f64,
+}
+
+impl Model {
+    /// Builds the model of a validated case.
+    pub fn build(case: &Case) -> Result<Self, InputError> {
+        let mut b = Builder::default();
+        for (r, region) in case.regions.iter().enumerate() {
+            match region {
+                RegionSpec::Pd(pd) => b.add_pd_region(r, pd, case),
+            }
+        }
+        let n_real = b.nodes.len();
+        b.fictitious_start = n_real;
+        for (k, bc) in case.bcs.iter().enumerate() {
+            b.add_bc(k, bc, case)?;
+        }
+        b.make_bonds(case);
+        let dofs = b.dof_map();
+        let loads = b.loads(case, &dofs)?;
+        let (u0, v0) = b.initial(case);
+        let real: Vec<Point> = b.nodes[..n_real].to_vec();
+        let probes = case
+            .probes
+            .iter()
+            .map(|p| Probe::new(&p.name, p.at.into(), &real, b.min_spacing))
+            .collect();
+        let mass = b.volume.iter().map(|v| v * case.material.density).collect();
+        Ok(Model {
+            nodes: b.nodes,
+            volume: b.volume,
+            region_of: b.region_of,
+            n_real,
+            regions: b.regions,
+            bonds: b.bonds,
+            dofs,
+            mass,
+            time_fns: b.time_fns,
+            loads,
+            u0,
+            v0,
+            probes,
+            min_spacing: b.min_spacing,
+        })
+    }
+
+    /// Number of global DOFs.
+    pub fn n_dofs(&self) -> usize {
+        2 * self.nodes.len()
+    }
+
+    /// Prescribed displacement of `p` at time `t`.
+    pub fn prescribed_value(&self, p: &Prescribed, t: f64) -> f64 {
+        let g = &self.time_fns[p.time];
+        match p.kind {
+            BcKind::Displacement => p.value * g.value(t),
+            BcKind::Velocity => p.value * g.integral(t),
+        }
+    }
+
+    /// Prescribed velocity of `p` at time `t` (by the exact derivative for
+    /// velocity BCs, by a central difference of the time function otherwise).
+    pub fn prescribed_velocity(&self, p: &Prescribed, t: f64) -> f64 {
+        let g = &self.time_fns[p.time];
+        match p.kind {
+            BcKind::Velocity => p.value * g.value(t),
+            BcKind::Displacement => {
+                let h = 1e-7 * t.abs().max(1e-3);
+                p.value * (g.value(t + h) - g.value(t - h)) / (2.0 * h)
+            }
+        }
+    }
+
+    /// True when every prescribed displacement is zero at all times.
+    pub fn homogeneous_dirichlet(&self) -> bool {
+        self.dofs.prescribed.iter().all(|p| p.value == 0.0)
+    }
+
+    /// Fills the global displacement vector from the free one at time `t`.
+    pub fn expand_into(&self, u_free: &[f64], t: f64, u_all: &mut [f64]) {
+        for (k, &g) in self.dofs.global_of.iter().enumerate() {
+            u_all[g] = u_free[k];
+        }
+        for p in &self.dofs.prescribed {
+            u_all[p.dof] = self.prescribed_value(p, t);
+        }
+    }
+
+    /// Total mass of the body, kg.
+    pub fn total_mass(&self) -> f64 {
+        self.mass[..self.n_real].iter().sum()
+    }
+}
+
+#[derive(Default)]
+struct Builder {
+    nodes: Vec<Point>,
+    volume: Vec<f64>,
+    region_of: Vec<i32>,
+    regions: Vec<RegionInfo>,
+    lattices: Vec<PdLattice>,
+    /// Fictitious nodes per region (indices into `nodes`).
+    fictitious: Vec<Vec<usize>>,
+    fictitious_start: usize,
+    /// Prescription per global DOF: (bc index, kind, value, time fn).
+    prescription: Vec<Option<(usize, BcKind, f64, usize)>>,
+    time_fns: Vec<TimeFn>,
+    bonds: Bonds,
+    min_spacing: f64,
+}
+
+impl Builder {
+    fn add_pd_region(&mut self, r: usize, pd: &crate::case::PdRegionSpec, case: &Case) {
+        let lat = PdLattice::new(pd);
+        let start = self.nodes.len();
+        for (p, v) in lat.nodes() {
+            self.nodes.push(p.into());
+            self.volume.push(v);
+            self.region_of.push(r as i32);
+        }
+        let _ = case;
+        self.regions.push(RegionInfo {
+            name: pd.name.clone().unwrap_or_else(|| format!("region[{r}]")),
+            spacing: pd.spacing,
+            horizon: lat.horizon,
+            nodes: start..self.nodes.len(),
+        });
+        self.min_spacing = if self.min_spacing == 0.0 {
+            pd.spacing
+        } else {
+            self.min_spacing.min(pd.spacing)
+        };
+        self.lattices.push(lat);
+        self.fictitious.push(Vec::new());
+    }
+
+    fn time_fn(&mut self, g: &TimeFn) -> usize {
+        if let Some(k) = self.time_fns.iter().position(|h| h == g) {
+            return k;
+        }
+        self.time_fns.push(g.clone());
+        self.time_fns.len() - 1
+    }
+
+    /// The region and side whose edge holds `seg` (validated to exist).
+    fn edge_of(case: &Case, seg: &Segment) -> (usize, Side) {
+        case.regions
+            .iter()
+            .enumerate()
+            .find_map(|(r, reg)| reg.rect().edge_containing(seg).map(|s| (r, s)))
+            .expect("validated segment lies on a region edge")
+    }
+
+    fn add_bc(&mut self, k: usize, bc: &crate::case::BcSpec, case: &Case) -> Result<(), InputError> {
+        let key = format!("bc[{k}]");
+        let seg = Segment::new(bc.segment[0].into(), bc.segment[1].into());
+        let (r, side) = Self::edge_of(case, &seg);
+        let lat = self.lattices[r].clone();
+        let (normal_axis, high) = side_axis(side);
+        let tangential = 1 - normal_axis;
+        let (axis_n, axis_t) = if normal_axis == 0 {
+            (&lat.x, &lat.y)
+        } else {
+            (&lat.y, &lat.x)
+        };
+        let edge = if high { axis_n.hi } else { axis_n.lo };
+        let (t_lo, t_hi) = {
+            let (a, b) = if tangential == 0 {
+                (seg.a.x, seg.b.x)
+            } else {
+                (seg.a.y, seg.b.y)
+            };
+            (a.min(b), a.max(b))
+        };
+        let tol = 1e-9 * lat.x.spacing;
+        let in_seg = |t: f64| t >= t_lo - tol && t <= t_hi + tol;
+        let time = self.time_fn(&bc.time);
+        let mut targets: Vec<usize> = Vec::new();
+        let region_nodes = self.regions[r].nodes.clone();
+        match bc.pd_layer {
+            PdLayer::Outside => {
+                if bc.fix.len() != 2 {
+                    return Err(InputError::new(
+                        format!("{key}.fix"),
+                        "a PD clamp layer outside the body (pd_layer = \"outside\") must fix both ux and uy; use pd_layer = \"inside\" for a roller",
+                    ));
+                }
+                // The body's own row on the edge, if the lattice has one.
+                for n in region_nodes {
+                    let p = self.nodes[n];
+                    let (pn, pt) = if normal_axis == 0 { (p.x, p.y) } else { (p.y, p.x) };
+                    if (pn - edge).abs() <= tol && in_seg(pt) {
+                        targets.push(n);
+                    }
+                }
+                for c in axis_n.outside(high, lat.horizon) {
+                    for &t in axis_t.coords.iter().filter(|&&t| in_seg(t)) {
+                        let p = if normal_axis == 0 {
+                            Point::new(c, t)
+                        } else {
+                            Point::new(t, c)
+                        };
+                        let id = self.nodes.len();
+                        self.nodes.push(p);
+                        self.volume.push(lat.x.spacing * lat.y.spacing);
+                        self.region_of.push(-1);
+                        self.fictitious[r].push(id);
+                        targets.push(id);
+                    }
+                }
+            }
+            PdLayer::Inside => {
+                for n in region_nodes {
+                    let p = self.nodes[n];
+                    let (pn, pt) = if normal_axis == 0 { (p.x, p.y) } else { (p.y, p.x) };
+                    if (pn - edge).abs() <= lat.horizon + tol && in_seg(pt) {
+                        targets.push(n);
+                    }
+                }
+            }
+        }
+        if targets.is_empty() {
+            return Err(InputError::new(
+                format!("{key}.segment"),
+                "selects no nodes (is it shorter than the lattice spacing?)",
+            ));
+        }
+        self.prescription.resize(2 * self.nodes.len(), None);
+        for n in targets {
+            for comp in &bc.fix {
+                let c = match comp {
+                    Component::Ux => 0,
+                    Component::Uy => 1,
+                };
+                let dof = 2 * n + c;
+                let new = (k, bc.kind, bc.value[c], time);
+                match self.prescription[dof] {
+                    None => self.prescription[dof] = Some(new),
+                    Some((k0, kind0, v0, t0)) => {
+                        if (kind0, v0, t0) != (bc.kind, bc.value[c], time) {
+                            return Err(InputError::new(
+                                key,
+                                format!("prescribes a different motion on nodes already prescribed by bc[{k0}]"),
+                            ));
+                        }
+                    }
+                }
+            }
+        }
+        Ok(())
+    }
+
+    fn make_bonds(&mut self, case: &Case) {
+        let n_fict = self.fictitious_start;
+        for (r, lat) in self.lattices.iter().enumerate() {
+            let mut ids: Vec<u32> = self.regions[r].nodes.clone().map(|n| n as u32).collect();
+            ids.extend(self.fictitious[r].iter().map(|&n| n as u32));
+            let pts: Vec<[f64; 2]> = ids.iter().map(|&n| self.nodes[n as usize].to_array()).collect();
+            let vol: Vec<f64> = ids.iter().map(|&n| self.volume[n as usize]).collect();
+            let c0 = micro_modulus_c0(case.material.young, lat.horizon, case.material.plane);
+            // Bonds between two fictitious nodes join two fixed points: none.
+            self.bonds.add_lattice(&pts, &ids, &vol, lat.horizon, lat.x.spacing, c0, |a, b| {
+                (a as usize) < n_fict || (b as usize) < n_fict
+            });
+        }
+    }
+
+    fn dof_map(&mut self) -> DofMap {
+        let n = 2 * self.nodes.len();
+        self.prescription.resize(n, None);
+        let mut free_of = vec![PRESCRIBED; n];
+        let mut global_of = Vec::with_capacity(n);
+        let mut prescribed = Vec::new();
+        for (dof, p) in self.prescription.iter().enumerate() {
+            match p {
+                None => {
+                    free_of[dof] = global_of.len();
+                    global_of.push(dof);
+                }
+                Some((_, kind, value, time)) => prescribed.push(Prescribed {
+                    dof,
+                    value: *value,
+                    kind: *kind,
+                    time: *time,
+                }),
+            }
+        }
+        DofMap {
+            free_of,
+            global_of,
+            prescribed,
+        }
+    }
+
+    fn loads(&mut self, case: &Case, dofs: &DofMap) -> Result<Vec<LoadVector>, InputError> {
+        let mut out = Vec::new();
+        for (k, load) in case.loads.iter().enumerate() {
+            let seg = Segment::new(load.segment[0].into(), load.segment[1].into());
+            let (r, side) = Self::edge_of(case, &seg);
+            let lat = &self.lattices[r];
+            let (normal_axis, high) = side_axis(side);
+            let tangential = 1 - normal_axis;
+            let axis_n = if normal_axis == 0 { &lat.x } else { &lat.y };
+            // The outermost node layer next to the edge.
+            let layer = if high {
+                *axis_n.coords.last().unwrap()
+            } else {
+                axis_n.coords[0]
+            };
+            let len = seg.length();
+            let mean = match (load.traction, load.total_force) {
+                (Some(t), _) => t,
+                (None, Some(f)) => [f[0] / len, f[1] / len],
+                _ => unreachable!("validated"),
+            };
+            let half = 0.5 * lat.x.spacing;
+            let mut entries = Vec::new();
+            for n in self.regions[r].nodes.clone() {
+                let p = self.nodes[n];
+                let (pn, pt) = if normal_axis == 0 { (p.x, p.y) } else { (p.y, p.x) };
+                if (pn - layer).abs() > 1e-9 * half {
+                    continue;
+                }
+                let axis_t = if tangential == 0 { &lat.x } else { &lat.y };
+                let (lo, hi) = ((pt - half).max(axis_t.lo), (pt + half).min(axis_t.hi));
+                let Some((s0, s1)) = seg.clip_along(tangential, lo, hi) else {
+                    continue;
+                };
+                let w = shape_integral(load.distribution, s0 / len, s1 / len) * len;
+                for c in 0..2 {
+                    let f = mean[c] * w;
+                    if f != 0.0 {
+                        let free = dofs.free_of[2 * n + c];
+                        if free != PRESCRIBED {
+                            entries.push((free, f));
+                        }
+                    }
+                }
+            }
+            if entries.is_empty() && (mean[0] != 0.0 || mean[1] != 0.0) {
+                return Err(InputError::new(
+                    format!("load[{k}].segment"),
+                    "loads no free node (all nodes there are prescribed, or the segment is too short)",
+                ));
+            }
+            let time = self.time_fn(&load.time);
+            out.push(LoadVector { time, entries });
+        }
+        Ok(out)
+    }
+
+    fn initial(&self, case: &Case) -> (Vec<f64>, Vec<f64>) {
+        let n = 2 * self.nodes.len();
+        let (mut u0, mut v0) = (vec![0.0; n], vec![0.0; n]);
+        for init in &case.initial {
+            let rect = match (init.min, init.max) {
+                (Some(a), Some(b)) => Some(Rect::new(a, b)),
+                _ => None,
+            };
+            for (k, p) in self.nodes[..self.fictitious_start].iter().enumerate() {
+                if rect.is_none_or(|r| r.contains(*p, 1e-9 * r.diameter().max(1e-30))) {
+                    for c in 0..2 {
+                        u0[2 * k + c] = init.displacement[c];
+                        v0[2 * k + c] = init.velocity[c];
+                    }
+                }
+            }
+        }
+        (u0, v0)
+    }
+}
+
+/// (normal axis, is the high edge) of a side.
+fn side_axis(side: Side) -> (usize, bool) {
+    match side {
+        Side::Left => (0, false),
+        Side::Right => (0, true),
+        Side::Bottom => (1, false),
+        Side::Top => (1, true),
+    }
+}
+
+/// `∫_{a}^{b} φ(x) dx` of the normalised load shape on [0, 1] (mean 1).
+fn shape_integral(d: Distribution, a: f64, b: f64) -> f64 {
+    match d {
+        Distribution::Uniform => b - a,
+        // φ = 6x(1 − x): ∫ = 3x² − 2x³
+        Distribution::Parabolic => {
+            let f = |x: f64| 3.0 * x * x - 2.0 * x * x * x;
+            f(b) - f(a)
+        }
+    }
+}

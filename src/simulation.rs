@@ -1,0 +1,365 @@
+//! The time loop: owns the state, the factored effective matrix, the
+//! workspace and the work counters. Built once per run; `run` steps to the
+//! end, calling an observer after every step.
+
+#![allow(non_snake_case)]
+
+use std::sync::atomic::{AtomicBool, Ordering};
+use std::time::Instant;
+
+use crate::assembly::System;
+use crate::case::{Backend, TimeSettings};
+use crate::error::{Error, InputError};
+use crate::integrate::{self, Integrator, MassSolver, Method, State, StepCx, Workspace};
+use crate::linsolve::{csc_mul_into, new_solver, LinearSolver, MatrixKind, SolverStats};
+use crate::model::Model;
+
+/// The explicit stable step estimate `Δt < 2/ω_max`.
+#[derive(Debug, Clone, Copy, serde::Serialize)]
+pub struct StableStep {
+    /// ω_max from power iteration on M⁻¹K (converges from below), rad/s.
+    pub omega_max: f64,
+    /// `2/ω_max` with ω_max from power iteration, s.
+    pub dt_power: f64,
+    /// `2/ω_bound` with the Gershgorin bound `ω² ≤ max_i Σ_j |K_ij| / m_i`
+    /// (diagonal M only): a guaranteed lower bound on the stable step, s.
+    pub dt_gershgorin: Option<f64>,
+}
+
+impl StableStep {
+    /// The estimate used to accept or refuse a step: the power-iteration
+    /// value, reduced by 1 % for the iteration's convergence from below.
+    pub fn dt(&self) -> f64 {
+        0.99 * self.dt_power
+    }
+}
+
+/// Estimates the stable step of the explicit schemes.
+pub fn stable_step(sys: &System, mass: &mut MassSolver) -> Result<StableStep, Error> {
+    let n = sys.n();
+    // Start from the alternating-sign vector, close to the highest mode.
+    let mut x: Vec<f64> = (0..n).map(|i| if (i / 2 + i) % 2 == 0 { 1.0 } else { -0.7 }).collect();
+    let mut y = vec![0.0; n];
+    let mut lambda = 0.0;
+    for _ in 0..300 {
+        csc_mul_into(&sys.K, &x, &mut y);
+        mass.solve_in_place(&mut y)?;
+        let norm = y.iter().map(|v| v * v).sum::<f64>().sqrt();
+        let xn = x.iter().map(|v| v * v).sum::<f64>().sqrt();
+        if norm == 0.0 {
+            break;
+        }
+        let next = norm / xn;
+        let converged = (next - lambda).abs() <= 1e-6 * next;
+        lambda = next;
+        for (xi, yi) in x.iter_mut().zip(&y) {
+            *xi = yi / norm;
+        }
+        if converged {
+            break;
+        }
+    }
+    let omega_max = lambda.sqrt();
+    let dt_gershgorin = sys.mass_diagonal.as_ref().map(|m| {
+        let mut row_sum = vec![0.0; n];
+        let ptr = sys.K.indptr();
+        let ptr = ptr.raw_storage();
+        for j in 0..n {
+            for p in ptr[j]..ptr[j + 1] {
+                row_sum[sys.K.indices()[p]] += sys.K.data()[p].abs();
+            }
+        }
+        let w2 = row_sum.iter().zip(m).map(|(s, m)| s / m).fold(0.0, f64::max);
+        2.0 / w2.sqrt()
+    });
+    Ok(StableStep {
+        omega_max,
+        dt_power: 2.0 / omega_max,
+        dt_gershgorin,
+    })
+}
+
+/// Builds the mass solver: elementwise for a diagonal M.
+pub fn mass_solver(sys: &System, backend: Backend, kind: MatrixKind) -> Result<MassSolver, Error> {
+    match &sys.mass_diagonal {
+        Some(d) => {
+            if let Some(i) = d.iter().position(|&m| m <= 0.0) {
+                return Err(Error::Solver(format!("free DOF {i} has no mass")));
+            }
+            Ok(MassSolver::Diagonal(d.iter().map(|m| 1.0 / m).collect()))
+        }
+        None => {
+            let mut s = new_solver(backend, kind)?;
+            s.factorize(&sys.M)?;
+            Ok(MassSolver::Factored(s))
+        }
+    }
+}
+
+/// Energies at the end of a run (J per unit thickness).
+#[derive(Debug, Clone, Copy, Default, serde::Serialize)]
+pub struct Energy {
+    /// ½ vᵀ M v
+    pub kinetic: f64,
+    /// ½ uᵀ K u
+    pub strain: f64,
+    /// ∫ Fᵀ du (trapezoidal in time)
+    pub external_work: f64,
+}
+
+/// A run's settings after CLI overrides.
+#[derive(Debug, Clone)]
+pub struct RunSettings {
+    /// Scheme.
+    pub method: Method,
+    /// Time settings (dt, t_end and scheme parameters).
+    pub time: TimeSettings,
+    /// Linear solver backend.
+    pub backend: Backend,
+}
+
+/// The time loop.
+pub struct Simulation<'a> {
+    model: &'a Model,
+    sys: &'a System,
+    settings: RunSettings,
+    integrator: Box<dyn Integrator>,
+    kstar: Option<Box<dyn LinearSolver>>,
+    mass: MassSolver,
+    /// Current state.
+    pub state: State,
+    f_n: Vec<f64>,
+    f_np1: Vec<f64>,
+    u_p: Vec<f64>,
+    ws: Workspace,
+    /// Steps taken.
+    pub step: usize,
+    /// Total number of steps.
+    pub n_steps: usize,
+    external_work: f64,
+    /// Time spent factorizing K* (and M), s.
+    pub factor_s: f64,
+    /// The explicit stable step, when the scheme is explicit.
+    pub stable: Option<StableStep>,
+}
+
+impl<'a> Simulation<'a> {
+    /// Prepares a run: checks the explicit step, factors K* once, computes
+    /// the initial acceleration `a0 = M⁻¹(F0 − K u0)`.
+    pub fn new(model: &'a Model, sys: &'a System, settings: RunSettings) -> Result<Self, Error> {
+        let t0 = Instant::now();
+        let n = sys.n();
+        let dt = settings.time.dt;
+        let n_steps = (settings.time.t_end / dt - 1e-9).ceil() as usize;
+        let kind = MatrixKind::Spd;
+        let mut mass = mass_solver(sys, settings.backend, kind)?;
+        let integrator = integrate::build(settings.method, &settings.time, n);
+        let mut stable = None;
+        if settings.method.is_explicit() {
+            let st = stable_step(sys, &mut mass)?;
+            if dt > st.dt() && !settings.time.force {
+                return Err(InputError::new(
+                    "time.dt",
+                    format!(
+                        "{dt:e} s exceeds the stable step {:.4e} s of {} (2/ω_max, ω_max = {:.4e} rad/s); use a smaller dt or --force",
+                        st.dt(),
+                        settings.method,
+                        st.omega_max
+                    ),
+                )
+                .into());
+            }
+            stable = Some(st);
+        }
+        let kstar = match integrator.effective_matrix(dt) {
+            Some((cm, ck)) => {
+                let mut s = new_solver(settings.backend, kind)?;
+                s.factorize(&sys.combination(cm, ck))?;
+                Some(s)
+            }
+            None => None,
+        };
+        let u: Vec<f64> = model.dofs.global_of.iter().map(|&g| model.u0[g]).collect();
+        let v: Vec<f64> = model.dofs.global_of.iter().map(|&g| model.v0[g]).collect();
+        let mut sim = Self {
+            model,
+            sys,
+            integrator,
+            kstar,
+            mass,
+            state: State {
+                t: 0.0,
+                u,
+                v,
+                a: vec![0.0; n],
+            },
+            f_n: vec![0.0; n],
+            f_np1: vec![0.0; n],
+            u_p: vec![0.0; model.dofs.prescribed.len()],
+            ws: Workspace::new(n),
+            step: 0,
+            n_steps,
+            external_work: 0.0,
+            factor_s: 0.0,
+            stable,
+            settings,
+        };
+        sim.load_at(0.0, true);
+        let (s, f) = (&mut sim.state, &sim.f_n);
+        integrate::acceleration_into(&mut sim.mass, &sim.sys.K, f, &s.u, &mut s.a)?;
+        sim.factor_s = t0.elapsed().as_secs_f64();
+        Ok(sim)
+    }
+
+    /// Fills `f_n` (`current`) or `f_np1` with F(t).
+    fn load_at(&mut self, t: f64, current: bool) {
+        let model = self.model;
+        let u_p = if model.homogeneous_dirichlet() {
+            None
+        } else {
+            for (k, p) in model.dofs.prescribed.iter().enumerate() {
+                self.u_p[k] = model.prescribed_value(p, t);
+            }
+            Some(self.u_p.as_slice())
+        };
+        let out = if current { &mut self.f_n } else { &mut self.f_np1 };
+        self.sys
+            .load_into(|k| model.time_fns[k].value(t), u_p, out);
+    }
+
+    /// Time of step k.
+    pub fn time_of(&self, k: usize) -> f64 {
+        k as f64 * self.settings.time.dt
+    }
+
+    /// Advances one step.
+    pub fn advance(&mut self) -> Result<(), Error> {
+        let t_next = self.time_of(self.step + 1);
+        self.load_at(t_next, false);
+        // u_n for the work increment
+        self.ws.tmp2.copy_from_slice(&self.state.u);
+        {
+            let mut cx = StepCx {
+                M: &self.sys.M,
+                K: &self.sys.K,
+                kstar: self.kstar.as_deref_mut(),
+                mass: &mut self.mass,
+                dt: self.settings.time.dt,
+                f_n: &self.f_n,
+                f_np1: &self.f_np1,
+                ws: &mut self.ws,
+            };
+            self.integrator.step(&mut cx, &mut self.state)?;
+        }
+        self.state.t = t_next;
+        let mut dw = 0.0;
+        for i in 0..self.state.u.len() {
+            dw += 0.5 * (self.f_n[i] + self.f_np1[i]) * (self.state.u[i] - self.ws.tmp2[i]);
+        }
+        self.external_work += dw;
+        std::mem::swap(&mut self.f_n, &mut self.f_np1);
+        self.step += 1;
+        self.check_divergence()
+    }
+
+    fn check_divergence(&self) -> Result<(), Error> {
+        let limit = 10.0 * self.model_diameter();
+        let mut worst = 0.0f64;
+        for &x in &self.state.u {
+            if !x.is_finite() {
+                return Err(Error::Diverged {
+                    step: self.step,
+                    time: self.state.t,
+                    reason: "non-finite displacement".into(),
+                });
+            }
+            worst = worst.max(x.abs());
+        }
+        if worst > limit {
+            return Err(Error::Diverged {
+                step: self.step,
+                time: self.state.t,
+                reason: format!("|u| = {worst:.3e} m exceeds 10 body sizes ({limit:.3e} m)"),
+            });
+        }
+        Ok(())
+    }
+
+    fn model_diameter(&self) -> f64 {
+        let (mut lo, mut hi) = ([f64::INFINITY; 2], [f64::NEG_INFINITY; 2]);
+        for p in &self.model.nodes[..self.model.n_real] {
+            lo = [lo[0].min(p.x), lo[1].min(p.y)];
+            hi = [hi[0].max(p.x), hi[1].max(p.y)];
+        }
+        (hi[0] - lo[0]).hypot(hi[1] - lo[1])
+    }
+
+    /// Steps to the end, calling `observe` after every step; stops early
+    /// (with [`Error::Interrupted`]) when `stop` is raised.
+    pub fn run(
+        &mut self,
+        stop: Option<&AtomicBool>,
+        mut observe: impl FnMut(&Simulation<'_>) -> Result<(), Error>,
+    ) -> Result<(), Error> {
+        while self.step < self.n_steps {
+            if stop.is_some_and(|s| s.load(Ordering::Relaxed)) {
+                return Err(Error::Interrupted {
+                    step: self.step,
+                    time: self.state.t,
+                });
+            }
+            self.advance()?;
+            observe(self)?;
+        }
+        Ok(())
+    }
+
+    /// Energies now.
+    pub fn energy(&mut self) -> Energy {
+        let s = &self.state;
+        csc_mul_into(&self.sys.M, &s.v, &mut self.ws.tmp);
+        let kinetic = 0.5 * dot(&self.ws.tmp, &s.v);
+        csc_mul_into(&self.sys.K, &s.u, &mut self.ws.tmp);
+        let strain = 0.5 * dot(&self.ws.tmp, &s.u);
+        Energy {
+            kinetic,
+            strain,
+            external_work: self.external_work,
+        }
+    }
+
+    /// Counters of the K* solver (and the mass solver, when factored).
+    pub fn solver_stats(&self) -> SolverStats {
+        let mut st = SolverStats::default();
+        if let Some(k) = &self.kstar {
+            st.accumulate(k.stats());
+        }
+        if let MassSolver::Factored(m) = &self.mass {
+            st.accumulate(m.stats());
+        }
+        st
+    }
+
+    /// Name of the K* solver.
+    pub fn backend_name(&self) -> &'static str {
+        match (&self.kstar, &self.mass) {
+            (Some(k), _) => k.name(),
+            (None, MassSolver::Factored(m)) => m.name(),
+            (None, MassSolver::Diagonal(_)) => "diagonal-mass",
+        }
+    }
+
+    /// The model.
+    pub fn model(&self) -> &Model {
+        self.model
+    }
+
+    /// The run settings.
+    pub fn settings(&self) -> &RunSettings {
+        &self.settings
+    }
+}
+
+fn dot(a: &[f64], b: &[f64]) -> f64 {
+    a.iter().zip(b).map(|(x, y)| x * y).sum()
+}
