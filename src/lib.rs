@@ -6,15 +6,22 @@
 //! System::assemble → Simulation::new(..).run(..)`, with outputs written by
 //! [`output`].
 
+pub mod analysis;
 pub mod assembly;
 pub mod case;
+pub mod cli;
+pub mod compare;
 pub mod error;
 pub mod geometry;
 pub mod integrate;
 pub mod linsolve;
 pub mod material;
 pub mod model;
+pub mod output;
 pub mod pd;
 pub mod probe;
+pub mod reference;
+pub mod regress;
+pub mod run;
 pub mod simulation;
 pub mod timefn;

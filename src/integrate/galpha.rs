@@ -5,7 +5,7 @@
 //! ρ∞ at infinite frequency (ρ∞ = 1: no damping, the trapezoidal rule).
 //! `K* = (1 − α_m)/(βΔt²) M + (1 − α_f) K`.
 
-use super::{mul_acc, mul_into, Integrator, State, StepCx};
+use super::{mul_acc, Integrator, State, StepCx};
 use crate::error::Error;
 
 /// Generalized-α.
@@ -45,7 +45,7 @@ impl Integrator for GeneralizedAlpha {
             cx.ws.tmp[i] = cm * pred - am * s.a[i];
         }
         // effective_rhs: F_{n+1−α_f} + M tmp − α_f K u_n
-        mul_into(cx.M, &cx.ws.tmp, &mut cx.ws.rhs);
+        cx.mass_times_tmp();
         mul_acc(cx.K, -af, &s.u, &mut cx.ws.rhs);
         for i in 0..s.u.len() {
             cx.ws.rhs[i] += (1.0 - af) * cx.f_np1[i] + af * cx.f_n[i];

@@ -9,7 +9,7 @@
 //! would need a second factorization for two steps).
 
 use super::newmark::newmark_step;
-use super::{mul_into, Integrator, State, StepCx};
+use super::{Integrator, State, StepCx};
 use crate::error::Error;
 
 /// Houbolt with its two-step starter.
@@ -50,7 +50,7 @@ impl Integrator for Houbolt {
         for i in 0..s.u.len() {
             cx.ws.tmp[i] = (5.0 * s.u[i] - 4.0 * self.prev[i] + self.prev2[i]) / h2;
         }
-        mul_into(cx.M, &cx.ws.tmp, &mut cx.ws.rhs);
+        cx.mass_times_tmp();
         for (r, f) in cx.ws.rhs.iter_mut().zip(cx.f_np1) {
             *r += f;
         }

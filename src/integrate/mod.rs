@@ -155,6 +155,18 @@ pub struct StepCx<'a> {
 }
 
 impl StepCx<'_> {
+    /// `ws.rhs ← M ws.tmp` (elementwise for a diagonal M).
+    fn mass_times_tmp(&mut self) {
+        match &*self.mass {
+            MassSolver::Diagonal(inv) => {
+                for ((r, x), mi) in self.ws.rhs.iter_mut().zip(&self.ws.tmp).zip(inv) {
+                    *r = x / mi;
+                }
+            }
+            MassSolver::Factored(_) => mul_into(self.M, &self.ws.tmp, &mut self.ws.rhs),
+        }
+    }
+
     /// `ws.rhs ← K*⁻¹ ws.rhs`.
     fn solve_rhs(&mut self) -> Result<(), Error> {
         self.kstar

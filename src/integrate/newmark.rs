@@ -2,7 +2,7 @@
 //! paper's α). `K* = M/(βΔt²) + K`,
 //! `F* = F_{n+1} + M[u_n/(βΔt²) + v_n/(βΔt) + (1/(2β) − 1) a_n]`.
 
-use super::{mul_into, Integrator, State, StepCx};
+use super::{Integrator, State, StepCx};
 use crate::error::Error;
 
 /// Newmark with parameters (γ, β).
@@ -32,7 +32,7 @@ pub(crate) fn newmark_step(gamma: f64, beta: f64, cx: &mut StepCx<'_>, s: &mut S
         cx.ws.tmp[i] = c0 * s.u[i] + c1 * s.v[i] + c2 * s.a[i];
     }
     // effective_rhs: F_{n+1} + M tmp
-    mul_into(cx.M, &cx.ws.tmp, &mut cx.ws.rhs);
+    cx.mass_times_tmp();
     for (r, f) in cx.ws.rhs.iter_mut().zip(cx.f_np1) {
         *r += f;
     }

@@ -118,3 +118,505 @@ fn every_scheme_follows_a_step_loaded_oscillator() {
         assert!(err < tol, "{method}: max error {err:e}");
     }
 }
+
+// ---------------------------------------------------------------------------
+// Theory, written out here from the textbooks and never taken from the
+// production code: the roots of the characteristic polynomial (the
+// eigenvalues of the amplification operator) of each scheme applied to the
+// free undamped oscillator ü + ω² u = 0, as functions of Ω = ωΔt.
+
+use nalgebra::{Complex, Matrix3};
+
+type C64 = Complex<f64>;
+
+/// Roots of a λ² + b λ + c = 0.
+fn quadratic_roots(a: f64, b: f64, c: f64) -> Vec<C64> {
+    let sq = C64::new(b * b - 4.0 * a * c, 0.0).sqrt();
+    vec![(-b + sq) / (2.0 * a), (-b - sq) / (2.0 * a)]
+}
+
+/// The matrix of a linear one-step map of the scaled state (u, Δt v, Δt² a).
+fn amplification_matrix(step: impl Fn([f64; 3]) -> [f64; 3]) -> Matrix3<f64> {
+    let cols = [step([1.0, 0.0, 0.0]), step([0.0, 1.0, 0.0]), step([0.0, 0.0, 1.0])];
+    Matrix3::from_fn(|i, j| cols[j][i])
+}
+
+/// (c₂, c₁, c₀) of det(λI − A) = λ³ + c₂λ² + c₁λ + c₀.
+fn char_poly3(a: &Matrix3<f64>) -> [f64; 3] {
+    let minor = |i: usize, j: usize| a[(i, i)] * a[(j, j)] - a[(i, j)] * a[(j, i)];
+    [-a.trace(), minor(0, 1) + minor(0, 2) + minor(1, 2), -a.determinant()]
+}
+
+/// Newmark (γ, β) as the test reads them: the case's overrides, else the
+/// module table's defaults (γ = ½, β = ¼ average acceleration; the paper's
+/// γ = 0.7, β = 0.5 for `newmark-modified`).
+fn textbook_newmark(t: &TimeSettings) -> (f64, f64) {
+    let (g, b) = if t.integrator == Method::NewmarkModified {
+        (0.7, 0.5)
+    } else {
+        (0.5, 0.25)
+    };
+    (t.newmark_gamma.unwrap_or(g), t.newmark_beta.unwrap_or(b))
+}
+
+/// The Chung–Hulbert (1993) parameters (α_m, α_f, γ, β) for ρ∞.
+fn chung_hulbert(rho_inf: f64) -> (f64, f64, f64, f64) {
+    let am = (2.0 * rho_inf - 1.0) / (rho_inf + 1.0);
+    let af = rho_inf / (rho_inf + 1.0);
+    (am, af, 0.5 - am + af, 0.25 * (1.0 - am + af).powi(2))
+}
+
+/// The Wilson-θ and generalized-α amplification matrices of (u, Δt v, Δt² a)
+/// at Ω (Ω = ∞ allowed: every equation is multiplied through by s = 1/Ω²).
+fn implicit_amplification(t: &TimeSettings, big_omega: f64) -> Matrix3<f64> {
+    let s = 1.0 / (big_omega * big_omega);
+    match t.integrator {
+        Method::Wilson => {
+            // Bathe, Finite Element Procedures, §9.2.3 (Bathe & Wilson 1973):
+            // linear acceleration over τ = θΔt, equilibrium at t + τ,
+            //   u_τ = u + τ v + τ²/6 (a_τ + 2a),  a_τ + ω² u_τ = 0,
+            // then a₁ = a + (a_τ − a)/θ, v₁ = v + Δt/2 (a + a₁),
+            //   u₁ = u + Δt v + Δt²/6 (a₁ + 2a).
+            let th = t.wilson_theta;
+            amplification_matrix(|[u, v, a]| {
+                let a_tau = -(u + th * v + th * th / 3.0 * a) / (s + th * th / 6.0);
+                let a1 = a + (a_tau - a) / th;
+                [u + v + (a1 + 2.0 * a) / 6.0, v + 0.5 * (a + a1), a1]
+            })
+        }
+        Method::GeneralizedAlpha => {
+            // Chung & Hulbert (1993) Eqs. 2–3: the Newmark update with
+            //   (1 − α_m) a₁ + α_m a + ω² ((1 − α_f) u₁ + α_f u) = 0.
+            let (am, af, g, b) = chung_hulbert(t.rho_inf);
+            amplification_matrix(|[u, v, a]| {
+                let pred = u + v + (0.5 - b) * a;
+                let a1 = -(s * am * a + (1.0 - af) * pred + af * u) / (s * (1.0 - am) + (1.0 - af) * b);
+                [pred + b * a1, v + (1.0 - g) * a + g * a1, a1]
+            })
+        }
+        m => panic!("{m} has a characteristic polynomial, not a matrix, here"),
+    }
+}
+
+/// The roots for the scheme of `t` at Ω (Ω = ∞ allowed for the implicit
+/// schemes).
+fn theory_roots(t: &TimeSettings, big_omega: f64) -> Vec<C64> {
+    let s = 1.0 / (big_omega * big_omega);
+    match t.integrator {
+        // Eq. 30 with a_n = −ω² u_n: λ² − (2 − Ω²) λ + 1 = 0.
+        Method::Cdm | Method::Verlet => quadratic_roots(1.0, -(2.0 - big_omega * big_omega), 1.0),
+        // Hughes, The Finite Element Method, §9.1, divided by Ω²:
+        // (1 + βΩ²) λ² − (2 − (½ + γ − 2β) Ω²) λ + (1 + (½ − γ + β) Ω²) = 0.
+        Method::Newmark | Method::NewmarkModified => {
+            let (g, b) = textbook_newmark(t);
+            quadratic_roots(s + b, -(2.0 * s - (0.5 + g - 2.0 * b)), s + 0.5 - g + b)
+        }
+        // Eqs. 34–35 with M = 1, K = ω², divided by Ω²:
+        // (2 + Ω²) λ³ − 5 λ² + 4 λ − 1 = 0, as its companion matrix.
+        Method::Houbolt => {
+            let c = 2.0 * s + 1.0;
+            let companion = Matrix3::new(5.0 * s / c, -4.0 * s / c, s / c, 1.0, 0.0, 0.0, 0.0, 1.0, 0.0);
+            companion.complex_eigenvalues().iter().copied().collect()
+        }
+        Method::Wilson | Method::GeneralizedAlpha => implicit_amplification(t, big_omega)
+            .complex_eigenvalues()
+            .iter()
+            .copied()
+            .collect(),
+    }
+}
+
+fn spectral_radius(roots: &[C64]) -> f64 {
+    roots.iter().map(|r| r.norm()).fold(0.0, f64::max)
+}
+
+/// The principal root: the one that approximates e^{iΩ} (small Ω).
+fn principal_root(roots: &[C64], big_omega: f64) -> C64 {
+    let exact = C64::from_polar(1.0, big_omega);
+    *roots
+        .iter()
+        .min_by(|a, b| (*a - exact).norm().total_cmp(&(*b - exact).norm()))
+        .unwrap()
+}
+
+/// Bound on the relative error a free oscillation of frequency ω accumulates
+/// over `n` steps of `dt` in its principal mode: with λ = e^{iΩ + δ},
+/// |λⁿ − e^{inΩ}| = |e^{nδ} − 1| ≤ e^{n|δ|} − 1 (δ combines the period error
+/// and the numerical damping of the scheme at Ω = ωΔt).
+fn drift_bound(t: &TimeSettings, omega: f64, n: usize) -> f64 {
+    let big_omega = omega * t.dt;
+    let lambda = principal_root(&theory_roots(t, big_omega), big_omega);
+    let delta = (lambda.ln() - C64::new(0.0, big_omega)).norm();
+    (n as f64 * delta).exp_m1()
+}
+
+// ---------------------------------------------------------------------------
+// 1. Exact single-DOF solutions, every scheme.
+
+/// Max over the run of |u − exact(t)| (first DOF).
+fn max_error(hist: &[State], exact: impl Fn(f64) -> f64) -> f64 {
+    hist.iter().map(|s| (s.u[0] - exact(s.t)).abs()).fold(0.0, f64::max)
+}
+
+/// Tolerance for a response made of oscillations (amplitude, frequency):
+/// twice the sum of their drift bounds. The drift bound is the leading error
+/// of a free oscillation; the factor 2 covers what it leaves out, which is
+/// of the same order for these runs of a few periods: the O(Ω²) start-up
+/// mismatch of the discrete mode's amplitude and phase, and the transients of
+/// the spurious roots. A forced component's error does not accumulate (it is
+/// the O(Δt²) error of the discrete transfer function), so giving it a drift
+/// bound too is conservative. An error of the wrong order (a first-order slip
+/// in a second-order scheme) exceeds this by ~1/Ω = 50×.
+fn drift_tolerance(t: &TimeSettings, components: &[(f64, f64)], n: usize) -> f64 {
+    2.0 * components.iter().map(|&(amp, omega)| amp.abs() * drift_bound(t, omega, n)).sum::<f64>()
+}
+
+// m ü + k u = F g(t) with ω = 2; Ω = ωΔt = 0.02 over t = 10 (ωt = 20, 3.2
+// periods).
+const SDOF: (f64, f64, f64) = (1.0, 4.0, 2.0);
+const SDOF_DT: f64 = 0.01;
+const SDOF_STEPS: usize = 1000;
+
+#[test]
+fn every_scheme_follows_step_free_and_harmonic_exact_solutions() {
+    let (m, k, force) = SDOF;
+    let omega = (k / m).sqrt();
+    let (mm, kk) = ([vec![m]], [vec![k]]);
+    for method in Method::ALL {
+        let t = settings(method, SDOF_DT);
+        let n = SDOF_STEPS;
+
+        // Step load from rest: u = F/k (1 − cos ωt).
+        let hist = run_oscillator(&t, &mm, &kk, |_| vec![force], &[0.0], &[0.0], n);
+        let err = max_error(&hist, |t| force / k * (1.0 - (omega * t).cos()));
+        let tol = drift_tolerance(&t, &[(force / k, omega)], n);
+        println!("{method:18} step      err {err:.3e}  tol {tol:.3e}  err/tol {:.2}", err / tol);
+        assert!(err < tol, "{method} step load: max error {err:e} > {tol:e}");
+
+        // Free vibration from u0 ≠ 0, v0 ≠ 0: u = u0 cos ωt + v0/ω sin ωt.
+        let (u0, v0) = (0.3, -0.8);
+        let hist = run_oscillator(&t, &mm, &kk, |_| vec![0.0], &[u0], &[v0], n);
+        let err = max_error(&hist, |t| u0 * (omega * t).cos() + v0 / omega * (omega * t).sin());
+        let amp = u0.hypot(v0 / omega);
+        let tol = drift_tolerance(&t, &[(amp, omega)], n);
+        println!("{method:18} free      err {err:.3e}  tol {tol:.3e}  err/tol {:.2}", err / tol);
+        assert!(err < tol, "{method} free vibration: max error {err:e} > {tol:e}");
+
+        // Harmonic load g = sin Ω_f t from rest, below and above resonance:
+        // u = F/(k(1 − r²)) (sin Ω_f t − r sin ωt), r = Ω_f/ω.
+        for r in [0.5, 1.5] {
+            let wf = r * omega;
+            let amp = force / (k * (1.0 - r * r));
+            let hist = run_oscillator(&t, &mm, &kk, |t| vec![force * (wf * t).sin()], &[0.0], &[0.0], n);
+            let err = max_error(&hist, |t| amp * ((wf * t).sin() - r * (omega * t).sin()));
+            let tol = drift_tolerance(&t, &[(amp * r, omega), (amp, wf)], n);
+            println!("{method:18} harm r={r} err {err:.3e}  tol {tol:.3e}  err/tol {:.2}", err / tol);
+            assert!(err < tol, "{method} harmonic r = {r}: max error {err:e} > {tol:e}");
+        }
+    }
+}
+
+// ---------------------------------------------------------------------------
+// 2. Observed order of accuracy.
+
+/// Max error over t ∈ [0, 25.6] (ω = 1: about four periods), sampled at the
+/// coarsest grid's times, at Ω = ωΔt = 0.05, 0.025, 0.0125.
+fn refinement_errors(
+    method: Method,
+    f: impl Fn(f64) -> f64 + Copy,
+    u0: f64,
+    v0: f64,
+    exact: impl Fn(f64) -> f64,
+) -> [f64; 3] {
+    let (dt0, n0) = (0.05, 512);
+    let mut out = [0.0; 3];
+    for (level, e) in out.iter_mut().enumerate() {
+        let refine = 1 << level;
+        let t = settings(method, dt0 / refine as f64);
+        let hist = run_oscillator(&t, &[vec![1.0]], &[vec![1.0]], |t| vec![f(t)], &[u0], &[v0], n0 * refine);
+        *e = (0..=n0)
+            .map(|i| (hist[i * refine].u[0] - exact(i as f64 * dt0)).abs())
+            .fold(0.0, f64::max);
+    }
+    out
+}
+
+#[test]
+fn observed_order_of_accuracy() {
+    // Two smooth problems with ω = 1 (free vibration from u0 ≠ 0, v0 ≠ 0, and
+    // a harmonic load from rest, r = 0.6), so that neither a load jump nor the
+    // Houbolt starter pollutes the asymptotic rate.
+    let r: f64 = 0.6;
+    let amp = 1.0 / (1.0 - r * r);
+    for method in Method::ALL {
+        let free = refinement_errors(method, |_| 0.0, 1.0, 0.5, |t| t.cos() + 0.5 * t.sin());
+        let harmonic = refinement_errors(method, |t| (r * t).sin(), 0.0, 0.0, |t| amp * ((r * t).sin() - r * t.sin()));
+        // Expected ratio e(Δt)/e(Δt/2) = 2^p: p = 2 for all but newmark-modified,
+        // whose γ = 0.7 ≠ ½ makes it first order (numerical damping
+        // ξ = (γ − ½)Ω/2, Hughes §9.1). In the asymptotic regime
+        // e(Δt) = C Δtᵖ (1 + O(Ω)): the next term is at most a few per cent at
+        // Ω = 0.05 (for newmark-modified, the saturation of its amplitude decay
+        // e^{−ξωt}, ξωt ≈ 0.13 at the coarsest step, lowers the ratio by ~3 %),
+        // so a ±5 % band holds; it excludes the neighbouring orders (2^{p±1})
+        // by far.
+        let expected = if method == Method::NewmarkModified { 2.0 } else { 4.0 };
+        for (name, e) in [("free", free), ("harmonic", harmonic)] {
+            let ratios = [e[0] / e[1], e[1] / e[2]];
+            println!(
+                "{method:18} {name:8} errors {:.3e} {:.3e} {:.3e}  ratios {:.3} {:.3}",
+                e[0], e[1], e[2], ratios[0], ratios[1]
+            );
+            for ratio in ratios {
+                assert!(
+                    (ratio / expected - 1.0).abs() < 0.05,
+                    "{method} {name}: error ratio {ratio:.3}, expected {expected} (errors {e:?})"
+                );
+            }
+        }
+    }
+}
+
+// ---------------------------------------------------------------------------
+// 3. Numerical dissipation: observed decay per step against the spectral
+// radius of the theory above.
+
+/// Displacements of the free vibration ü + u = 0 from u = 1, v = 0 with
+/// Δt = Ω (ω = 1), steps 0..=n.
+fn free_vibration(t: &TimeSettings, n: usize) -> Vec<f64> {
+    run_oscillator(t, &[vec![1.0]], &[vec![1.0]], |_| vec![0.0], &[1.0], &[0.0], n)
+        .iter()
+        .map(|s| s.u[0])
+        .collect()
+}
+
+/// Observed decay (or growth) of the solution per step over steps n0..n1.
+///
+/// When a complex pair λ, λ̄ dominates, u_n = |c| ρⁿ cos(nφ + ψ) beats, but
+/// D_n = u_n² − u_{n−1} u_{n+1} = |c|² ρ²ⁿ sin²φ does not, so
+/// ρ = (D_{n1}/D_{n0})^{1/(2(n1 − n0))}. When a real root dominates,
+/// u_n ≈ c λⁿ and ρ = |u_{n1}/u_{n0}|^{1/(n1 − n0)}.
+fn observed_radius(u: &[f64], n0: usize, n1: usize, complex: bool) -> f64 {
+    let span = (n1 - n0) as f64;
+    if complex {
+        let d = |n: usize| u[n] * u[n] - u[n - 1] * u[n + 1];
+        (d(n1) / d(n0)).abs().powf(0.5 / span)
+    } else {
+        (u[n1] / u[n0]).abs().powf(1.0 / span)
+    }
+}
+
+/// Runs the scheme of `t` at Ω and returns (observed, theoretical) ρ.
+///
+/// The window starts once the subdominant roots have died out relative to
+/// the dominant one, (q)^{n0} < 1e-13 with q = |μ|/ρ the ratio of the next
+/// root's modulus to ρ (except when q = 1: the only such case here is
+/// generalized-α with ρ∞ = 1, whose spurious root −1 a consistent start does
+/// not excite, since a + ω²u stays zero), and lasts up to 400 steps, but
+/// stops before ρ²ⁿ leaves [1e-250, 1e250].
+fn decay(t: &TimeSettings, big_omega: f64) -> (f64, f64) {
+    let mut t = t.clone();
+    t.dt = big_omega;
+    let mut roots = theory_roots(&t, big_omega);
+    roots.sort_by(|a, b| b.norm().total_cmp(&a.norm()));
+    let rho = roots[0].norm();
+    let complex = roots[0].im.abs() > 1e-9 * rho;
+    let next = if complex { 2 } else { 1 };
+    let q = roots.get(next).map_or(0.0, |m| m.norm() / rho);
+    let n0 = if q < 1.0 - 1e-9 {
+        ((1e-13f64).ln() / q.ln()).ceil().max(5.0) as usize
+    } else {
+        5
+    };
+    let n1 = (n0 + 400).min((250.0 * 10f64.ln() / (2.0 * rho.ln().abs())) as usize);
+    assert!(n1 >= n0 + 50, "window [{n0}, {n1}] too short at Ω = {big_omega}");
+    let u = free_vibration(&t, n1 + 1);
+    (observed_radius(&u, n0, n1, complex), rho)
+}
+
+/// |observed − theoretical ρ| allowed: both measures are exact for the
+/// dominant root up to rounding and the 1e-13 left of the subdominant
+/// roots; the theoretical ρ carries the eigensolver's error, ≲ 1e-12 even for
+/// generalized-α's clustered roots at Ω = 100. Any real discrepancy in a
+/// scheme's dissipation is orders of magnitude larger.
+const DECAY_TOL: f64 = 1e-10;
+
+/// Runs [`decay`], prints and asserts observed = theory; returns theory's ρ.
+fn check_decay(label: &str, t: &TimeSettings, big_omega: f64) -> f64 {
+    let (observed, theory) = decay(t, big_omega);
+    println!("{label:28} Ω = {big_omega:<6} observed ρ {observed:.12}  theory {theory:.12}");
+    assert!(
+        (observed - theory).abs() < DECAY_TOL,
+        "{label} at Ω = {big_omega}: observed ρ {observed:.12}, theory {theory:.12}"
+    );
+    theory
+}
+
+#[test]
+fn newmark_dissipation_matches_its_characteristic_polynomial() {
+    // Average acceleration (γ = ½, β = ¼): |λ| = 1 for every Ω, no decay.
+    let t = settings(Method::Newmark, 1.0);
+    for big_omega in [0.5, 10.0, 100.0] {
+        let rho = check_decay("newmark (½, ¼)", &t, big_omega);
+        assert!((rho - 1.0).abs() < 1e-14, "average acceleration ρ = {rho}");
+    }
+    // The paper's γ = 0.7, β = 0.5: ρ < 1, tending to ρ∞ = √((½ − γ + β)/β)
+    // = √0.6 (the Ω → ∞ limit of the polynomial: its roots' product).
+    let t = settings(Method::NewmarkModified, 1.0);
+    for big_omega in [0.5, 10.0, 100.0, 1e4] {
+        let rho = check_decay("newmark-modified (0.7, 0.5)", &t, big_omega);
+        assert!(rho < 1.0);
+    }
+    let rho_inf = spectral_radius(&theory_roots(&t, f64::INFINITY));
+    assert!((rho_inf - 0.6f64.sqrt()).abs() < 1e-15, "ρ∞ = {rho_inf}");
+    // The case's overrides reach the scheme: γ = 0.55, β = 0.3 (2β ≥ γ ≥ ½:
+    // unconditionally stable, dissipative), ρ∞ = √(0.25/0.3) ≈ 0.913.
+    let mut t = settings(Method::Newmark, 1.0);
+    t.newmark_gamma = Some(0.55);
+    t.newmark_beta = Some(0.3);
+    for big_omega in [0.5, 10.0, 100.0] {
+        check_decay("newmark (0.55, 0.3)", &t, big_omega);
+    }
+    let rho_inf = spectral_radius(&theory_roots(&t, f64::INFINITY));
+    assert!((rho_inf - (0.25f64 / 0.3).sqrt()).abs() < 1e-15, "ρ∞ = {rho_inf}");
+}
+
+#[test]
+fn houbolt_dissipation_matches_its_characteristic_polynomial() {
+    // (2 + Ω²) λ³ − 5 λ² + 4 λ − 1 = 0: ρ falls with Ω, to 0 at Ω = ∞
+    // (λ³ = 0). The observed ρ at Ω = 10 already is ≈ 0.24.
+    let t = settings(Method::Houbolt, 1.0);
+    let mut last = 1.0;
+    for big_omega in [0.5, 2.0, 10.0] {
+        let rho = check_decay("houbolt", &t, big_omega);
+        assert!(rho < last, "ρ({big_omega}) = {rho} does not fall");
+        last = rho;
+    }
+    for big_omega in [1e3, 1e6] {
+        // All three roots ~ Ω^{−2/3} for large Ω (λ³ ≈ 1/Ω²).
+        let rho = spectral_radius(&theory_roots(&t, big_omega));
+        assert!(rho < last && rho < 2.0 * big_omega.powf(-2.0 / 3.0), "ρ({big_omega}) = {rho}");
+        last = rho;
+    }
+    assert_eq!(spectral_radius(&theory_roots(&t, f64::INFINITY)), 0.0);
+}
+
+#[test]
+fn wilson_dissipation_matches_its_amplification_matrix() {
+    for theta in [1.4, 2.0] {
+        let mut t = settings(Method::Wilson, 1.0);
+        t.wilson_theta = theta;
+        for big_omega in [0.5, 10.0, 100.0] {
+            check_decay(&format!("wilson θ = {theta}"), &t, big_omega);
+        }
+        // θ ≥ 1.37: unconditionally stable (Bathe §9.4), ρ < 1 up to Ω = ∞.
+        for big_omega in [1e3, 1e6, f64::INFINITY] {
+            let rho = spectral_radius(&theory_roots(&t, big_omega));
+            assert!(rho < 1.0, "θ = {theta}: ρ({big_omega}) = {rho}");
+        }
+    }
+}
+
+/// `u_{k+3} + c₂ u_{k+2} + c₁ u_{k+1} + c₀ u_k = 0` fitted to the sequence at
+/// k = n, n+1, n+2: the characteristic polynomial the run obeys (exact
+/// when it has three modes).
+fn observed_char_poly3(u: &[f64], n: usize) -> [f64; 3] {
+    let scale = 1.0 / u[n].abs();
+    let hankel = Matrix3::from_fn(|i, j| u[n + i + 2 - j] * scale);
+    let rhs = nalgebra::Vector3::from_fn(|i, _| -u[n + i + 3] * scale);
+    let c = hankel.lu().solve(&rhs).expect("three modes are excited");
+    [c[0], c[1], c[2]]
+}
+
+#[test]
+fn generalized_alpha_dissipation_matches_chung_hulbert() {
+    for rho_inf in [0.8, 0.5] {
+        let mut t = settings(Method::GeneralizedAlpha, 1.0);
+        t.rho_inf = rho_inf;
+        for big_omega in [0.5, 10.0, 100.0] {
+            check_decay(&format!("generalized-α ρ∞ = {rho_inf}"), &t, big_omega);
+        }
+        // Chung & Hulbert choose α_m, α_f so that at Ω = ∞ the amplification
+        // has the triple eigenvalue −ρ∞: det(λI − A∞) = (λ + ρ∞)³.
+        let expected = [3.0 * rho_inf, 3.0 * rho_inf.powi(2), rho_inf.powi(3)];
+        let theory = char_poly3(&implicit_amplification(&t, f64::INFINITY));
+        // Exact coefficients of a 3×3 of O(1) entries: rounding only.
+        for (c, e) in theory.iter().zip(expected) {
+            assert!((c - e).abs() < 1e-14, "ρ∞ = {rho_inf}: A∞ polynomial {theory:?}, expected {expected:?}");
+        }
+        // The run at Ω = 10⁸ (whose polynomial differs from A∞'s by O(1/Ω²)):
+        // (a) the polynomial its first steps obey (four modes cannot hide in
+        //     a three-term recurrence fitted to six values) is (λ + ρ∞)³, to
+        //     the rounding of the Hankel solve (≲ 1e-11 at n = 0..2);
+        t.dt = 1e8;
+        let u = free_vibration(&t, 801);
+        let fitted = observed_char_poly3(&u, 0);
+        println!("generalized-α ρ∞ = {rho_inf}: fitted polynomial {fitted:?}, (λ + ρ∞)³ {expected:?}");
+        for (c, e) in fitted.iter().zip(expected) {
+            assert!((c - e).abs() < 1e-9, "ρ∞ = {rho_inf}: fitted polynomial {fitted:?}");
+        }
+        // (b) over many steps, the amplitude decays by ρ∞ per step: with the
+        //     triple root, u_n = (−ρ∞)ⁿ p(n), p quadratic, so the ratio over
+        //     [n0, n1] divided by (n1/n0)² is ρ∞ up to (α + β)/(n0 n1) of
+        //     p(n) = c (n + α)(n + β), α, β = O(1) set by the first steps:
+        //     ~1e-5 here, and 1e-3 ≪ the distance to any other ρ∞ tested.
+        let (n0, n1) = (400, 800);
+        let span = (n1 - n0) as f64;
+        let observed = (u[n1] / u[n0]).abs().powf(1.0 / span) / (n1 as f64 / n0 as f64).powf(2.0 / span);
+        println!("generalized-α ρ∞ = {rho_inf}: observed decay per step at Ω = 1e8: {observed:.8}");
+        assert!((observed - rho_inf).abs() < 1e-3, "ρ∞ = {rho_inf}: observed {observed}");
+    }
+    // ρ∞ = 1 (α_m = α_f = ½, the trapezoidal rule): no decay.
+    let mut t = settings(Method::GeneralizedAlpha, 1.0);
+    t.rho_inf = 1.0;
+    for big_omega in [0.5, 10.0, 100.0] {
+        let rho = check_decay("generalized-α ρ∞ = 1", &t, big_omega);
+        // The eigensolver's error for the clustered unit roots, see DECAY_TOL.
+        assert!((rho - 1.0).abs() < 1e-11, "ρ = {rho}");
+    }
+}
+
+#[test]
+fn explicit_schemes_conserve_below_and_diverge_above_the_stability_limit() {
+    for method in [Method::Cdm, Method::Verlet] {
+        let t = settings(method, 1.0);
+        // λ² − (2 − Ω²) λ + 1 = 0: a unit-modulus pair for Ω < 2 ...
+        for big_omega in [0.5, 1.9] {
+            let rho = check_decay(method.name(), &t, big_omega);
+            assert!((rho - 1.0).abs() < 1e-15);
+        }
+        // ... and real roots λ λ' = 1 beyond: |λ| = ((Ω² − 2) + Ω√(Ω² − 4))/2
+        // = 1.877 at Ω = 2.1, the observed growth per step.
+        let rho = check_decay(method.name(), &t, 2.1);
+        let expected = (2.1f64.powi(2) - 2.0 + 2.1 * (2.1f64.powi(2) - 4.0).sqrt()) / 2.0;
+        assert!((rho - expected).abs() < 1e-14 && rho > 1.8, "ρ(2.1) = {rho}");
+    }
+}
+
+#[test]
+fn implicit_schemes_are_unconditionally_stable() {
+    // Ω = 100, 1000 steps, from u = 1, v = 0: the state never grows. For the
+    // energy-like norm E = u² + (v/ω)² of the last 500 steps against the
+    // largest of the first ten (Wilson-θ overshoots in its first steps,
+    // Hilber & Hughes 1978, so step 0 alone is no bound); average
+    // acceleration conserves E exactly, so only rounding (1e-9) is allowed.
+    let big_omega = 100.0;
+    for method in [
+        Method::Newmark,
+        Method::NewmarkModified,
+        Method::Houbolt,
+        Method::Wilson,
+        Method::GeneralizedAlpha,
+    ] {
+        let t = settings(method, big_omega);
+        let hist = run_oscillator(&t, &[vec![1.0]], &[vec![1.0]], |_| vec![0.0], &[1.0], &[0.0], 1000);
+        let energy: Vec<f64> = hist.iter().map(|s| s.u[0].powi(2) + s.v[0].powi(2)).collect();
+        assert!(energy.iter().all(|e| e.is_finite()), "{method}: non-finite state");
+        let early = energy[..10].iter().copied().fold(0.0, f64::max);
+        let late = energy[500..].iter().copied().fold(0.0, f64::max);
+        println!("{method:18} Ω = 100: max E over steps 0..10 {early:.3e}, over 500..1000 {late:.3e}");
+        assert!(late <= early * (1.0 + 1e-9), "{method}: E grows from {early:e} to {late:e}");
+        // The theory agrees: ρ ≤ 1 at Ω = 100 (= 1 only for average
+        // acceleration, up to rounding).
+        assert!(spectral_radius(&theory_roots(&t, big_omega)) <= 1.0 + 1e-12);
+    }
+}

@@ -2,7 +2,7 @@
 //! extrapolated there, `F_{n+θ} = F_n + θ(F_{n+1} − F_n)`, then interpolate
 //! the acceleration back to `t + Δt`. `K* = 6M/(θΔt)² + K`.
 
-use super::{mul_into, Integrator, State, StepCx};
+use super::{Integrator, State, StepCx};
 use crate::error::Error;
 
 /// Wilson-θ.
@@ -26,7 +26,7 @@ impl Integrator for WilsonTheta {
             cx.ws.tmp[i] = c0 * s.u[i] + c1 * s.v[i] + 2.0 * s.a[i];
         }
         // effective_rhs: F_{n+θ} + M tmp
-        mul_into(cx.M, &cx.ws.tmp, &mut cx.ws.rhs);
+        cx.mass_times_tmp();
         for i in 0..s.u.len() {
             cx.ws.rhs[i] += cx.f_n[i] + th * (cx.f_np1[i] - cx.f_n[i]);
         }

@@ -1,0 +1,156 @@
+//! Static solution and natural frequencies of the discrete model.
+//!
+//! - `static`: `K u = F` with every load at its amplitude (time function
+//!   replaced by 1) and prescribed displacements at their amplitude
+//!   (prescribed velocities contribute nothing).
+//! - `modes`: the lowest eigenpairs of `K φ = ω² M φ` on the free DOFs by
+//!   subspace iteration with Rayleigh–Ritz (Bathe, *Finite Element
+//!   Procedures*, §11.6): K is factored once, each iteration applies K⁻¹M to
+//!   a block of vectors and solves the small projected problem.
+
+#![allow(non_snake_case)]
+
+use nalgebra::{DMatrix, SymmetricEigen};
+
+use crate::assembly::System;
+use crate::case::Backend;
+use crate::error::Error;
+use crate::linsolve::{csc_mul_into, new_solver, MatrixKind, SolverStats};
+use crate::model::{Model, PRESCRIBED};
+use crate::case::BcKind;
+
+/// A static solution.
+pub struct StaticSolution {
+    /// Displacement over all global DOFs, m.
+    pub u_all: Vec<f64>,
+    /// Solver counters.
+    pub stats: SolverStats,
+}
+
+/// Solves `K u = F` with all time functions set to 1.
+pub fn static_solve(model: &Model, sys: &System, backend: Backend) -> Result<StaticSolution, Error> {
+    let n = sys.n();
+    let u_p: Vec<f64> = model
+        .dofs
+        .prescribed
+        .iter()
+        .map(|p| match p.kind {
+            BcKind::Displacement => p.value,
+            BcKind::Velocity => 0.0,
+        })
+        .collect();
+    let mut f = vec![0.0; n];
+    sys.load_into(|_| 1.0, Some(&u_p), &mut f);
+    let mut solver = new_solver(backend, MatrixKind::Spd)?;
+    solver.factorize(&sys.K)?;
+    solver.solve_in_place(&mut f)?;
+    let mut u_all = vec![0.0; model.n_dofs()];
+    for (g, slot) in u_all.iter_mut().enumerate() {
+        let k = model.dofs.free_of[g];
+        if k != PRESCRIBED {
+            *slot = f[k];
+        }
+    }
+    for (p, v) in model.dofs.prescribed.iter().zip(&u_p) {
+        u_all[p.dof] = *v;
+    }
+    Ok(StaticSolution {
+        u_all,
+        stats: solver.stats().clone(),
+    })
+}
+
+/// Natural frequencies with their convergence record.
+#[derive(Debug, Clone, serde::Serialize)]
+pub struct Modes {
+    /// Lowest circular frequencies ω, rad/s, ascending.
+    pub omega: Vec<f64>,
+    /// Subspace iterations used.
+    pub iterations: usize,
+    /// Largest relative change of the requested ω² in the last iteration.
+    pub converged_to: f64,
+}
+
+/// The `count` lowest natural frequencies (rad/s). Needs a free body that
+/// is restrained against rigid motion (K positive definite).
+pub fn natural_frequencies(sys: &System, count: usize, backend: Backend) -> Result<Modes, Error> {
+    let n = sys.n();
+    let count = count.min(n);
+    let p = (2 * count).max(count + 8).min(n);
+    let mut solver = new_solver(backend, MatrixKind::Spd)?;
+    solver.factorize(&sys.K)?;
+    // Start block: M times smooth and rough deterministic vectors.
+    let mut X = DMatrix::<f64>::from_fn(n, p, |i, j| {
+        let x = (i + 1) as f64 / n as f64;
+        ((j + 1) as f64 * std::f64::consts::PI * x).sin() + 0.01 * ((i * 7 + j * 13) % 17) as f64
+    });
+    let (mut col, mut tmp) = (vec![0.0; n], vec![0.0; n]);
+    let mut prev = vec![f64::INFINITY; count];
+    let mut change = f64::INFINITY;
+    let mut omega2 = Vec::new();
+    let mut iterations = 0;
+    for it in 0..500 {
+        iterations = it + 1;
+        // Y = K⁻¹ M X
+        let mut Y = DMatrix::<f64>::zeros(n, p);
+        for j in 0..p {
+            col.copy_from_slice(X.column(j).as_slice());
+            csc_mul_into(&sys.M, &col, &mut tmp);
+            solver.solve_in_place(&mut tmp)?;
+            Y.column_mut(j).copy_from_slice(&tmp);
+        }
+        // Rayleigh–Ritz: Kr = Yᵀ K Y, Mr = Yᵀ M Y
+        let (mut KY, mut MY) = (DMatrix::<f64>::zeros(n, p), DMatrix::<f64>::zeros(n, p));
+        for j in 0..p {
+            col.copy_from_slice(Y.column(j).as_slice());
+            csc_mul_into(&sys.K, &col, &mut tmp);
+            KY.column_mut(j).copy_from_slice(&tmp);
+            csc_mul_into(&sys.M, &col, &mut tmp);
+            MY.column_mut(j).copy_from_slice(&tmp);
+        }
+        let Kr = symmetrize(Y.transpose() * &KY);
+        let Mr = symmetrize(Y.transpose() * &MY);
+        let L = Mr
+            .clone()
+            .cholesky()
+            .ok_or_else(|| Error::Solver("modes: projected mass matrix is not positive definite".into()))?
+            .l();
+        let Linv = L
+            .clone()
+            .try_inverse()
+            .ok_or_else(|| Error::Solver("modes: singular projected mass".into()))?;
+        let C = symmetrize(&Linv * Kr * Linv.transpose());
+        let eig = SymmetricEigen::new(C);
+        let mut order: Vec<usize> = (0..p).collect();
+        order.sort_by(|&a, &b| eig.eigenvalues[a].total_cmp(&eig.eigenvalues[b]));
+        let Q = Linv.transpose() * &eig.eigenvectors;
+        let mut Xn = DMatrix::<f64>::zeros(n, p);
+        for (k, &j) in order.iter().enumerate() {
+            let v = &Y * Q.column(j);
+            Xn.column_mut(k).copy_from(&v);
+        }
+        X = Xn;
+        omega2 = order.iter().map(|&j| eig.eigenvalues[j]).collect();
+        change = (0..count)
+            .map(|k| ((omega2[k] - prev[k]) / omega2[k]).abs())
+            .fold(0.0, f64::max);
+        prev.copy_from_slice(&omega2[..count]);
+        if change < 1e-12 {
+            break;
+        }
+    }
+    if change > 1e-8 {
+        return Err(Error::Solver(format!(
+            "modes: subspace iteration did not converge (relative change {change:.1e} after {iterations} iterations)"
+        )));
+    }
+    Ok(Modes {
+        omega: omega2[..count].iter().map(|w2| w2.max(0.0).sqrt()).collect(),
+        iterations,
+        converged_to: change,
+    })
+}
+
+fn symmetrize(a: DMatrix<f64>) -> DMatrix<f64> {
+    (&a + a.transpose()) * 0.5
+}

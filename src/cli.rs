@@ -1,0 +1,356 @@
+//! Command line (SPEC §3.1): clap types, turned into validated settings
+//! before anything runs. `main.rs` only maps the outcome to an exit code.
+
+use std::path::{Path, PathBuf};
+use std::sync::atomic::AtomicBool;
+
+use clap::{Args, Parser, Subcommand};
+
+use crate::analysis::{natural_frequencies, static_solve};
+use crate::case::Backend;
+use crate::compare::{compare, CompareOptions};
+use crate::error::{Error, InputError};
+use crate::integrate::Method;
+use crate::regress::{regress, RegressOptions};
+use crate::run::{run, write_field_vtu, write_json, Prepared, RunOptions};
+use crate::simulation::{mass_solver, stable_step};
+
+/// bempd: dynamic crack propagation in 2D elastic bodies (BEM + bond-based PD).
+#[derive(Debug, Parser)]
+#[command(name = "bempd", version, about)]
+pub struct Cli {
+    /// What to do.
+    #[command(subcommand)]
+    pub command: Command,
+}
+
+/// Subcommands.
+#[derive(Debug, Subcommand)]
+pub enum Command {
+    /// Run a transient analysis.
+    Run(RunArgs),
+    /// Run a case with several integrators and compare their histories.
+    Compare(CompareArgs),
+    /// Validate a case and print its discretization without running it.
+    Check(CheckArgs),
+    /// Solve K u = F with every load at its amplitude.
+    Static(StaticArgs),
+    /// Lowest natural frequencies of the discrete model.
+    Modes(ModesArgs),
+    /// Rerun the regression cases and compare with the stored histories.
+    Regress(RegressArgs),
+}
+
+/// `bempd run`.
+#[derive(Debug, Args)]
+pub struct RunArgs {
+    /// Case file (TOML).
+    pub case: PathBuf,
+    /// Integrator, overriding `time.integrator`.
+    #[arg(long, value_enum)]
+    pub integrator: Option<Method>,
+    /// Time step in s, overriding `time.dt`.
+    #[arg(long)]
+    pub dt: Option<f64>,
+    /// End time in s, overriding `time.t_end`.
+    #[arg(long = "t-end")]
+    pub t_end: Option<f64>,
+    /// Linear solver backend, overriding `solver.backend`.
+    #[arg(long, value_enum)]
+    pub backend: Option<Backend>,
+    /// Run an explicit scheme above its stable step estimate.
+    #[arg(long)]
+    pub force: bool,
+    #[command(flatten)]
+    pub common: Common,
+}
+
+/// Options every subcommand has.
+#[derive(Debug, Args)]
+pub struct Common {
+    /// Output folder (default `results/<case name>/`).
+    #[arg(long)]
+    pub out: Option<PathBuf>,
+    /// No progress bar.
+    #[arg(long)]
+    pub quiet: bool,
+}
+
+/// `bempd compare`.
+#[derive(Debug, Args)]
+pub struct CompareArgs {
+    /// Case file (TOML).
+    pub case: PathBuf,
+    /// Comma-separated integrators (default: all seven).
+    #[arg(long, value_delimiter = ',', value_enum)]
+    pub integrators: Option<Vec<Method>>,
+    /// End time in s, overriding `time.t_end`.
+    #[arg(long = "t-end")]
+    pub t_end: Option<f64>,
+    /// Linear solver backend.
+    #[arg(long, value_enum)]
+    pub backend: Option<Backend>,
+    #[command(flatten)]
+    pub common: Common,
+}
+
+/// `bempd check`.
+#[derive(Debug, Args)]
+pub struct CheckArgs {
+    /// Case file (TOML).
+    pub case: PathBuf,
+    /// Accepted for uniformity; check writes nothing.
+    #[arg(long)]
+    pub out: Option<PathBuf>,
+}
+
+/// `bempd static`.
+#[derive(Debug, Args)]
+pub struct StaticArgs {
+    /// Case file (TOML).
+    pub case: PathBuf,
+    /// Linear solver backend.
+    #[arg(long, value_enum)]
+    pub backend: Option<Backend>,
+    #[command(flatten)]
+    pub common: Common,
+}
+
+/// `bempd modes`.
+#[derive(Debug, Args)]
+pub struct ModesArgs {
+    /// Case file (TOML).
+    pub case: PathBuf,
+    /// How many frequencies.
+    #[arg(long, default_value_t = 6)]
+    pub count: usize,
+    /// Linear solver backend.
+    #[arg(long, value_enum)]
+    pub backend: Option<Backend>,
+    #[command(flatten)]
+    pub common: Common,
+}
+
+/// `bempd regress`.
+#[derive(Debug, Args)]
+pub struct RegressArgs {
+    /// Rewrite the stored histories with the new results (and say so).
+    #[arg(long)]
+    pub bless: bool,
+    /// The manifest listing the regression cases.
+    #[arg(long, default_value = "tests/reference/manifest.toml")]
+    pub manifest: PathBuf,
+    /// Where the reruns write (default `results/regress/`).
+    #[arg(long)]
+    pub out: Option<PathBuf>,
+    /// No progress bar.
+    #[arg(long)]
+    pub quiet: bool,
+}
+
+/// What a finished command reports besides its files.
+pub enum Outcome {
+    /// Success.
+    Done,
+    /// A run that stopped early: its outputs were written up to there.
+    Stopped(Error),
+}
+
+fn default_out(out: &Option<PathBuf>, case: &str) -> PathBuf {
+    out.clone().unwrap_or_else(|| Path::new("results").join(case))
+}
+
+fn check_dt(key: &str, v: Option<f64>) -> Result<(), InputError> {
+    match v {
+        Some(x) if !(x.is_finite() && x > 0.0) => Err(InputError::new(key, format!("must be > 0, got {x}"))),
+        _ => Ok(()),
+    }
+}
+
+/// Executes a parsed command line.
+pub fn execute(cli: Cli, stop: &AtomicBool) -> Result<Outcome, Error> {
+    match cli.command {
+        Command::Run(a) => {
+            check_dt("--dt", a.dt)?;
+            check_dt("--t-end", a.t_end)?;
+            let prep = Prepared::from_file(&a.case)?;
+            let mut settings = prep.settings(a.integrator, a.dt, a.t_end, a.backend);
+            settings.time.force |= a.force;
+            if settings.time.dt > settings.time.t_end {
+                return Err(InputError::new("--dt", format!("must be <= t_end = {}", settings.time.t_end)).into());
+            }
+            let out = default_out(&a.common.out, &prep.case.name);
+            let report = run(
+                &prep,
+                settings,
+                &RunOptions {
+                    out: out.clone(),
+                    quiet: a.common.quiet,
+                    stop: Some(stop),
+                },
+            )?;
+            let s = &report.summary;
+            if !a.common.quiet {
+                println!(
+                    "{}: {} steps of {:e} s with {} in {:.3} s (factorizations {}, stepping {:.3} s); results in {}",
+                    s.case,
+                    s.steps,
+                    s.dt,
+                    s.integrator,
+                    s.timing_s.total,
+                    s.solver.factorizations,
+                    s.timing_s.stepping,
+                    out.display()
+                );
+            }
+            Ok(report.error.map_or(Outcome::Done, Outcome::Stopped))
+        }
+        Command::Compare(a) => {
+            check_dt("--t-end", a.t_end)?;
+            let prep = Prepared::from_file(&a.case)?;
+            let out = default_out(&a.common.out, &prep.case.name);
+            let methods = a.integrators.unwrap_or_else(|| Method::ALL.to_vec());
+            let table = compare(
+                &prep,
+                &CompareOptions {
+                    methods,
+                    t_end: a.t_end,
+                    backend: a.backend,
+                    out: out.clone(),
+                    quiet: a.common.quiet,
+                    stop: Some(stop),
+                },
+            )?;
+            if !a.common.quiet {
+                print!("{table}");
+                println!("results in {}", out.display());
+            }
+            Ok(Outcome::Done)
+        }
+        Command::Check(a) => {
+            let prep = Prepared::from_file(&a.case)?;
+            print!("{}", check_report(&prep)?);
+            Ok(Outcome::Done)
+        }
+        Command::Static(a) => {
+            let prep = Prepared::from_file(&a.case)?;
+            let backend = a.backend.unwrap_or(prep.case.solver.backend);
+            let sol = static_solve(&prep.model, &prep.system, backend)?;
+            let out = default_out(&a.common.out, &prep.case.name);
+            std::fs::create_dir_all(&out).map_err(|e| Error::io(&out, e))?;
+            let probes: Vec<serde_json::Value> = prep
+                .model
+                .probes
+                .iter()
+                .map(|p| {
+                    let d = p.displacement(&sol.u_all);
+                    serde_json::json!({"name": p.name, "at": p.at.to_array(), "ux": d[0], "uy": d[1]})
+                })
+                .collect();
+            write_json(&out.join("static.json"), &serde_json::json!({ "probes": probes }))?;
+            let zero = vec![0.0; sol.u_all.len()];
+            write_field_vtu(&out.join("static.vtu"), &prep.model, &sol.u_all, &zero)?;
+            if !a.common.quiet {
+                for p in &probes {
+                    println!(
+                        "{}: ux = {:.6e} m, uy = {:.6e} m",
+                        p["name"].as_str().unwrap_or("?"),
+                        p["ux"].as_f64().unwrap_or(f64::NAN),
+                        p["uy"].as_f64().unwrap_or(f64::NAN)
+                    );
+                }
+                println!("results in {}", out.display());
+            }
+            Ok(Outcome::Done)
+        }
+        Command::Modes(a) => {
+            if a.count == 0 {
+                return Err(InputError::new("--count", "must be >= 1, got 0").into());
+            }
+            let prep = Prepared::from_file(&a.case)?;
+            let backend = a.backend.unwrap_or(prep.case.solver.backend);
+            let modes = natural_frequencies(&prep.system, a.count, backend)?;
+            let out = default_out(&a.common.out, &prep.case.name);
+            std::fs::create_dir_all(&out).map_err(|e| Error::io(&out, e))?;
+            write_json(&out.join("modes.json"), &modes)?;
+            if !a.common.quiet {
+                for (k, w) in modes.omega.iter().enumerate() {
+                    println!("omega[{}] = {:.6} rad/s  (f = {:.6} Hz, T = {:.6} s)", k + 1, w, w / std::f64::consts::TAU, std::f64::consts::TAU / w);
+                }
+                println!("results in {}", out.display());
+            }
+            Ok(Outcome::Done)
+        }
+        Command::Regress(a) => {
+            let ok = regress(&RegressOptions {
+                manifest: a.manifest,
+                bless: a.bless,
+                out: a.out.unwrap_or_else(|| Path::new("results").join("regress")),
+                quiet: a.quiet,
+            })?;
+            if ok {
+                Ok(Outcome::Done)
+            } else {
+                Err(Error::Mismatch("regression: some histories differ from the stored ones (see above)".into()))
+            }
+        }
+    }
+}
+
+/// The text `bempd check` prints.
+pub fn check_report(prep: &Prepared) -> Result<String, Error> {
+    use std::fmt::Write;
+    let (case, model) = (&prep.case, &prep.model);
+    let mut s = String::new();
+    let _ = writeln!(s, "case {}: {}", case.name, case.description.trim());
+    for r in &model.regions {
+        let _ = writeln!(
+            s,
+            "  region {} (pd): {} nodes, spacing {} m, horizon {} m",
+            r.name,
+            r.nodes.len(),
+            r.spacing,
+            r.horizon
+        );
+    }
+    let n = prep.node_counts();
+    let _ = writeln!(
+        s,
+        "  nodes: {} total ({} pd, 0 bem boundary, 0 bem internal, {} interface), {} fictitious (clamp layers)",
+        n.total, n.pd, n.interface, n.fictitious
+    );
+    let _ = writeln!(
+        s,
+        "  dofs: {} free, {} prescribed; bonds: {}; mass {:.6e} kg",
+        model.dofs.n_free(),
+        model.dofs.prescribed.len(),
+        model.bonds.len(),
+        model.total_mass()
+    );
+    let mut mass = mass_solver(&prep.system, case.solver.backend, crate::linsolve::MatrixKind::Spd)?;
+    let st = stable_step(&prep.system, &mut mass)?;
+    let _ = writeln!(
+        s,
+        "  explicit stable step: {:.4e} s (power iteration, omega_max = {:.4e} rad/s){}",
+        st.dt(),
+        st.omega_max,
+        st.dt_gershgorin
+            .map(|g| format!(", Gershgorin bound {g:.4e} s"))
+            .unwrap_or_default()
+    );
+    let _ = writeln!(
+        s,
+        "  time: {} with dt = {:e} s to {} s ({} steps)",
+        case.time.integrator,
+        case.time.dt,
+        case.time.t_end,
+        (case.time.t_end / case.time.dt - 1e-9).ceil()
+    );
+    if case.time.integrator.is_explicit() && case.time.dt > st.dt() {
+        let _ = writeln!(s, "  warning: dt exceeds the explicit stable step; run will refuse without --force");
+    }
+    for p in &model.probes {
+        let _ = writeln!(s, "  probe {} at ({}, {}): MLS over {} nodes", p.name, p.at.x, p.at.y, p.nodes.len());
+    }
+    Ok(s)
+}

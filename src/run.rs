@@ -1,0 +1,367 @@
+//! Running a case end to end: prepare (model, assembly) → simulate →
+//! write outputs. Used by the CLI, the regression suite and the tests.
+//!
+//! Nothing is written before the case, the model and the integrator setup
+//! have all been accepted: a bad case leaves no output folder.
+
+use std::io::IsTerminal;
+use std::path::{Path, PathBuf};
+use std::sync::atomic::AtomicBool;
+use std::time::Instant;
+
+use indicatif::{ProgressBar, ProgressDrawTarget, ProgressStyle};
+
+use crate::assembly::System;
+use crate::case::{Backend, Case};
+use crate::error::Error;
+use crate::integrate::Method;
+use crate::model::Model;
+use crate::output::history::History;
+use crate::output::plot::{plot_panels, LinePlot, Series};
+use crate::output::summary::*;
+use crate::output::vtu::{write_pvd, write_vtu, IntData, PointData};
+use crate::simulation::{RunSettings, Simulation};
+
+/// A case with its model and assembled system.
+pub struct Prepared {
+    /// The validated case.
+    pub case: Case,
+    /// The discrete model.
+    pub model: Model,
+    /// M, K, loads.
+    pub system: System,
+    /// Time to build the model, s.
+    pub setup_s: f64,
+    /// Time to assemble, s.
+    pub assembly_s: f64,
+}
+
+impl Prepared {
+    /// Builds the model and assembles M and K.
+    pub fn new(case: Case) -> Result<Self, Error> {
+        let t0 = Instant::now();
+        let model = Model::build(&case)?;
+        let setup_s = t0.elapsed().as_secs_f64();
+        let t1 = Instant::now();
+        let system = System::assemble(&model);
+        Ok(Self {
+            case,
+            model,
+            system,
+            setup_s,
+            assembly_s: t1.elapsed().as_secs_f64(),
+        })
+    }
+
+    /// Reads a case file and prepares it.
+    pub fn from_file(path: &Path) -> Result<Self, Error> {
+        let t0 = Instant::now();
+        let case = Case::from_toml_file(path)?;
+        let mut p = Self::new(case)?;
+        p.setup_s += t0.elapsed().as_secs_f64() - p.setup_s - p.assembly_s;
+        Ok(p)
+    }
+
+    /// The case's own run settings with optional overrides.
+    pub fn settings(&self, method: Option<Method>, dt: Option<f64>, t_end: Option<f64>, backend: Option<Backend>) -> RunSettings {
+        let mut time = self.case.time.clone();
+        if let Some(m) = method {
+            time.integrator = m;
+        }
+        if let Some(dt) = dt {
+            time.dt = dt;
+        }
+        if let Some(t) = t_end {
+            time.t_end = t;
+        }
+        RunSettings {
+            method: time.integrator,
+            time,
+            backend: backend.unwrap_or(self.case.solver.backend),
+        }
+    }
+
+    /// Node counts for reports.
+    pub fn node_counts(&self) -> NodeCounts {
+        NodeCounts {
+            pd: self.model.n_real,
+            total: self.model.n_real,
+            fictitious: self.model.nodes.len() - self.model.n_real,
+            ..Default::default()
+        }
+    }
+}
+
+/// How a run reports and where it writes.
+pub struct RunOptions<'a> {
+    /// Output folder (created when the run starts).
+    pub out: PathBuf,
+    /// No progress bar.
+    pub quiet: bool,
+    /// Raised by Ctrl-C.
+    pub stop: Option<&'a AtomicBool>,
+}
+
+/// What a run produced.
+pub struct RunReport {
+    /// The summary written to `summary.json`.
+    pub summary: Summary,
+    /// The probe history written to `history.csv`.
+    pub history: History,
+    /// Why the run stopped early, if it did (the outputs are still written).
+    pub error: Option<Error>,
+}
+
+/// Runs a prepared case and writes `summary.json`, `history.csv`,
+/// `fields/*.vtu` + `fields.pvd` and `plots/history.png` into `opts.out`.
+pub fn run(prep: &Prepared, settings: RunSettings, opts: &RunOptions) -> Result<RunReport, Error> {
+    let t_total = Instant::now();
+    let model = &prep.model;
+    let out_cfg = prep.case.output.clone();
+    let method = settings.method;
+    let mut sim = Simulation::new(model, &prep.system, settings)?;
+    // Everything is accepted: now the output folder may be created.
+    let fields_dir = opts.out.join("fields");
+    for d in [&opts.out, &fields_dir] {
+        std::fs::create_dir_all(d).map_err(|e| Error::io(d, e))?;
+    }
+    let mut history = History::for_probes(model.probes.iter().map(|p| p.name.as_str()));
+    let mut u_all = vec![0.0; model.n_dofs()];
+    let (mut u_field, mut v_field) = (vec![0.0; model.n_dofs()], vec![0.0; model.n_dofs()]);
+    let mut row = vec![0.0; history.columns.len()];
+    let mut pvd: Vec<(f64, String)> = Vec::new();
+    let mut record = |sim: &Simulation<'_>, hist: &mut History| {
+        model.expand_into(&sim.state.u, sim.state.t, &mut u_all);
+        for (k, p) in model.probes.iter().enumerate() {
+            let d = p.displacement(&u_all);
+            row[2 * k] = d[0];
+            row[2 * k + 1] = d[1];
+        }
+        hist.push(sim.state.t, &row);
+    };
+    let mut write_field = |sim: &Simulation<'_>, pvd: &mut Vec<(f64, String)>| -> Result<(), Error> {
+        let name = format!("field_{:06}.vtu", sim.step);
+        field_vectors(model, sim, &mut u_field, &mut v_field);
+        write_field_vtu(&fields_dir.join(&name), model, &u_field, &v_field)?;
+        pvd.push((sim.state.t, format!("fields/{name}")));
+        Ok(())
+    };
+    record(&sim, &mut history);
+    write_field(&sim, &mut pvd)?;
+    let mut bar = progress_bar(sim.n_steps, opts.quiet);
+    let t_step = Instant::now();
+    let mut out_s = 0.0;
+    let (rec_every, field_every) = (out_cfg.record_every, out_cfg.field_every);
+    let n_steps = sim.n_steps;
+    let result = sim.run(opts.stop, |sim| {
+        let t0 = Instant::now();
+        if sim.step % rec_every == 0 || sim.step == n_steps {
+            record(sim, &mut history);
+        }
+        if (field_every > 0 && sim.step % field_every == 0) || sim.step == n_steps {
+            write_field(sim, &mut pvd)?;
+        }
+        if sim.step % 16 == 0 || sim.step == n_steps {
+            bar.tick(sim.step, sim.state.t, t_step.elapsed().as_secs_f64());
+        }
+        out_s += t0.elapsed().as_secs_f64();
+        Ok(())
+    });
+    bar.finish();
+    let stepping = t_step.elapsed().as_secs_f64() - out_s;
+    let error = match result {
+        Ok(()) => None,
+        Err(e @ (Error::Diverged { .. } | Error::Interrupted { .. })) => {
+            // keep what was recorded, with the last state
+            if history.t.last() != Some(&sim.state.t) {
+                record(&sim, &mut history);
+            }
+            Some(e)
+        }
+        Err(e) => return Err(e),
+    };
+    write_pvd(&opts.out.join("fields.pvd"), &pvd).map_err(|e| Error::io(opts.out.join("fields.pvd"), e))?;
+    history.write_csv(&opts.out.join("history.csv"))?;
+    let stats = sim.solver_stats();
+    let energy = sim.energy();
+    let status = match &error {
+        None => "completed",
+        Some(Error::Diverged { .. }) => "diverged",
+        Some(_) => "interrupted",
+    };
+    let probes = model
+        .probes
+        .iter()
+        .enumerate()
+        .map(|(k, p)| {
+            let (ux, uy) = (history.column(2 * k), history.column(2 * k + 1));
+            ProbeSummary {
+                name: p.name.clone(),
+                at: p.at.to_array(),
+                peak_abs_u: ux.iter().zip(&uy).map(|(a, b)| a.hypot(*b)).fold(0.0, f64::max),
+                peak_abs_uy: uy.iter().map(|v| v.abs()).fold(0.0, f64::max),
+            }
+        })
+        .collect();
+    let mut summary = Summary {
+        case: prep.case.name.clone(),
+        integrator: method.name().to_string(),
+        status: status.to_string(),
+        message: error.as_ref().map(|e| e.to_string()),
+        dt: sim.settings().time.dt,
+        t_end: sim.settings().time.t_end,
+        steps: sim.step,
+        t_reached: sim.state.t,
+        nodes: prep.node_counts(),
+        dofs: prep.system.n(),
+        bonds: BondCounts {
+            initial: model.bonds.len(),
+            broken: 0,
+        },
+        solver: SolverSummary {
+            backend: sim.backend_name().to_string(),
+            factorizations: stats.factorizations,
+            low_rank_updates: stats.low_rank_updates,
+            symbolic_analyses: stats.symbolic_analyses,
+            solves: stats.solves,
+            factor_nnz: stats.factor_nnz,
+        },
+        timing_s: Timing {
+            setup: prep.setup_s,
+            bem_matrices: 0.0,
+            assembly: prep.assembly_s,
+            factorization: stats.analyze_s + stats.factor_s,
+            stepping,
+            total: 0.0,
+            us_per_node_step: 1e6 * stepping / (model.n_real.max(1) as f64 * sim.step.max(1) as f64),
+        },
+        probes,
+        energy,
+        stable_step: sim.stable,
+        crack: CrackSummary::default(),
+    };
+    if prep.case.output.plots {
+        plot_history(&opts.out.join("plots"), &prep.case.name, method.name(), &history)?;
+    }
+    summary.timing_s.total = t_total.elapsed().as_secs_f64() + prep.setup_s + prep.assembly_s;
+    write_json(&opts.out.join("summary.json"), &summary)?;
+    Ok(RunReport {
+        summary,
+        history,
+        error,
+    })
+}
+
+/// Fills the global displacement and velocity vectors of the current state.
+fn field_vectors(model: &Model, sim: &Simulation<'_>, u_all: &mut [f64], v_all: &mut [f64]) {
+    model.expand_into(&sim.state.u, sim.state.t, u_all);
+    v_all.fill(0.0);
+    for (k, &g) in model.dofs.global_of.iter().enumerate() {
+        v_all[g] = sim.state.v[k];
+    }
+    for p in &model.dofs.prescribed {
+        v_all[p.dof] = model.prescribed_velocity(p, sim.state.t);
+    }
+}
+
+/// Writes one VTU of the real nodes: displacement, velocity, damage, region.
+pub fn write_field_vtu(path: &Path, model: &Model, u_all: &[f64], v_all: &[f64]) -> Result<(), Error> {
+    let n = model.n_real;
+    let points: Vec<[f64; 2]> = model.nodes[..n].iter().map(|p| p.to_array()).collect();
+    let damage = vec![0.0; n];
+    let region: Vec<i32> = model.region_of[..n].to_vec();
+    write_vtu(
+        path,
+        &points,
+        &[
+            PointData {
+                name: "displacement",
+                components: 2,
+                values: &u_all[..2 * n],
+            },
+            PointData {
+                name: "velocity",
+                components: 2,
+                values: &v_all[..2 * n],
+            },
+            PointData {
+                name: "damage",
+                components: 1,
+                values: &damage,
+            },
+        ],
+        &[IntData {
+            name: "region",
+            values: &region,
+        }],
+    )
+    .map_err(|e| Error::io(path, e))
+}
+
+/// `plots/history.png`: ux and uy of every probe over time.
+pub fn plot_history(dir: &Path, case: &str, method: &str, h: &History) -> Result<(), Error> {
+    std::fs::create_dir_all(dir).map_err(|e| Error::io(dir, e))?;
+    let cols: Vec<Vec<f64>> = (0..h.columns.len()).map(|c| h.column(c)).collect();
+    let panel = |comp: &str| LinePlot {
+        title: format!("{case} ({method}): {comp} at the probes"),
+        x_label: "t [s]".into(),
+        y_label: format!("{comp} [m]"),
+        series: h
+            .columns
+            .iter()
+            .enumerate()
+            .filter(|(_, name)| name.ends_with(comp))
+            .map(|(c, name)| Series {
+                label: name.clone(),
+                x: &h.t,
+                y: &cols[c],
+            })
+            .collect(),
+    };
+    let path = dir.join("history.png");
+    plot_panels(&path, &[panel("uy"), panel("ux")], (1000, 900))
+        .map_err(|e| Error::io(&path, std::io::Error::other(e.to_string())))
+}
+
+/// Writes pretty JSON atomically.
+pub fn write_json(path: &Path, value: &impl serde::Serialize) -> Result<(), Error> {
+    let text = serde_json::to_string_pretty(value).expect("serializable");
+    crate::output::atomic::write_atomic(path, format!("{text}\n").as_bytes()).map_err(|e| Error::io(path, e))
+}
+
+/// A progress bar on stderr that appears only on a terminal, only after the
+/// run has lasted a second, and never with `--quiet`.
+struct Progress {
+    bar: Option<ProgressBar>,
+    shown: bool,
+}
+
+fn progress_bar(n_steps: usize, quiet: bool) -> Progress {
+    let bar = (!quiet && std::io::stderr().is_terminal()).then(|| {
+        let bar = ProgressBar::with_draw_target(Some(n_steps as u64), ProgressDrawTarget::hidden());
+        bar.set_style(
+            ProgressStyle::with_template("{bar:40} step {pos}/{len}  {msg}  ETA {eta}")
+                .expect("valid template"),
+        );
+        bar
+    });
+    Progress { bar, shown: false }
+}
+
+impl Progress {
+    fn tick(&mut self, step: usize, t: f64, elapsed: f64) {
+        let Some(bar) = &self.bar else { return };
+        if !self.shown && elapsed > 1.0 {
+            bar.set_draw_target(ProgressDrawTarget::stderr());
+            self.shown = true;
+        }
+        bar.set_position(step as u64);
+        bar.set_message(format!("t = {t:.4e} s  broken bonds 0"));
+    }
+
+    fn finish(&self) {
+        if let Some(bar) = &self.bar {
+            bar.finish_and_clear();
+        }
+    }
+}
