@@ -7,6 +7,7 @@
 use super::*;
 use crate::case::{Backend, TimeSettings};
 use crate::linsolve::{new_solver, MatrixKind};
+use nalgebra::{Complex, Matrix3};
 
 /// Time settings for `method` with step `dt` (defaults for the parameters).
 pub(super) fn settings(method: Method, dt: f64) -> TimeSettings {
@@ -125,8 +126,6 @@ fn every_scheme_follows_a_step_loaded_oscillator() {
 // eigenvalues of the amplification operator) of each scheme applied to the
 // free undamped oscillator ü + ω² u = 0, as functions of Ω = ωΔt.
 
-use nalgebra::{Complex, Matrix3};
-
 type C64 = Complex<f64>;
 
 /// Roots of a λ² + b λ + c = 0.
@@ -139,6 +138,17 @@ fn quadratic_roots(a: f64, b: f64, c: f64) -> Vec<C64> {
 fn amplification_matrix(step: impl Fn([f64; 3]) -> [f64; 3]) -> Matrix3<f64> {
     let cols = [step([1.0, 0.0, 0.0]), step([0.0, 1.0, 0.0]), step([0.0, 0.0, 1.0])];
     Matrix3::from_fn(|i, j| cols[j][i])
+}
+
+/// Eigenvalues of a real 3×3 (a Schur decomposition that fails loudly
+/// instead of iterating forever).
+fn eigenvalues3(a: Matrix3<f64>) -> Vec<C64> {
+    nalgebra::linalg::Schur::try_new(a, f64::EPSILON, 10_000)
+        .expect("the Schur iteration converges")
+        .complex_eigenvalues()
+        .iter()
+        .copied()
+        .collect()
 }
 
 /// (c₂, c₁, c₀) of det(λI − A) = λ³ + c₂λ² + c₁λ + c₀.
@@ -172,7 +182,8 @@ fn implicit_amplification(t: &TimeSettings, big_omega: f64) -> Matrix3<f64> {
     let s = 1.0 / (big_omega * big_omega);
     match t.integrator {
         Method::Wilson => {
-            // Bathe, Finite Element Procedures, §9.2.3 (Bathe & Wilson 1973):
+            // Bathe & Wilson (1973); Bathe, Finite Element Procedures, §9.2.3
+            // (the scheme) and §9.4 (its amplification matrix):
             // linear acceleration over τ = θΔt, equilibrium at t + τ,
             //   u_τ = u + τ v + τ²/6 (a_τ + 2a),  a_τ + ω² u_τ = 0,
             // then a₁ = a + (a_τ − a)/θ, v₁ = v + Δt/2 (a + a₁),
@@ -185,7 +196,7 @@ fn implicit_amplification(t: &TimeSettings, big_omega: f64) -> Matrix3<f64> {
             })
         }
         Method::GeneralizedAlpha => {
-            // Chung & Hulbert (1993) Eqs. 2–3: the Newmark update with
+            // Chung & Hulbert (1993): the Newmark update with
             //   (1 − α_m) a₁ + α_m a + ω² ((1 − α_f) u₁ + α_f u) = 0.
             let (am, af, g, b) = chung_hulbert(t.rho_inf);
             amplification_matrix(|[u, v, a]| {
@@ -213,16 +224,23 @@ fn theory_roots(t: &TimeSettings, big_omega: f64) -> Vec<C64> {
         }
         // Eqs. 34–35 with M = 1, K = ω², divided by Ω²:
         // (2 + Ω²) λ³ − 5 λ² + 4 λ − 1 = 0, as its companion matrix.
+        // At Ω = ∞ it is λ³ = 0 (the companion matrix is then nilpotent).
+        Method::Houbolt if s == 0.0 => vec![C64::new(0.0, 0.0); 3],
         Method::Houbolt => {
             let c = 2.0 * s + 1.0;
-            let companion = Matrix3::new(5.0 * s / c, -4.0 * s / c, s / c, 1.0, 0.0, 0.0, 0.0, 1.0, 0.0);
-            companion.complex_eigenvalues().iter().copied().collect()
+            eigenvalues3(Matrix3::new(
+                5.0 * s / c,
+                -4.0 * s / c,
+                s / c,
+                1.0,
+                0.0,
+                0.0,
+                0.0,
+                1.0,
+                0.0,
+            ))
         }
-        Method::Wilson | Method::GeneralizedAlpha => implicit_amplification(t, big_omega)
-            .complex_eigenvalues()
-            .iter()
-            .copied()
-            .collect(),
+        Method::Wilson | Method::GeneralizedAlpha => eigenvalues3(implicit_amplification(t, big_omega)),
     }
 }
 
@@ -266,9 +284,12 @@ fn max_error(hist: &[State], exact: impl Fn(f64) -> f64) -> f64 {
 /// the spurious roots. A forced component's error does not accumulate (it is
 /// the O(Δt²) error of the discrete transfer function), so giving it a drift
 /// bound too is conservative. An error of the wrong order (a first-order slip
-/// in a second-order scheme) exceeds this by ~1/Ω = 50×.
+/// in a second-order scheme) exceeds this by ~1/Ω (≥ 35× in these tests).
 fn drift_tolerance(t: &TimeSettings, components: &[(f64, f64)], n: usize) -> f64 {
-    2.0 * components.iter().map(|&(amp, omega)| amp.abs() * drift_bound(t, omega, n)).sum::<f64>()
+    2.0 * components
+        .iter()
+        .map(|&(amp, omega)| amp.abs() * drift_bound(t, omega, n))
+        .sum::<f64>()
 }
 
 // m ü + k u = F g(t) with ω = 2; Ω = ωΔt = 0.02 over t = 10 (ωt = 20, 3.2
@@ -290,7 +311,10 @@ fn every_scheme_follows_step_free_and_harmonic_exact_solutions() {
         let hist = run_oscillator(&t, &mm, &kk, |_| vec![force], &[0.0], &[0.0], n);
         let err = max_error(&hist, |t| force / k * (1.0 - (omega * t).cos()));
         let tol = drift_tolerance(&t, &[(force / k, omega)], n);
-        println!("{method:18} step      err {err:.3e}  tol {tol:.3e}  err/tol {:.2}", err / tol);
+        println!(
+            "{method:18} step      err {err:.3e}  tol {tol:.3e}  err/tol {:.2}",
+            err / tol
+        );
         assert!(err < tol, "{method} step load: max error {err:e} > {tol:e}");
 
         // Free vibration from u0 ≠ 0, v0 ≠ 0: u = u0 cos ωt + v0/ω sin ωt.
@@ -299,7 +323,10 @@ fn every_scheme_follows_step_free_and_harmonic_exact_solutions() {
         let err = max_error(&hist, |t| u0 * (omega * t).cos() + v0 / omega * (omega * t).sin());
         let amp = u0.hypot(v0 / omega);
         let tol = drift_tolerance(&t, &[(amp, omega)], n);
-        println!("{method:18} free      err {err:.3e}  tol {tol:.3e}  err/tol {:.2}", err / tol);
+        println!(
+            "{method:18} free      err {err:.3e}  tol {tol:.3e}  err/tol {:.2}",
+            err / tol
+        );
         assert!(err < tol, "{method} free vibration: max error {err:e} > {tol:e}");
 
         // Harmonic load g = sin Ω_f t from rest, below and above resonance:
@@ -310,7 +337,10 @@ fn every_scheme_follows_step_free_and_harmonic_exact_solutions() {
             let hist = run_oscillator(&t, &mm, &kk, |t| vec![force * (wf * t).sin()], &[0.0], &[0.0], n);
             let err = max_error(&hist, |t| amp * ((wf * t).sin() - r * (omega * t).sin()));
             let tol = drift_tolerance(&t, &[(amp * r, omega), (amp, wf)], n);
-            println!("{method:18} harm r={r} err {err:.3e}  tol {tol:.3e}  err/tol {:.2}", err / tol);
+            println!(
+                "{method:18} harm r={r} err {err:.3e}  tol {tol:.3e}  err/tol {:.2}",
+                err / tol
+            );
             assert!(err < tol, "{method} harmonic r = {r}: max error {err:e} > {tol:e}");
         }
     }
@@ -333,7 +363,15 @@ fn refinement_errors(
     for (level, e) in out.iter_mut().enumerate() {
         let refine = 1 << level;
         let t = settings(method, dt0 / refine as f64);
-        let hist = run_oscillator(&t, &[vec![1.0]], &[vec![1.0]], |t| vec![f(t)], &[u0], &[v0], n0 * refine);
+        let hist = run_oscillator(
+            &t,
+            &[vec![1.0]],
+            &[vec![1.0]],
+            |t| vec![f(t)],
+            &[u0],
+            &[v0],
+            n0 * refine,
+        );
         *e = (0..=n0)
             .map(|i| (hist[i * refine].u[0] - exact(i as f64 * dt0)).abs())
             .fold(0.0, f64::max);
@@ -350,7 +388,13 @@ fn observed_order_of_accuracy() {
     let amp = 1.0 / (1.0 - r * r);
     for method in Method::ALL {
         let free = refinement_errors(method, |_| 0.0, 1.0, 0.5, |t| t.cos() + 0.5 * t.sin());
-        let harmonic = refinement_errors(method, |t| (r * t).sin(), 0.0, 0.0, |t| amp * ((r * t).sin() - r * t.sin()));
+        let harmonic = refinement_errors(
+            method,
+            |t| (r * t).sin(),
+            0.0,
+            0.0,
+            |t| amp * ((r * t).sin() - r * t.sin()),
+        );
         // Expected ratio e(Δt)/e(Δt/2) = 2^p: p = 2 for all but newmark-modified,
         // whose γ = 0.7 ≠ ½ makes it first order (numerical damping
         // ξ = (γ − ½)Ω/2, Hughes §9.1). In the asymptotic regime
@@ -407,22 +451,26 @@ fn observed_radius(u: &[f64], n0: usize, n1: usize, complex: bool) -> f64 {
 
 /// Runs the scheme of `t` at Ω and returns (observed, theoretical) ρ.
 ///
-/// The window starts once the subdominant roots have died out relative to
-/// the dominant one, (q)^{n0} < 1e-13 with q = |μ|/ρ the ratio of the next
-/// root's modulus to ρ (except when q = 1: the only such case here is
-/// generalized-α with ρ∞ = 1, whose spurious root −1 a consistent start does
-/// not excite, since a + ω²u stays zero), and lasts up to 400 steps, but
-/// stops before ρ²ⁿ leaves [1e-250, 1e250].
+/// The dominant roots are those of modulus ρ; they are a complex pair unless
+/// a single real root dominates. (Generalized-α with ρ∞ = 1 adds the real
+/// root −1 to its unit-modulus pair, but a consistent start does not excite
+/// it: its mode is the residual a + ω²u, which stays zero.) The window
+/// starts once the other roots have died out, qⁿ⁰ < 1e-13 with q = |μ|/ρ for
+/// the largest of them, lasts up to 400 steps, and stops before ρ²ⁿ leaves
+/// [1e-250, 1e250].
 fn decay(t: &TimeSettings, big_omega: f64) -> (f64, f64) {
     let mut t = t.clone();
     t.dt = big_omega;
-    let mut roots = theory_roots(&t, big_omega);
-    roots.sort_by(|a, b| b.norm().total_cmp(&a.norm()));
-    let rho = roots[0].norm();
-    let complex = roots[0].im.abs() > 1e-9 * rho;
-    let next = if complex { 2 } else { 1 };
-    let q = roots.get(next).map_or(0.0, |m| m.norm() / rho);
-    let n0 = if q < 1.0 - 1e-9 {
+    let roots = theory_roots(&t, big_omega);
+    let rho = spectral_radius(&roots);
+    let dominant = |r: &C64| r.norm() > rho * (1.0 - 1e-9);
+    let complex = roots.iter().any(|r| dominant(r) && r.im.abs() > 1e-9 * rho);
+    let q = roots
+        .iter()
+        .filter(|r| !dominant(r))
+        .map(|r| r.norm() / rho)
+        .fold(0.0, f64::max);
+    let n0 = if q > 0.0 {
         ((1e-13f64).ln() / q.ln()).ceil().max(5.0) as usize
     } else {
         5
@@ -492,12 +540,16 @@ fn houbolt_dissipation_matches_its_characteristic_polynomial() {
         last = rho;
     }
     for big_omega in [1e3, 1e6] {
-        // All three roots ~ Ω^{−2/3} for large Ω (λ³ ≈ 1/Ω²).
+        // All three roots ~ Ω^{−2/3} for large Ω (λ³ ≈ 1/Ω²), the largest
+        // by a factor 1 + O(Ω^{−2/3}), so 2 Ω^{−2/3} bounds ρ.
         let rho = spectral_radius(&theory_roots(&t, big_omega));
-        assert!(rho < last && rho < 2.0 * big_omega.powf(-2.0 / 3.0), "ρ({big_omega}) = {rho}");
+        println!("houbolt                      Ω = {big_omega:<6} theory ρ {rho:.6}");
+        assert!(
+            rho < last && rho < 2.0 * big_omega.powf(-2.0 / 3.0),
+            "ρ({big_omega}) = {rho}"
+        );
         last = rho;
     }
-    assert_eq!(spectral_radius(&theory_roots(&t, f64::INFINITY)), 0.0);
 }
 
 #[test]
@@ -541,12 +593,16 @@ fn generalized_alpha_dissipation_matches_chung_hulbert() {
         let theory = char_poly3(&implicit_amplification(&t, f64::INFINITY));
         // Exact coefficients of a 3×3 of O(1) entries: rounding only.
         for (c, e) in theory.iter().zip(expected) {
-            assert!((c - e).abs() < 1e-14, "ρ∞ = {rho_inf}: A∞ polynomial {theory:?}, expected {expected:?}");
+            assert!(
+                (c - e).abs() < 1e-14,
+                "ρ∞ = {rho_inf}: A∞ polynomial {theory:?}, expected {expected:?}"
+            );
         }
         // The run at Ω = 10⁸ (whose polynomial differs from A∞'s by O(1/Ω²)):
-        // (a) the polynomial its first steps obey (four modes cannot hide in
-        //     a three-term recurrence fitted to six values) is (λ + ρ∞)³, to
-        //     the rounding of the Hankel solve (≲ 1e-11 at n = 0..2);
+        // (a) the three-term recurrence fitted to its first six displacements
+        //     (exact for a sequence of three modes) is (λ + ρ∞)³, to the
+        //     rounding of the Hankel solve, ≲ 1e-12 at n = 0 (later the n²
+        //     mode swamps the others and the fit loses digits);
         t.dt = 1e8;
         let u = free_vibration(&t, 801);
         let fitted = observed_char_poly3(&u, 0);
@@ -614,9 +670,133 @@ fn implicit_schemes_are_unconditionally_stable() {
         let early = energy[..10].iter().copied().fold(0.0, f64::max);
         let late = energy[500..].iter().copied().fold(0.0, f64::max);
         println!("{method:18} Ω = 100: max E over steps 0..10 {early:.3e}, over 500..1000 {late:.3e}");
-        assert!(late <= early * (1.0 + 1e-9), "{method}: E grows from {early:e} to {late:e}");
+        assert!(
+            late <= early * (1.0 + 1e-9),
+            "{method}: E grows from {early:e} to {late:e}"
+        );
         // The theory agrees: ρ ≤ 1 at Ω = 100 (= 1 only for average
         // acceleration, up to rounding).
         assert!(spectral_radius(&theory_roots(&t, big_omega)) <= 1.0 + 1e-12);
+    }
+}
+
+// ---------------------------------------------------------------------------
+// 4. Two DOFs with a non-diagonal (consistent-like, SPD) mass matrix.
+
+fn two_dof() -> ([Vec<f64>; 2], [Vec<f64>; 2]) {
+    ([vec![2.0, 0.5], vec![0.5, 1.0]], [vec![6.0, -2.0], vec![-2.0, 4.0]])
+}
+
+/// Closed-form modes of K φ = λ M φ (2×2): λ from
+/// det(K − λM) = det M λ² − (k₁₁m₂₂ + k₂₂m₁₁ − 2k₁₂m₁₂) λ + det K = 0,
+/// φ ⟂ the first row of K − λM, scaled to φᵀMφ = 1.
+fn modes(m: &[Vec<f64>], k: &[Vec<f64>]) -> [(f64, [f64; 2]); 2] {
+    let a = m[0][0] * m[1][1] - m[0][1] * m[1][0];
+    let b = -(k[0][0] * m[1][1] + k[1][1] * m[0][0] - 2.0 * k[0][1] * m[0][1]);
+    let c = k[0][0] * k[1][1] - k[0][1] * k[1][0];
+    let disc = (b * b - 4.0 * a * c).sqrt();
+    [(-b - disc) / (2.0 * a), (-b + disc) / (2.0 * a)].map(|lambda| {
+        let phi = [-(k[0][1] - lambda * m[0][1]), k[0][0] - lambda * m[0][0]];
+        let mass = quad_form(m, &phi, &phi);
+        (lambda, phi.map(|x| x / mass.sqrt()))
+    })
+}
+
+fn quad_form(a: &[Vec<f64>], x: &[f64; 2], y: &[f64; 2]) -> f64 {
+    (0..2).map(|i| (0..2).map(|j| x[i] * a[i][j] * y[j]).sum::<f64>()).sum()
+}
+
+#[test]
+fn every_scheme_follows_a_two_dof_consistent_mass_system() {
+    let (m, k) = two_dof();
+    let force = [0.0, 1.0];
+    let md = modes(&m, &k);
+    // The closed form is right: K φ = λ M φ, φᵢᵀ M φⱼ = δᵢⱼ, and the modal
+    // static sum Σ φ (φᵀF)/λ equals K⁻¹F (2×2 inverse), all to rounding.
+    for (lambda, phi) in md {
+        for i in 0..2 {
+            let r: f64 = (0..2).map(|j| (k[i][j] - lambda * m[i][j]) * phi[j]).sum();
+            assert!(r.abs() < 1e-12, "residual {r}");
+        }
+    }
+    assert!(quad_form(&m, &md[0].1, &md[1].1).abs() < 1e-14);
+    let det_k = k[0][0] * k[1][1] - k[0][1] * k[1][0];
+    let static_u = [
+        (k[1][1] * force[0] - k[0][1] * force[1]) / det_k,
+        (k[0][0] * force[1] - k[1][0] * force[0]) / det_k,
+    ];
+    // q_i = φᵢᵀF/λᵢ: u(t) = Σᵢ φᵢ qᵢ (1 − cos ωᵢ t) for the step load F.
+    let q = md.map(|(lambda, phi)| (phi[0] * force[0] + phi[1] * force[1]) / lambda);
+    for d in 0..2 {
+        let s = md[0].1[d] * q[0] + md[1].1[d] * q[1];
+        assert!((s - static_u[d]).abs() < 1e-14, "static {s} vs {}", static_u[d]);
+    }
+    // Both modes take a real part in the response (here ~30 % for mode 2).
+    let modal = [0, 1].map(|i| md[i].1[0].abs().max(md[i].1[1].abs()) * q[i].abs());
+    assert!(modal[1] > 0.2 * modal[0], "modal displacement amplitudes {modal:?}");
+    let omegas = md.map(|(lambda, _)| lambda.sqrt());
+    println!("2-DOF: ω = {omegas:?}, modal static amplitudes {q:?}");
+
+    // Ω_max = ω₂Δt = 0.028 (the explicit limit is Ω < 2), t = 10: ω₂t = 28.
+    let (dt, n) = (0.01, 1000);
+    for method in Method::ALL {
+        let t = settings(method, dt);
+        let hist = run_oscillator(&t, &m, &k, |_| force.to_vec(), &[0.0, 0.0], &[0.0, 0.0], n);
+        for d in 0..2 {
+            let err = hist
+                .iter()
+                .map(|s| {
+                    let exact: f64 = (0..2)
+                        .map(|i| md[i].1[d] * q[i] * (1.0 - (omegas[i] * s.t).cos()))
+                        .sum();
+                    (s.u[d] - exact).abs()
+                })
+                .fold(0.0, f64::max);
+            // Each mode is a free oscillation about the static state.
+            let components = [(md[0].1[d] * q[0], omegas[0]), (md[1].1[d] * q[1], omegas[1])];
+            let tol = drift_tolerance(&t, &components, n);
+            println!(
+                "{method:18} 2-DOF u[{d}] err {err:.3e}  tol {tol:.3e}  err/tol {:.2}",
+                err / tol
+            );
+            assert!(err < tol, "{method} DOF {d}: max error {err:e} > {tol:e}");
+        }
+    }
+}
+
+// ---------------------------------------------------------------------------
+// 5. CDM and velocity Verlet are one scheme.
+
+#[test]
+fn cdm_and_verlet_produce_the_same_displacements() {
+    // Algebraically identical (Verlet's v_n = (u_n − u_{n−1})/Δt + Δt/2 a_n
+    // turns its update into 2u_n − u_{n−1} + Δt² a_n, and both start from
+    // u₁ = u₀ + Δt v₀ + Δt²/2 a₀): they differ by rounding only, which
+    // ~2000 steps of O(1) operations keep near 1e-13 of the response.
+    let (m, k) = two_dof();
+    let loads: [(&str, fn(f64) -> Vec<f64>, [f64; 2], [f64; 2]); 3] = [
+        ("step", |_| vec![1.0, 0.5], [0.0, 0.0], [0.0, 0.0]),
+        (
+            "harmonic",
+            |t| vec![(1.3 * t).sin(), -0.5 * (1.3 * t).sin()],
+            [0.0, 0.0],
+            [0.0, 0.0],
+        ),
+        ("free", |_| vec![0.0, 0.0], [0.2, -0.1], [0.5, 0.3]),
+    ];
+    for (name, f, u0, v0) in loads {
+        let run = |method| run_oscillator(&settings(method, 0.01), &m, &k, f, &u0, &v0, 2000);
+        let (cdm, verlet) = (run(Method::Cdm), run(Method::Verlet));
+        let scale = cdm.iter().flat_map(|s| s.u.iter()).fold(0.0f64, |a, u| a.max(u.abs()));
+        let diff = cdm
+            .iter()
+            .zip(&verlet)
+            .flat_map(|(a, b)| a.u.iter().zip(&b.u).map(|(x, y)| (x - y).abs()))
+            .fold(0.0, f64::max);
+        println!("cdm vs verlet, {name}: max |Δu| / max |u| = {:.2e}", diff / scale);
+        assert!(
+            diff <= 1e-12 * scale,
+            "{name}: cdm and verlet differ by {diff:e} (scale {scale:e})"
+        );
     }
 }
