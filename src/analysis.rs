@@ -14,10 +14,10 @@ use nalgebra::{DMatrix, SymmetricEigen};
 
 use crate::assembly::System;
 use crate::case::Backend;
+use crate::case::BcKind;
 use crate::error::Error;
 use crate::linsolve::{csc_mul_into, new_solver, MatrixKind, SolverStats};
 use crate::model::{Model, PRESCRIBED};
-use crate::case::BcKind;
 
 /// A static solution.
 pub struct StaticSolution {

@@ -383,11 +383,7 @@ impl Case {
     /// Checks every value that the types alone do not; the first bad one is
     /// reported with its key path.
     pub fn validate(&self) -> Result<(), InputError> {
-        if self.name.trim().is_empty()
-            || self.name.contains(['/', '\\'])
-            || self.name == "."
-            || self.name == ".."
-        {
+        if self.name.trim().is_empty() || self.name.contains(['/', '\\']) || self.name == "." || self.name == ".." {
             return Err(InputError::new(
                 "name",
                 format!("must be a non-empty file name without '/', got {:?}", self.name),
@@ -411,12 +407,7 @@ impl Case {
             match (load.traction, load.total_force) {
                 (Some(t), None) => check_finite2(&format!("{key}.traction"), t)?,
                 (None, Some(f)) => check_finite2(&format!("{key}.total_force"), f)?,
-                _ => {
-                    return Err(InputError::new(
-                        key,
-                        "give exactly one of traction or total_force",
-                    ))
-                }
+                _ => return Err(InputError::new(key, "give exactly one of traction or total_force")),
             }
             load.time.validate(&format!("{key}.time"))?;
         }
@@ -518,10 +509,7 @@ impl Case {
             for j in 0..i {
                 let (a, b) = (self.regions[i].rect(), self.regions[j].rect());
                 if a.overlap_area(&b) > 1e-9 * a.area().min(b.area()) {
-                    return Err(InputError::new(
-                        format!("region[{i}]"),
-                        format!("overlaps region[{j}]"),
-                    ));
+                    return Err(InputError::new(format!("region[{i}]"), format!("overlaps region[{j}]")));
                 }
                 if a.touches(&b) {
                     return Err(InputError::new(
@@ -565,7 +553,10 @@ impl Case {
         if !(t.wilson_theta.is_finite() && t.wilson_theta >= 1.0) {
             return Err(InputError::new(
                 "time.wilson_theta",
-                format!("must be >= 1 (>= 1.37 for unconditional stability), got {}", t.wilson_theta),
+                format!(
+                    "must be >= 1 (>= 1.37 for unconditional stability), got {}",
+                    t.wilson_theta
+                ),
             ));
         }
         if !(0.0..=1.0).contains(&t.rho_inf) {

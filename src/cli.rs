@@ -275,7 +275,13 @@ pub fn execute(cli: Cli, stop: &AtomicBool) -> Result<Outcome, Error> {
             write_json(&out.join("modes.json"), &modes)?;
             if !a.common.quiet {
                 for (k, w) in modes.omega.iter().enumerate() {
-                    println!("omega[{}] = {:.6} rad/s  (f = {:.6} Hz, T = {:.6} s)", k + 1, w, w / std::f64::consts::TAU, std::f64::consts::TAU / w);
+                    println!(
+                        "omega[{}] = {:.6} rad/s  (f = {:.6} Hz, T = {:.6} s)",
+                        k + 1,
+                        w,
+                        w / std::f64::consts::TAU,
+                        std::f64::consts::TAU / w
+                    );
                 }
                 println!("results in {}", out.display());
             }
@@ -291,7 +297,9 @@ pub fn execute(cli: Cli, stop: &AtomicBool) -> Result<Outcome, Error> {
             if ok {
                 Ok(Outcome::Done)
             } else {
-                Err(Error::Mismatch("regression: some histories differ from the stored ones (see above)".into()))
+                Err(Error::Mismatch(
+                    "regression: some histories differ from the stored ones (see above)".into(),
+                ))
             }
         }
     }
@@ -347,10 +355,20 @@ pub fn check_report(prep: &Prepared) -> Result<String, Error> {
         (case.time.t_end / case.time.dt - 1e-9).ceil()
     );
     if case.time.integrator.is_explicit() && case.time.dt > st.dt() {
-        let _ = writeln!(s, "  warning: dt exceeds the explicit stable step; run will refuse without --force");
+        let _ = writeln!(
+            s,
+            "  warning: dt exceeds the explicit stable step; run will refuse without --force"
+        );
     }
     for p in &model.probes {
-        let _ = writeln!(s, "  probe {} at ({}, {}): MLS over {} nodes", p.name, p.at.x, p.at.y, p.nodes.len());
+        let _ = writeln!(
+            s,
+            "  probe {} at ({}, {}): MLS over {} nodes",
+            p.name,
+            p.at.x,
+            p.at.y,
+            p.nodes.len()
+        );
     }
     Ok(s)
 }

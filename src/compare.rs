@@ -80,13 +80,15 @@ pub fn compare(prep: &Prepared, opts: &CompareOptions) -> Result<String, Error> 
                 method,
                 status: match &rep.error {
                     None => "completed".into(),
-                    Some(e @ Error::Interrupted { .. }) => return Err(Error::Interrupted {
-                        step: match e {
-                            Error::Interrupted { step, .. } => *step,
-                            _ => 0,
-                        },
-                        time: rep.summary.t_reached,
-                    }),
+                    Some(e @ Error::Interrupted { .. }) => {
+                        return Err(Error::Interrupted {
+                            step: match e {
+                                Error::Interrupted { step, .. } => *step,
+                                _ => 0,
+                            },
+                            time: rep.summary.t_reached,
+                        })
+                    }
                     Some(e) => e.to_string(),
                 },
                 dt,
@@ -143,7 +145,12 @@ fn write_table(opts: &CompareOptions, rows: &[Row], probes: &[String]) -> Result
     let _ = writeln!(
         text,
         "{:<18} {:>11} {:>7} {:>8} {:>4}  {}",
-        "integrator", "dt [s]", "steps", "wall [s]", "fact", "per probe: peak |u| [m], RMS diff to first (rel. to its peak)"
+        "integrator",
+        "dt [s]",
+        "steps",
+        "wall [s]",
+        "fact",
+        "per probe: peak |u| [m], RMS diff to first (rel. to its peak)"
     );
     for r in rows {
         let status = r.status.replace(',', ";");

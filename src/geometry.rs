@@ -64,10 +64,7 @@ impl Rect {
 
     /// True if `p` is inside or within `tol` of the rectangle.
     pub fn contains(&self, p: Point, tol: f64) -> bool {
-        p.x >= self.min.x - tol
-            && p.x <= self.max.x + tol
-            && p.y >= self.min.y - tol
-            && p.y <= self.max.y + tol
+        p.x >= self.min.x - tol && p.x <= self.max.x + tol && p.y >= self.min.y - tol && p.y <= self.max.y + tol
     }
 
     /// Area of the intersection.

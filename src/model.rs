@@ -362,9 +362,10 @@ impl Builder {
             let vol: Vec<f64> = ids.iter().map(|&n| self.volume[n as usize]).collect();
             let c0 = micro_modulus_c0(case.material.young, lat.horizon, case.material.plane);
             // Bonds between two fictitious nodes join two fixed points: none.
-            self.bonds.add_lattice(&pts, &ids, &vol, lat.horizon, lat.x.spacing, c0, |a, b| {
-                (a as usize) < n_fict || (b as usize) < n_fict
-            });
+            self.bonds
+                .add_lattice(&pts, &ids, &vol, lat.horizon, lat.x.spacing, c0, |a, b| {
+                    (a as usize) < n_fict || (b as usize) < n_fict
+                });
         }
     }
 

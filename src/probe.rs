@@ -40,7 +40,10 @@ impl Probe {
                 };
             }
             radius *= 1.5;
-            assert!(radius < 1e6 * spacing.max(1e-300), "probe {name}: no nodes to interpolate from");
+            assert!(
+                radius < 1e6 * spacing.max(1e-300),
+                "probe {name}: no nodes to interpolate from"
+            );
         }
     }
 

@@ -164,11 +164,7 @@ impl Cantilever {
         let p = self.load;
         let i = self.second_moment();
         let c = 0.5 * self.depth;
-        [
-            p * (self.length - x) * y / i,
-            0.0,
-            -p * (c * c - y * y) / (2.0 * i),
-        ]
+        [p * (self.length - x) * y / i, 0.0, -p * (c * c - y * y) / (2.0 * i)]
     }
 
     /// The rigid-rotation constants `(a, b)` = (∂v/∂x, ∂u/∂y) at (0, 0) for
@@ -197,11 +193,9 @@ impl Cantilever {
         let i = self.second_moment();
         let g = e / (2.0 * (1.0 + nu));
         let (a, b) = self.end_constants(end);
-        let ux = p / (e * i) * ((l * x - 0.5 * x * x) * y - nu * y * y * y / 6.0)
-            + p * y * y * y / (6.0 * i * g)
-            + b * y;
-        let uy =
-            -p / (e * i) * (0.5 * nu * (l - x) * y * y + 0.5 * l * x * x - x * x * x / 6.0) + a * x;
+        let ux =
+            p / (e * i) * ((l * x - 0.5 * x * x) * y - nu * y * y * y / 6.0) + p * y * y * y / (6.0 * i * g) + b * y;
+        let uy = -p / (e * i) * (0.5 * nu * (l - x) * y * y + 0.5 * l * x * x - x * x * x / 6.0) + a * x;
         [ux, uy]
     }
 
@@ -570,11 +564,7 @@ mod tests {
         }
     }
 
-    const ENDS: [FixedEnd; 3] = [
-        FixedEnd::AxisSlope,
-        FixedEnd::VerticalElement,
-        FixedEnd::EndCorners,
-    ];
+    const ENDS: [FixedEnd; 3] = [FixedEnd::AxisSlope, FixedEnd::VerticalElement, FixedEnd::EndCorners];
 
     fn close(a: f64, b: f64, tol: f64) -> bool {
         (a - b).abs() <= tol
@@ -621,11 +611,7 @@ mod tests {
         // The literature value 8.900e-3 (Augarde & Deeks 2008 and the paper,
         // quoted to 3 digits) is the EndCorners clamp: 8.5333e-3 + (4+5ν)PD²L/(24EI)
         // = 8.5333e-3 + 3.6667e-4 = 8.9000e-3 exactly; tolerance is rounding only.
-        assert!(close(
-            beam.tip_deflection_with(FixedEnd::EndCorners),
-            -8.900e-3,
-            1e-15
-        ));
+        assert!(close(beam.tip_deflection_with(FixedEnd::EndCorners), -8.900e-3, 1e-15));
         // T&G §21's ∂u/∂y = 0 clamp adds 3PL/(4cG) = 3·1000·48/(4·6·G) with
         // G = 3e7/2.6: 5.2e-4 exactly, so 9.0533e-3; rounding-only tolerance.
         let g = 3.0e7 / 2.6;
@@ -644,11 +630,7 @@ mod tests {
         ));
         // Plane strain: E → E/(1 − ν²) scales the AxisSlope value by 1 − ν² = 0.91.
         let strain = paper_cantilever(Plane::Strain);
-        assert!(close(
-            strain.tip_deflection(),
-            0.91 * beam.tip_deflection(),
-            1e-16
-        ));
+        assert!(close(strain.tip_deflection(), 0.91 * beam.tip_deflection(), 1e-16));
     }
 
     #[test]
@@ -662,12 +644,10 @@ mod tests {
             for end in ENDS {
                 let [u, v] = beam.displacement_with(0.0, 0.0, end);
                 assert!(u.abs() < 1e-18 && v.abs() < 1e-18, "{end:?} {plane:?}");
-                let dvdx = (beam.displacement_with(h, 0.0, end)[1]
-                    - beam.displacement_with(-h, 0.0, end)[1])
-                    / (2.0 * h);
-                let dudy = (beam.displacement_with(0.0, h, end)[0]
-                    - beam.displacement_with(0.0, -h, end)[0])
-                    / (2.0 * h);
+                let dvdx =
+                    (beam.displacement_with(h, 0.0, end)[1] - beam.displacement_with(-h, 0.0, end)[1]) / (2.0 * h);
+                let dudy =
+                    (beam.displacement_with(0.0, h, end)[0] - beam.displacement_with(0.0, -h, end)[0]) / (2.0 * h);
                 let (a, b) = beam.end_constants(end);
                 assert!(close(dvdx, a, 1e-12) && close(dudy, b, 1e-12), "{end:?}");
                 match end {
@@ -697,24 +677,12 @@ mod tests {
         let beam = paper_cantilever(Plane::Stress);
         let (p, l, d, e, nu) = (1000.0, 48.0, 12.0, 3.0e7, 0.3);
         let i = beam.second_moment();
-        for &(x, y) in &[
-            (0.0, 6.0),
-            (7.0, -3.0),
-            (24.0, 0.0),
-            (48.0, 6.0),
-            (48.0, 0.0),
-        ] {
-            let ux = -p * y / (6.0 * e * i)
-                * ((6.0 * l - 3.0 * x) * x + (2.0 + nu) * (y * y - d * d / 4.0));
+        for &(x, y) in &[(0.0, 6.0), (7.0, -3.0), (24.0, 0.0), (48.0, 6.0), (48.0, 0.0)] {
+            let ux = -p * y / (6.0 * e * i) * ((6.0 * l - 3.0 * x) * x + (2.0 + nu) * (y * y - d * d / 4.0));
             let uy = p / (6.0 * e * i)
-                * (3.0 * nu * y * y * (l - x)
-                    + (4.0 + 5.0 * nu) * d * d * x / 4.0
-                    + (3.0 * l - x) * x * x);
+                * (3.0 * nu * y * y * (l - x) + (4.0 + 5.0 * nu) * d * d * x / 4.0 + (3.0 * l - x) * x * x);
             let mine = beam.displacement_with(x, y, FixedEnd::EndCorners);
-            assert!(
-                close(mine[0], -ux, 1e-16) && close(mine[1], -uy, 1e-16),
-                "({x},{y})"
-            );
+            assert!(close(mine[0], -ux, 1e-16) && close(mine[1], -uy, 1e-16), "({x},{y})");
         }
         // And the T&G form in the book's axes (x' = L − x, y' = −y,
         // u' = −u, v' = −v), AxisSlope clamp, T&G 3rd ed. §21.
@@ -729,10 +697,7 @@ mod tests {
                 - p * l * l * xp / (2.0 * e * i)
                 + p * l.powi(3) / (3.0 * e * i);
             let mine = beam.displacement(x, y);
-            assert!(
-                close(mine[0], -up, 1e-16) && close(mine[1], -vp, 1e-16),
-                "({x},{y})"
-            );
+            assert!(close(mine[0], -up, 1e-16) && close(mine[1], -vp, 1e-16), "({x},{y})");
         }
     }
 
@@ -750,18 +715,11 @@ mod tests {
             let (e, nu) = (beam.young, beam.poisson);
             let scale = beam.load * beam.length * 6.0 / beam.second_moment();
             for end in ENDS {
-                for &(x, y) in &[
-                    (0.0, 0.0),
-                    (5.0, 3.0),
-                    (24.0, -6.0),
-                    (40.0, 5.5),
-                    (48.0, -2.0),
-                ] {
+                for &(x, y) in &[(0.0, 0.0), (5.0, 3.0), (24.0, -6.0), (40.0, 5.5), (48.0, -2.0)] {
                     let d = |dx: f64, dy: f64| beam.displacement_with(x + dx, y + dy, end);
                     let exx = (d(h, 0.0)[0] - d(-h, 0.0)[0]) / (2.0 * h);
                     let eyy = (d(0.0, h)[1] - d(0.0, -h)[1]) / (2.0 * h);
-                    let gxy = (d(0.0, h)[0] - d(0.0, -h)[0]) / (2.0 * h)
-                        + (d(h, 0.0)[1] - d(-h, 0.0)[1]) / (2.0 * h);
+                    let gxy = (d(0.0, h)[0] - d(0.0, -h)[0]) / (2.0 * h) + (d(h, 0.0)[1] - d(-h, 0.0)[1]) / (2.0 * h);
                     let mu = e / (2.0 * (1.0 + nu));
                     let (sxx, syy) = match plane {
                         Plane::Stress => {
@@ -839,11 +797,7 @@ mod tests {
         let p = beam.load;
         assert!(close(integrate(beam.length, &|s, _| s[2]), -p, 1e-9 * p));
         assert!(close(integrate(0.0, &|s, _| s[2]), -p, 1e-9 * p));
-        assert!(close(
-            integrate(beam.length, &|s, y| s[0] * y),
-            0.0,
-            1e-9 * p
-        ));
+        assert!(close(integrate(beam.length, &|s, y| s[0] * y), 0.0, 1e-9 * p));
         assert!(close(
             integrate(0.0, &|s, y| s[0] * y),
             p * beam.length,
@@ -881,11 +835,7 @@ mod tests {
             }
             if plane == Plane::Stress {
                 assert!(close(ratio(100.0, FixedEnd::EndCorners), 6.875e-5, 1e-12));
-                assert!(close(
-                    ratio(100.0, FixedEnd::VerticalElement),
-                    9.75e-5,
-                    1e-12
-                ));
+                assert!(close(ratio(100.0, FixedEnd::VerticalElement), 9.75e-5, 1e-12));
             }
         }
     }
@@ -930,16 +880,8 @@ mod tests {
     fn cowper_coefficient() {
         // Cowper (1966): κ = 10(1+ν)/(12+11ν); 5/6 at ν = 0 and 13/15.3 at
         // ν = 0.3 (arithmetic; rounding tolerance).
-        assert!(close(
-            cowper_shear_coefficient_rectangle(0.0),
-            5.0 / 6.0,
-            1e-15
-        ));
-        assert!(close(
-            cowper_shear_coefficient_rectangle(0.3),
-            13.0 / 15.3,
-            1e-15
-        ));
+        assert!(close(cowper_shear_coefficient_rectangle(0.0), 5.0 / 6.0, 1e-15));
+        assert!(close(cowper_shear_coefficient_rectangle(0.3), 13.0 / 15.3, 1e-15));
     }
 
     /// Paper's beam as a Timoshenko beam: (E, G, ρ, A, I, L).
@@ -1044,16 +986,7 @@ mod tests {
         }
         // Stiffer shear (larger κ) raises the frequency.
         let t56 = timoshenko_cantilever_omegas(e, g, rho, a, i, 5.0 / 6.0, l, 1)[0];
-        let tc = timoshenko_cantilever_omegas(
-            e,
-            g,
-            rho,
-            a,
-            i,
-            cowper_shear_coefficient_rectangle(0.3),
-            l,
-            1,
-        )[0];
+        let tc = timoshenko_cantilever_omegas(e, g, rho, a, i, cowper_shear_coefficient_rectangle(0.3), l, 1)[0];
         assert!(tc > t56);
     }
 
@@ -1085,16 +1018,7 @@ mod tests {
     /// ascending. Generalised symmetric eigenproblem by Cholesky + cyclic
     /// Jacobi.
     #[allow(clippy::too_many_arguments)]
-    fn ritz_omegas(
-        e: f64,
-        g: f64,
-        rho: f64,
-        a: f64,
-        i: f64,
-        kappa: f64,
-        l: f64,
-        n: usize,
-    ) -> Vec<f64> {
+    fn ritz_omegas(e: f64, g: f64, rho: f64, a: f64, i: f64, kappa: f64, l: f64, n: usize) -> Vec<f64> {
         // Dimensionless: ξ = x/L, w̃ = w/L, λ = ω²ρAL⁴/(EI);
         // K = ∫ψ_ξ² + γ(w̃_ξ − ψ)², γ = κGAL²/(EI); M = ∫w̃² + q ψ², q = I/(AL²).
         let gamma = kappa * g * a * l * l / (e * i);
@@ -1248,10 +1172,7 @@ mod tests {
             let ritz16 = ritz_omegas(e, g, rho, a, i, kappa, l, 16);
             for k in 0..8 {
                 if k < 4 {
-                    assert!(
-                        close(ritz[k], ritz16[k], 1e-10 * ritz[k]),
-                        "Ritz not converged"
-                    );
+                    assert!(close(ritz[k], ritz16[k], 1e-10 * ritz[k]), "Ritz not converged");
                 }
                 assert!(
                     close(exact[k], ritz[k], 1e-10 * ritz[k]),

@@ -9,7 +9,7 @@
 //! [[case]]
 //! file = "cases/cantilever/pd_only_transient_short.toml"
 //! history = "tests/reference/pd_only_transient_short.csv"
-//! tolerance = 1e-9   # max |Δ| relative to the column's peak |value|
+//! tolerance = 1e-9   # max |Δ| relative to the largest peak |value| of all columns
 //! reason = "why that tolerance"
 //! ```
 
@@ -38,7 +38,7 @@ pub struct ManifestEntry {
     pub file: PathBuf,
     /// Stored history.
     pub history: PathBuf,
-    /// Allowed max |difference| relative to each column's peak.
+    /// Allowed max |difference| relative to the largest peak of all columns.
     pub tolerance: f64,
     /// Why the tolerance is that size.
     pub reason: String,
@@ -59,7 +59,8 @@ pub struct RegressOptions {
 /// Outcome of comparing one history with its reference.
 #[derive(Debug, Clone)]
 pub struct Comparison {
-    /// Largest |difference| / column peak over all columns.
+    /// Largest |difference| over all columns / the largest peak |value| of
+    /// all columns.
     pub max_rel: f64,
     /// The column where it occurs.
     pub column: String,
@@ -83,19 +84,30 @@ pub fn compare_histories(new: &History, reference: &History) -> Comparison {
             structure: Some(format!("{} rows vs stored {}", new.len(), reference.len())),
         };
     }
-    if let Some(r) = (0..new.len()).find(|&r| (new.t[r] - reference.t[r]).abs() > 1e-12 * reference.t[r].abs().max(1e-300)) {
+    if let Some(r) =
+        (0..new.len()).find(|&r| (new.t[r] - reference.t[r]).abs() > 1e-12 * reference.t[r].abs().max(1e-300))
+    {
         return Comparison {
             max_rel: f64::INFINITY,
             column: "t".into(),
             structure: Some(format!("row {r}: t = {} vs stored {}", new.t[r], reference.t[r])),
         };
     }
+    // Differences are measured against the largest peak of all columns: a
+    // column that is round-off noise (ux on the neutral axis, ~1e-16 m) must
+    // not be compared relative to its own noise level.
+    let scale = reference.values.iter().map(|v| v.abs()).fold(0.0, f64::max);
     let mut worst = (0.0, String::new());
     for (c, name) in reference.columns.iter().enumerate() {
         let (a, b) = (new.column(c), reference.column(c));
-        let peak = b.iter().map(|v| v.abs()).fold(0.0, f64::max);
         let diff = a.iter().zip(&b).map(|(x, y)| (x - y).abs()).fold(0.0, f64::max);
-        let rel = if peak > 0.0 { diff / peak } else if diff > 0.0 { f64::INFINITY } else { 0.0 };
+        let rel = if scale > 0.0 {
+            diff / scale
+        } else if diff > 0.0 {
+            f64::INFINITY
+        } else {
+            0.0
+        };
         if rel > worst.0 || rel.is_nan() {
             worst = (rel, name.clone());
         }
@@ -111,7 +123,11 @@ pub fn compare_histories(new: &History, reference: &History) -> Comparison {
 pub fn read_manifest(path: &Path) -> Result<Manifest, Error> {
     let text = std::fs::read_to_string(path).map_err(|e| Error::io(path, e))?;
     toml::from_str(&text).map_err(|e| {
-        InputError::new(path.display().to_string(), e.to_string().split_whitespace().collect::<Vec<_>>().join(" ")).into()
+        InputError::new(
+            path.display().to_string(),
+            e.to_string().split_whitespace().collect::<Vec<_>>().join(" "),
+        )
+        .into()
     })
 }
 
@@ -149,7 +165,16 @@ pub fn regress(opts: &RegressOptions) -> Result<bool, Error> {
             None => "no stored history".to_string(),
             Some(c) => match &c.structure {
                 Some(s) => format!("structure differs: {s}"),
-                None => format!("max rel. difference {:.3e} (column {}), tolerance {:.1e}", c.max_rel, c.column, entry.tolerance),
+                None => format!(
+                    "max rel. difference {:.3e}{}, tolerance {:.1e}",
+                    c.max_rel,
+                    if c.column.is_empty() {
+                        String::new()
+                    } else {
+                        format!(" (column {})", c.column)
+                    },
+                    entry.tolerance
+                ),
             },
         };
         if opts.bless {
@@ -157,7 +182,12 @@ pub fn regress(opts: &RegressOptions) -> Result<bool, Error> {
                 std::fs::create_dir_all(dir).map_err(|e| Error::io(dir, e))?;
             }
             report.history.write_csv(&entry.history)?;
-            println!("BLESSED {}: {} -> rewrote {}", prep.case.name, what, entry.history.display());
+            println!(
+                "BLESSED {}: {} -> rewrote {}",
+                prep.case.name,
+                what,
+                entry.history.display()
+            );
         } else {
             println!("{} {}: {}", if ok { "ok  " } else { "FAIL" }, prep.case.name, what);
             all_ok &= ok;

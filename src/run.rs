@@ -63,7 +63,13 @@ impl Prepared {
     }
 
     /// The case's own run settings with optional overrides.
-    pub fn settings(&self, method: Option<Method>, dt: Option<f64>, t_end: Option<f64>, backend: Option<Backend>) -> RunSettings {
+    pub fn settings(
+        &self,
+        method: Option<Method>,
+        dt: Option<f64>,
+        t_end: Option<f64>,
+        backend: Option<Backend>,
+    ) -> RunSettings {
         let mut time = self.case.time.clone();
         if let Some(m) = method {
             time.integrator = m;
@@ -340,8 +346,7 @@ fn progress_bar(n_steps: usize, quiet: bool) -> Progress {
     let bar = (!quiet && std::io::stderr().is_terminal()).then(|| {
         let bar = ProgressBar::with_draw_target(Some(n_steps as u64), ProgressDrawTarget::hidden());
         bar.set_style(
-            ProgressStyle::with_template("{bar:40} step {pos}/{len}  {msg}  ETA {eta}")
-                .expect("valid template"),
+            ProgressStyle::with_template("{bar:40} step {pos}/{len}  {msg}  ETA {eta}").expect("valid template"),
         );
         bar
     });

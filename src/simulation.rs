@@ -223,8 +223,7 @@ impl<'a> Simulation<'a> {
             Some(self.u_p.as_slice())
         };
         let out = if current { &mut self.f_n } else { &mut self.f_np1 };
-        self.sys
-            .load_into(|k| model.time_fns[k].value(t), u_p, out);
+        self.sys.load_into(|k| model.time_fns[k].value(t), u_p, out);
     }
 
     /// Time of step k.

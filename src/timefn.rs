@@ -159,11 +159,7 @@ impl TimeFn {
                     if i > 0 && p[0] <= points[i - 1][0] {
                         return Err(InputError::new(
                             format!("{key}.points[{i}]"),
-                            format!(
-                                "times must increase strictly, got {} after {}",
-                                p[0],
-                                points[i - 1][0]
-                            ),
+                            format!("times must increase strictly, got {} after {}", p[0], points[i - 1][0]),
                         ));
                     }
                 }
@@ -252,9 +248,7 @@ mod tests {
 
     #[test]
     fn validation_names_the_key() {
-        let err = TimeFn::Ramp { t0: 1.0, t1: 1.0 }
-            .validate("load[0].time")
-            .unwrap_err();
+        let err = TimeFn::Ramp { t0: 1.0, t1: 1.0 }.validate("load[0].time").unwrap_err();
         assert_eq!(err.key, "load[0].time.t1");
         let err = TimeFn::Table {
             points: vec![[0.0, 0.0], [0.0, 1.0]],

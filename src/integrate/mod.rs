@@ -226,9 +226,7 @@ pub(crate) fn build(method: Method, t: &TimeSettings, n: usize) -> Box<dyn Integ
             let (gamma, beta) = newmark_parameters(method, t);
             Box::new(newmark::Newmark { gamma, beta })
         }
-        Method::Wilson => Box::new(wilson::WilsonTheta {
-            theta: t.wilson_theta,
-        }),
+        Method::Wilson => Box::new(wilson::WilsonTheta { theta: t.wilson_theta }),
         Method::GeneralizedAlpha => Box::new(galpha::GeneralizedAlpha::new(t.rho_inf)),
     }
 }

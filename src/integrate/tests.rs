@@ -113,8 +113,9 @@ fn every_scheme_follows_a_step_loaded_oscillator() {
             .iter()
             .map(|s| (s.u[0] - force / k * (1.0 - (omega * s.t).cos())).abs())
             .fold(0.0, f64::max);
-        // ωΔt = 0.01 over two periods: first-order newmark-modified errs by
-        // ~(γ − ½)ωΔt·ω t/2 · F/k ≈ 6e-3; the others by O((ωΔt)²) ≈ 1e-4.
+        // ωΔt = 0.01 over 0.64 periods: first-order newmark-modified errs by
+        // ~(γ − ½)ωΔt·ω t/2 · F/k ≈ 6e-3 at most (1.6e-3 measured); the
+        // others by O((ωΔt)²) ≈ 1e-4.
         let tol = if method == Method::NewmarkModified { 1e-2 } else { 2e-4 };
         assert!(err < tol, "{method}: max error {err:e}");
     }
@@ -214,31 +215,24 @@ fn implicit_amplification(t: &TimeSettings, big_omega: f64) -> Matrix3<f64> {
 fn theory_roots(t: &TimeSettings, big_omega: f64) -> Vec<C64> {
     let s = 1.0 / (big_omega * big_omega);
     match t.integrator {
-        // Eq. 30 with a_n = −ω² u_n: λ² − (2 − Ω²) λ + 1 = 0.
+        // The paper's Eq. 30 with a_n = −ω² u_n: λ² − (2 − Ω²) λ + 1 = 0.
         Method::Cdm | Method::Verlet => quadratic_roots(1.0, -(2.0 - big_omega * big_omega), 1.0),
-        // Hughes, The Finite Element Method, §9.1, divided by Ω²:
-        // (1 + βΩ²) λ² − (2 − (½ + γ − 2β) Ω²) λ + (1 + (½ − γ + β) Ω²) = 0.
+        // Hughes, The Finite Element Method, §9.1:
+        // (1 + βΩ²) λ² − (2 − (½ + γ − 2β) Ω²) λ + (1 + (½ − γ + β) Ω²) = 0,
+        // divided by Ω² below.
         Method::Newmark | Method::NewmarkModified => {
             let (g, b) = textbook_newmark(t);
             quadratic_roots(s + b, -(2.0 * s - (0.5 + g - 2.0 * b)), s + 0.5 - g + b)
         }
-        // Eqs. 34–35 with M = 1, K = ω², divided by Ω²:
-        // (2 + Ω²) λ³ − 5 λ² + 4 λ − 1 = 0, as its companion matrix.
+        // The paper's Eqs. 34–35 with M = 1, K = ω²:
+        // (2 + Ω²) λ³ − 5 λ² + 4 λ − 1 = 0, divided by Ω² below, as the
+        // companion matrix of its monic form.
         // At Ω = ∞ it is λ³ = 0 (the companion matrix is then nilpotent).
         Method::Houbolt if s == 0.0 => vec![C64::new(0.0, 0.0); 3],
         Method::Houbolt => {
             let c = 2.0 * s + 1.0;
-            eigenvalues3(Matrix3::new(
-                5.0 * s / c,
-                -4.0 * s / c,
-                s / c,
-                1.0,
-                0.0,
-                0.0,
-                0.0,
-                1.0,
-                0.0,
-            ))
+            let companion = [5.0 * s / c, -4.0 * s / c, s / c, 1.0, 0.0, 0.0, 0.0, 1.0, 0.0];
+            eigenvalues3(Matrix3::from_row_slice(&companion))
         }
         Method::Wilson | Method::GeneralizedAlpha => eigenvalues3(implicit_amplification(t, big_omega)),
     }
@@ -307,7 +301,9 @@ fn every_scheme_follows_step_free_and_harmonic_exact_solutions() {
         let t = settings(method, SDOF_DT);
         let n = SDOF_STEPS;
 
-        // Step load from rest: u = F/k (1 − cos ωt).
+        // Step load from rest: u = F/k (1 − cos ωt), a free oscillation of
+        // amplitude F/k about the static state (which every scheme keeps
+        // exactly).
         let hist = run_oscillator(&t, &mm, &kk, |_| vec![force], &[0.0], &[0.0], n);
         let err = max_error(&hist, |t| force / k * (1.0 - (omega * t).cos()));
         let tol = drift_tolerance(&t, &[(force / k, omega)], n);
@@ -651,7 +647,7 @@ fn explicit_schemes_conserve_below_and_diverge_above_the_stability_limit() {
 #[test]
 fn implicit_schemes_are_unconditionally_stable() {
     // Ω = 100, 1000 steps, from u = 1, v = 0: the state never grows. For the
-    // energy-like norm E = u² + (v/ω)² of the last 500 steps against the
+    // energy-like norm E = u² + (v/ω)² (ω = 1) of the last 500 steps, against the
     // largest of the first ten (Wilson-θ overshoots in its first steps,
     // Hilber & Hughes 1978, so step 0 alone is no bound); average
     // acceleration conserves E exactly, so only rounding (1e-9) is allowed.
@@ -727,11 +723,11 @@ fn every_scheme_follows_a_two_dof_consistent_mass_system() {
     ];
     // q_i = φᵢᵀF/λᵢ: u(t) = Σᵢ φᵢ qᵢ (1 − cos ωᵢ t) for the step load F.
     let q = md.map(|(lambda, phi)| (phi[0] * force[0] + phi[1] * force[1]) / lambda);
-    for d in 0..2 {
+    for (d, expected) in static_u.iter().enumerate() {
         let s = md[0].1[d] * q[0] + md[1].1[d] * q[1];
-        assert!((s - static_u[d]).abs() < 1e-14, "static {s} vs {}", static_u[d]);
+        assert!((s - expected).abs() < 1e-14, "static {s} vs {expected}");
     }
-    // Both modes take a real part in the response (here ~30 % for mode 2).
+    // Both modes take a real part in the response (mode 2 ~60 % of mode 1).
     let modal = [0, 1].map(|i| md[i].1[0].abs().max(md[i].1[1].abs()) * q[i].abs());
     assert!(modal[1] > 0.2 * modal[0], "modal displacement amplitudes {modal:?}");
     let omegas = md.map(|(lambda, _)| lambda.sqrt());
@@ -774,7 +770,8 @@ fn cdm_and_verlet_produce_the_same_displacements() {
     // u₁ = u₀ + Δt v₀ + Δt²/2 a₀): they differ by rounding only, which
     // ~2000 steps of O(1) operations keep near 1e-13 of the response.
     let (m, k) = two_dof();
-    let loads: [(&str, fn(f64) -> Vec<f64>, [f64; 2], [f64; 2]); 3] = [
+    type Load = fn(f64) -> Vec<f64>;
+    let loads: [(&str, Load, [f64; 2], [f64; 2]); 3] = [
         ("step", |_| vec![1.0, 0.5], [0.0, 0.0], [0.0, 0.0]),
         (
             "harmonic",

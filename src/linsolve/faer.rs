@@ -6,9 +6,7 @@
 
 use faer::dyn_stack::{MemBuffer, MemStack, StackReq};
 use faer::linalg::cholesky::llt::factor::LltRegularization;
-use faer::sparse::linalg::cholesky::{
-    factorize_symbolic_cholesky, LltRef, SymbolicCholesky, SymmetricOrdering,
-};
+use faer::sparse::linalg::cholesky::{factorize_symbolic_cholesky, LltRef, SymbolicCholesky, SymmetricOrdering};
 use faer::sparse::linalg::lu::{factorize_symbolic_lu, LuRef, NumericLu, SymbolicLu};
 use faer::sparse::{SparseColMatRef, SymbolicSparseColMatRef};
 use faer::{Conj, MatMut, Par, Side};
@@ -19,13 +17,7 @@ use crate::error::Error;
 
 fn symbolic_ref(a: &CsMat<f64>) -> SymbolicSparseColMatRef<'_, usize> {
     assert!(a.is_csc(), "faer backend expects CSC storage");
-    SymbolicSparseColMatRef::new_checked(
-        a.rows(),
-        a.cols(),
-        a.indptr().into_raw_storage(),
-        None,
-        a.indices(),
-    )
+    SymbolicSparseColMatRef::new_checked(a.rows(), a.cols(), a.indptr().into_raw_storage(), None, a.indices())
 }
 
 fn matrix_ref(a: &CsMat<f64>) -> SparseColMatRef<'_, usize, f64> {
@@ -54,12 +46,7 @@ impl LinearSolver for FaerCholesky {
 
     fn analyze(&mut self, a: &CsMat<f64>) -> Result<(), Error> {
         let sym = timed(&mut self.stats.analyze_s, || {
-            factorize_symbolic_cholesky(
-                symbolic_ref(a),
-                Side::Lower,
-                SymmetricOrdering::Amd,
-                Default::default(),
-            )
+            factorize_symbolic_cholesky(symbolic_ref(a), Side::Lower, SymmetricOrdering::Amd, Default::default())
         })
         .map_err(|e| solver_err("symbolic Cholesky", e))?;
         self.l_values = vec![0.0; sym.len_val()];
@@ -163,14 +150,8 @@ impl LinearSolver for FaerLu {
         let (sym, mem) = (self.symbolic.as_ref().unwrap(), self.factor_mem.as_mut().unwrap());
         let numeric = &mut self.numeric;
         let result = timed(&mut self.stats.factor_s, || {
-            sym.factorize_numeric_lu::<f64>(
-                numeric,
-                matrix_ref(a),
-                Par::Seq,
-                MemStack::new(mem),
-                Default::default(),
-            )
-            .map(|_| ())
+            sym.factorize_numeric_lu::<f64>(numeric, matrix_ref(a), Par::Seq, MemStack::new(mem), Default::default())
+                .map(|_| ())
         });
         self.factored = result.is_ok();
         result.map_err(|e| solver_err("LU (matrix singular?)", e))?;

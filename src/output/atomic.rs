@@ -49,10 +49,7 @@ pub fn write_atomic(path: &Path, bytes: &[u8]) -> io::Result<()> {
 /// The error returned by `f`, or any I/O error from creating, flushing,
 /// syncing or renaming the temporary file; `InvalidInput` if `path` has no
 /// file-name component.
-pub fn write_atomic_with(
-    path: &Path,
-    f: impl FnOnce(&mut dyn Write) -> io::Result<()>,
-) -> io::Result<()> {
+pub fn write_atomic_with(path: &Path, f: impl FnOnce(&mut dyn Write) -> io::Result<()>) -> io::Result<()> {
     let (tmp_path, file) = create_temp_sibling(path, "")?;
     let result = write_and_sync(file, f).and_then(|()| commit_temp(&tmp_path, path));
     if result.is_err() {
@@ -135,8 +132,7 @@ mod tests {
 
     /// A fresh, empty directory unique to this test and process.
     fn scratch_dir(name: &str) -> PathBuf {
-        let dir =
-            std::env::temp_dir().join(format!("bempd-atomic-{}-{}", name, std::process::id()));
+        let dir = std::env::temp_dir().join(format!("bempd-atomic-{}-{}", name, std::process::id()));
         let _ = fs::remove_dir_all(&dir);
         fs::create_dir_all(&dir).expect("create scratch dir");
         dir
@@ -145,12 +141,7 @@ mod tests {
     fn entries(dir: &Path) -> Vec<String> {
         let mut names: Vec<String> = fs::read_dir(dir)
             .expect("read_dir")
-            .map(|e| {
-                e.expect("dir entry")
-                    .file_name()
-                    .to_string_lossy()
-                    .into_owned()
-            })
+            .map(|e| e.expect("dir entry").file_name().to_string_lossy().into_owned())
             .collect();
         names.sort();
         names
@@ -241,10 +232,7 @@ mod tests {
         let b_name = b.file_name().expect("name").to_string_lossy().into_owned();
         let prefix = format!(".file.vtu.tmp.{}.", std::process::id());
         assert!(a_name.starts_with(&prefix), "{a_name}");
-        assert!(
-            b_name.starts_with(&prefix) && b_name.ends_with(".png"),
-            "{b_name}"
-        );
+        assert!(b_name.starts_with(&prefix) && b_name.ends_with(".png"), "{b_name}");
         assert_ne!(a_name, b_name.trim_end_matches(".png"));
         let bare = temp_sibling_path(Path::new("file.txt"), "").expect("name");
         assert_eq!(bare.parent(), Some(Path::new(".")));

@@ -135,8 +135,7 @@ fn validate(panels: &[LinePlot], (w, h): (u32, u32)) -> Result<(), PlotError> {
         return Err(PlotError::InvalidInput("no panels to plot".into()));
     }
     let rows = u32::try_from(panels.len()).unwrap_or(u32::MAX);
-    if !(MIN_WIDTH..=MAX_DIMENSION).contains(&w) || h > MAX_DIMENSION || h / rows < MIN_PANEL_HEIGHT
-    {
+    if !(MIN_WIDTH..=MAX_DIMENSION).contains(&w) || h > MAX_DIMENSION || h / rows < MIN_PANEL_HEIGHT {
         return Err(PlotError::InvalidInput(format!(
             "image size {w}x{h} for {} panel(s): width must be {MIN_WIDTH}..={MAX_DIMENSION}, \
              height at most {MAX_DIMENSION} and at least {MIN_PANEL_HEIGHT} per panel",
@@ -206,24 +205,17 @@ fn render_atomic(
 }
 
 /// Draws one chart (axes, grid, curves, legend) filling `area`.
-fn draw_plot<DB: DrawingBackend>(
-    area: &DrawingArea<DB, Shift>,
-    plot: &LinePlot,
-) -> Result<(), PlotError> {
+fn draw_plot<DB: DrawingBackend>(area: &DrawingArea<DB, Shift>, plot: &LinePlot) -> Result<(), PlotError> {
     let (w, h) = area.dim_in_pixel();
     // Text and line sizes follow the panel size; 1.0 at about 700x450 px.
-    let s = (f64::from(h) / 450.0)
-        .min(f64::from(w) / 700.0)
-        .clamp(0.5, 3.0);
+    let s = (f64::from(h) / 450.0).min(f64::from(w) / 700.0).clamp(0.5, 3.0);
     let px = |v: f64| (v * s).round().max(1.0) as u32;
     let font = |size: f64| (FONT_FAMILY, size * s);
 
     let finite = || {
-        plot.series.iter().flat_map(|sr| {
-            sr.x.iter()
-                .zip(sr.y)
-                .filter(|(x, y)| x.is_finite() && y.is_finite())
-        })
+        plot.series
+            .iter()
+            .flat_map(|sr| sr.x.iter().zip(sr.y).filter(|(x, y)| x.is_finite() && y.is_finite()))
     };
     let (x0, x1) = axis_range(finite().map(|(x, _)| *x));
     let (y0, y1) = axis_range(finite().map(|(_, y)| *y));
@@ -236,9 +228,7 @@ fn draw_plot<DB: DrawingBackend>(
     if !plot.title.is_empty() {
         builder.caption(&plot.title, font(22.0));
     }
-    let mut chart = builder
-        .build_cartesian_2d(x0..x1, y0..y1)
-        .map_err(drawing_error)?;
+    let mut chart = builder.build_cartesian_2d(x0..x1, y0..y1).map_err(drawing_error)?;
 
     let x_fmt = tick_formatter(x0, x1);
     let y_fmt = tick_formatter(y0, y1);
@@ -304,11 +294,7 @@ fn draw_plot<DB: DrawingBackend>(
             .legend_area_size(px(30.0))
             .background_style(WHITE.mix(0.85))
             .border_style(RGBColor(160, 160, 160))
-            .position(legend_corner(
-                finite().map(|(x, y)| (*x, *y)),
-                (x0, x1),
-                (y0, y1),
-            ))
+            .position(legend_corner(finite().map(|(x, y)| (*x, *y)), (x0, x1), (y0, y1)))
             .draw()
             .map_err(drawing_error)?;
     }
@@ -370,18 +356,13 @@ const RANGE_LIMIT: f64 = f64::MAX / 4.0;
 /// `c ± 10 %` (`-1..1` for zero). Magnitudes are clipped to
 /// [`RANGE_LIMIT`].
 fn axis_range(values: impl Iterator<Item = f64>) -> (f64, f64) {
-    let (lo, hi) = values.fold((f64::INFINITY, f64::NEG_INFINITY), |(lo, hi), v| {
-        (lo.min(v), hi.max(v))
-    });
+    let (lo, hi) = values.fold((f64::INFINITY, f64::NEG_INFINITY), |(lo, hi), v| (lo.min(v), hi.max(v)));
     if lo > hi {
         return (0.0, 1.0);
     }
     // plotters' tick search never terminates if `hi - lo` overflows to
     // infinity, so absurdly large values are clipped to ±f64::MAX / 4.
-    let (lo, hi) = (
-        lo.clamp(-RANGE_LIMIT, RANGE_LIMIT),
-        hi.clamp(-RANGE_LIMIT, RANGE_LIMIT),
-    );
+    let (lo, hi) = (lo.clamp(-RANGE_LIMIT, RANGE_LIMIT), hi.clamp(-RANGE_LIMIT, RANGE_LIMIT));
     let scale = lo.abs().max(hi.abs());
     let span = hi - lo;
     if span <= scale * 1e-12 {
@@ -456,8 +437,7 @@ mod tests {
         assert_eq!(bytes[..8], PNG_SIGNATURE, "PNG signature");
         // First chunk: 4-byte length (13), "IHDR", then width and height.
         assert_eq!(&bytes[8..16], b"\0\0\0\x0dIHDR");
-        let be =
-            |i: usize| u32::from_be_bytes([bytes[i], bytes[i + 1], bytes[i + 2], bytes[i + 3]]);
+        let be = |i: usize| u32::from_be_bytes([bytes[i], bytes[i + 1], bytes[i + 2], bytes[i + 3]]);
         (be(16), be(20))
     }
 
@@ -514,9 +494,7 @@ mod tests {
         let x: Vec<f64> = (0..50).map(f64::from).collect();
         let y1: Vec<f64> = x.iter().map(|v| v * v).collect();
         let y2: Vec<f64> = x.iter().map(|v| -v).collect();
-        let many: Vec<Vec<f64>> = (0..11)
-            .map(|k| x.iter().map(|v| v * f64::from(k)).collect())
-            .collect();
+        let many: Vec<Vec<f64>> = (0..11).map(|k| x.iter().map(|v| v * f64::from(k)).collect()).collect();
         let third = LinePlot {
             title: "more series than colours".into(),
             x_label: "step".into(),
@@ -660,8 +638,7 @@ mod tests {
             let err = plot_lines(&path, &ok, size).expect_err("bad size");
             assert!(matches!(err, PlotError::InvalidInput(_)), "{size:?}: {err}");
         }
-        let err = plot_panels(&path, &[ok.clone(), ok.clone(), ok], (400, 200))
-            .expect_err("panels too small");
+        let err = plot_panels(&path, &[ok.clone(), ok.clone(), ok], (400, 200)).expect_err("panels too small");
         assert!(matches!(err, PlotError::InvalidInput(_)), "{err}");
         let err = plot_panels(&path, &[], (400, 300)).expect_err("no panels");
         assert!(matches!(err, PlotError::InvalidInput(_)), "{err}");
@@ -680,10 +657,7 @@ mod tests {
             series: vec![],
         };
         let err = plot_lines(&path, &plot, (200, 150)).expect_err("missing directory");
-        assert!(
-            matches!(err, PlotError::Drawing(_) | PlotError::Io(_)),
-            "{err}"
-        );
+        assert!(matches!(err, PlotError::Drawing(_) | PlotError::Io(_)), "{err}");
         assert_eq!(fs::read_dir(&dir).expect("read_dir").count(), 0);
         fs::remove_dir_all(&dir).expect("cleanup");
     }
@@ -736,11 +710,7 @@ mod tests {
         let runs = finite_runs(&x, &y);
         assert_eq!(
             runs,
-            vec![
-                vec![(0.0, 1.0)],
-                vec![(2.0, 3.0), (3.0, 4.0)],
-                vec![(5.0, 6.0)]
-            ]
+            vec![vec![(0.0, 1.0)], vec![(2.0, 3.0), (3.0, 4.0)], vec![(5.0, 6.0)]]
         );
     }
 }

@@ -61,12 +61,7 @@ const VTK_VERTEX: u8 = 1;
 /// or a length that does not match the number of points; `InvalidData` if a
 /// coordinate or value is NaN or infinite; otherwise any I/O error from
 /// writing the file (the previous file, if any, is then left untouched).
-pub fn write_vtu(
-    path: &Path,
-    points: &[[f64; 2]],
-    fields: &[PointData],
-    ints: &[IntData],
-) -> io::Result<()> {
+pub fn write_vtu(path: &Path, points: &[[f64; 2]], fields: &[PointData], ints: &[IntData]) -> io::Result<()> {
     validate(points, fields, ints)?;
     write_atomic_with(path, |w| write_vtu_body(w, points, fields, ints))
 }
@@ -122,10 +117,7 @@ fn validate(points: &[[f64; 2]], fields: &[PointData], ints: &[IntData]) -> io::
         if f.components != 1 && f.components != 2 {
             return Err(io::Error::new(
                 io::ErrorKind::InvalidInput,
-                format!(
-                    "field {:?}: {} components, expected 1 or 2",
-                    f.name, f.components
-                ),
+                format!("field {:?}: {} components, expected 1 or 2", f.name, f.components),
             ));
         }
         if f.values.len() != f.components * n {
@@ -169,12 +161,7 @@ fn validate(points: &[[f64; 2]], fields: &[PointData], ints: &[IntData]) -> io::
     Ok(())
 }
 
-fn write_vtu_body(
-    w: &mut dyn Write,
-    points: &[[f64; 2]],
-    fields: &[PointData],
-    ints: &[IntData],
-) -> io::Result<()> {
+fn write_vtu_body(w: &mut dyn Write, points: &[[f64; 2]], fields: &[PointData], ints: &[IntData]) -> io::Result<()> {
     let n = points.len();
     writeln!(w, "<?xml version=\"1.0\"?>")?;
     writeln!(
@@ -182,10 +169,7 @@ fn write_vtu_body(
         "<VTKFile type=\"UnstructuredGrid\" version=\"0.1\" byte_order=\"LittleEndian\">"
     )?;
     writeln!(w, "  <UnstructuredGrid>")?;
-    writeln!(
-        w,
-        "    <Piece NumberOfPoints=\"{n}\" NumberOfCells=\"{n}\">"
-    )?;
+    writeln!(w, "    <Piece NumberOfPoints=\"{n}\" NumberOfCells=\"{n}\">")?;
 
     // Point data comes first in a Piece (VTK's element order).
     writeln!(w, "      <PointData>")?;
@@ -242,10 +226,7 @@ fn write_vtu_body(
     )?;
     write_wrapped(w, 1..=n)?;
     writeln!(w, "        </DataArray>")?;
-    writeln!(
-        w,
-        "        <DataArray type=\"UInt8\" Name=\"types\" format=\"ascii\">"
-    )?;
+    writeln!(w, "        <DataArray type=\"UInt8\" Name=\"types\" format=\"ascii\">")?;
     write_wrapped(w, std::iter::repeat_n(VTK_VERTEX, n))?;
     writeln!(w, "        </DataArray>")?;
     writeln!(w, "      </Cells>")?;
@@ -256,10 +237,7 @@ fn write_vtu_body(
 }
 
 /// Writes integers 16 per line, indented, so large arrays stay readable.
-fn write_wrapped<T: std::fmt::Display>(
-    w: &mut dyn Write,
-    values: impl Iterator<Item = T>,
-) -> io::Result<()> {
+fn write_wrapped<T: std::fmt::Display>(w: &mut dyn Write, values: impl Iterator<Item = T>) -> io::Result<()> {
     const PER_LINE: usize = 16;
     let mut in_line = 0usize;
     for v in values {
@@ -399,17 +377,11 @@ mod tests {
     }
 
     fn floats(a: &Array) -> Vec<f64> {
-        a.tokens
-            .iter()
-            .map(|t| t.parse().expect("float token"))
-            .collect()
+        a.tokens.iter().map(|t| t.parse().expect("float token")).collect()
     }
 
     fn ints_of(a: &Array) -> Vec<i64> {
-        a.tokens
-            .iter()
-            .map(|t| t.parse().expect("int token"))
-            .collect()
+        a.tokens.iter().map(|t| t.parse().expect("int token")).collect()
     }
 
     /// Values that stress round-tripping: many digits, extreme exponents,
@@ -466,11 +438,7 @@ mod tests {
         assert_eq!(coords.len(), 3 * n);
         for (i, p) in points.iter().enumerate() {
             assert_eq!(coords[3 * i].to_bits(), p[0].to_bits(), "x of point {i}");
-            assert_eq!(
-                coords[3 * i + 1].to_bits(),
-                p[1].to_bits(),
-                "y of point {i}"
-            );
+            assert_eq!(coords[3 * i + 1].to_bits(), p[1].to_bits(), "y of point {i}");
             assert_eq!(coords[3 * i + 2], 0.0, "z of point {i}");
         }
 
@@ -484,10 +452,7 @@ mod tests {
 
         let flag = find(&arrays, "flag");
         assert_eq!(flag.kind, "Int32");
-        assert_eq!(
-            ints_of(flag),
-            flags.iter().map(|&v| i64::from(v)).collect::<Vec<_>>()
-        );
+        assert_eq!(ints_of(flag), flags.iter().map(|&v| i64::from(v)).collect::<Vec<_>>());
         fs::remove_dir_all(&dir).expect("cleanup");
     }
 
@@ -560,10 +525,7 @@ mod tests {
                 components: 1,
                 values: &[],
             }],
-            &[IntData {
-                name: "i",
-                values: &[],
-            }],
+            &[IntData { name: "i", values: &[] }],
         )
         .expect("write_vtu");
         let xml = fs::read_to_string(&path).expect("read back");
@@ -712,10 +674,7 @@ mod tests {
         assert_eq!(sets.len(), entries.len());
         for (tag, (t, file)) in sets.iter().zip(&entries) {
             assert!(tag.ends_with("/>"), "{tag}");
-            let ts: f64 = attr(tag, "timestep")
-                .expect("timestep")
-                .parse()
-                .expect("number");
+            let ts: f64 = attr(tag, "timestep").expect("timestep").parse().expect("number");
             assert_eq!(ts.to_bits(), t.to_bits());
             assert_eq!(attr(tag, "file").as_deref(), Some(file.as_str()));
             assert_eq!(attr(tag, "part").as_deref(), Some("0"));

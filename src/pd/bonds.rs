@@ -157,9 +157,7 @@ mod tests {
     }
 
     fn lattice(n: usize, dx: f64) -> (Vec<[f64; 2]>, Vec<u32>, Vec<f64>) {
-        let pts: Vec<[f64; 2]> = (0..n * n)
-            .map(|k| [(k % n) as f64 * dx, (k / n) as f64 * dx])
-            .collect();
+        let pts: Vec<[f64; 2]> = (0..n * n).map(|k| [(k % n) as f64 * dx, (k / n) as f64 * dx]).collect();
         let ids = (0..pts.len() as u32).collect();
         (pts, ids, vec![dx * dx; n * n])
     }

@@ -1,0 +1,323 @@
+//! Drives the real binary (`CARGO_BIN_EXE_bempd`): every subcommand on the
+//! short cantilever case, and the bad-input contract of SPEC §7 (one-line
+//! error naming the key, exit code 2, no output folder).
+
+use std::path::{Path, PathBuf};
+use std::process::{Command, Output};
+
+fn bempd(args: &[&str]) -> Output {
+    Command::new(env!("CARGO_BIN_EXE_bempd"))
+        .args(args)
+        .current_dir(env!("CARGO_MANIFEST_DIR"))
+        .output()
+        .expect("binary runs")
+}
+
+fn scratch(name: &str) -> PathBuf {
+    let d = std::env::temp_dir().join(format!("bempd-cli-{}-{name}", std::process::id()));
+    let _ = std::fs::remove_dir_all(&d);
+    d
+}
+
+const SHORT: &str = "cases/cantilever/pd_only_transient_short.toml";
+
+fn read_json(p: &Path) -> serde_json::Value {
+    serde_json::from_str(&std::fs::read_to_string(p).unwrap()).unwrap()
+}
+
+#[test]
+fn run_writes_every_output() {
+    let out = scratch("run");
+    let o = bempd(&[
+        "run",
+        SHORT,
+        "--out",
+        out.to_str().unwrap(),
+        "--quiet",
+        "--t-end",
+        "0.05",
+    ]);
+    assert!(o.status.success(), "{}", String::from_utf8_lossy(&o.stderr));
+    let s = read_json(&out.join("summary.json"));
+    for key in [
+        "case",
+        "integrator",
+        "dt",
+        "t_end",
+        "steps",
+        "nodes",
+        "dofs",
+        "bonds",
+        "solver",
+        "timing_s",
+        "probes",
+        "energy",
+        "crack",
+    ] {
+        assert!(s.get(key).is_some(), "summary.json lacks {key}");
+    }
+    assert_eq!(s["steps"], 100);
+    assert_eq!(s["integrator"], "newmark-modified");
+    assert_eq!(s["solver"]["factorizations"], 1);
+    assert_eq!(s["nodes"]["pd"], 400);
+    let hist = std::fs::read_to_string(out.join("history.csv")).unwrap();
+    assert!(hist.starts_with("t,A.ux,A.uy,B.ux,B.uy\n"));
+    assert_eq!(hist.lines().count(), 1 + 101);
+    let pvd = std::fs::read_to_string(out.join("fields.pvd")).unwrap();
+    assert!(pvd.contains("fields/field_000000.vtu") && pvd.contains("fields/field_000100.vtu"));
+    assert!(out.join("fields/field_000100.vtu").exists());
+    let png = std::fs::read(out.join("plots/history.png")).unwrap();
+    assert_eq!(&png[..8], b"\x89PNG\r\n\x1a\n");
+    std::fs::remove_dir_all(&out).unwrap();
+}
+
+#[test]
+fn cli_overrides_reach_the_run() {
+    let out = scratch("override");
+    let o = bempd(&[
+        "run",
+        SHORT,
+        "--out",
+        out.to_str().unwrap(),
+        "--quiet",
+        "--integrator",
+        "houbolt",
+        "--dt",
+        "1e-3",
+        "--t-end",
+        "0.02",
+    ]);
+    assert!(o.status.success(), "{}", String::from_utf8_lossy(&o.stderr));
+    let s = read_json(&out.join("summary.json"));
+    assert_eq!(s["integrator"], "houbolt");
+    assert_eq!(s["dt"], 1e-3);
+    assert_eq!(s["steps"], 20);
+    // Houbolt's Newmark starter shares its K*: still one factorization.
+    assert_eq!(s["solver"]["factorizations"], 1);
+    std::fs::remove_dir_all(&out).unwrap();
+}
+
+#[test]
+fn check_prints_the_discretization() {
+    let o = bempd(&["check", SHORT]);
+    assert!(o.status.success());
+    let text = String::from_utf8(o.stdout).unwrap();
+    assert!(text.contains("400 nodes"), "{text}");
+    assert!(text.contains("dofs: 800 free"), "{text}");
+    assert!(text.contains("explicit stable step"), "{text}");
+}
+
+#[test]
+fn static_and_modes() {
+    let out = scratch("static");
+    let o = bempd(&["static", SHORT, "--out", out.to_str().unwrap(), "--quiet"]);
+    assert!(o.status.success(), "{}", String::from_utf8_lossy(&o.stderr));
+    let s = read_json(&out.join("static.json"));
+    let probes = s["probes"].as_array().unwrap();
+    assert_eq!(probes[0]["name"], "A");
+    let uy = probes[0]["uy"].as_f64().unwrap();
+    // Timoshenko's tip deflection is -8.90e-3 m (SPEC §5); the coarse
+    // 1.2 m lattice is softer still. Only the sign and order are checked here.
+    assert!(uy < -8e-3 && uy > -1.2e-2, "{uy}");
+    assert!(out.join("static.vtu").exists());
+    let o = bempd(&[
+        "modes",
+        SHORT,
+        "--count",
+        "3",
+        "--out",
+        out.to_str().unwrap(),
+        "--quiet",
+    ]);
+    assert!(o.status.success(), "{}", String::from_utf8_lossy(&o.stderr));
+    let m = read_json(&out.join("modes.json"));
+    let w: Vec<f64> = m["omega"]
+        .as_array()
+        .unwrap()
+        .iter()
+        .map(|v| v.as_f64().unwrap())
+        .collect();
+    assert_eq!(w.len(), 3);
+    assert!(w[0] > 20.0 && w[0] < 30.0 && w[0] < w[1] && w[1] < w[2], "{w:?}");
+    std::fs::remove_dir_all(&out).unwrap();
+}
+
+#[test]
+fn compare_runs_explicit_schemes_at_their_stable_step() {
+    let out = scratch("compare");
+    let o = bempd(&[
+        "compare",
+        SHORT,
+        "--integrators",
+        "newmark,cdm,verlet",
+        "--t-end",
+        "0.01",
+        "--out",
+        out.to_str().unwrap(),
+        "--quiet",
+    ]);
+    assert!(o.status.success(), "{}", String::from_utf8_lossy(&o.stderr));
+    let csv = std::fs::read_to_string(out.join("compare.csv")).unwrap();
+    let rows: Vec<Vec<&str>> = csv.lines().map(|l| l.split(',').collect()).collect();
+    assert_eq!(rows.len(), 4, "{csv}");
+    assert_eq!(
+        &rows[0][..6],
+        ["integrator", "status", "dt", "steps", "wall_s", "factorizations"]
+    );
+    assert_eq!(rows[1][0], "newmark");
+    assert_eq!(rows[1][2].parse::<f64>().unwrap(), 5e-4);
+    let dt_cdm: f64 = rows[2][2].parse().unwrap();
+    // The case's 5e-4 s is above the explicit limit (~2.8e-4 s on this
+    // lattice), so cdm runs at 0.9x its stable step and needs no factorization.
+    assert!(dt_cdm < 5e-4, "{dt_cdm}");
+    assert_eq!(rows[2][5], "0");
+    assert!(out.join("compare.png").exists());
+    assert!(out.join("cdm/history.csv").exists());
+    std::fs::remove_dir_all(&out).unwrap();
+}
+
+/// A case text with one substitution applied.
+fn mutated(from: &str, to: &str) -> String {
+    let text = std::fs::read_to_string(Path::new(env!("CARGO_MANIFEST_DIR")).join(SHORT)).unwrap();
+    assert!(text.contains(from), "{from}");
+    text.replacen(from, to, 1)
+}
+
+fn assert_refused(name: &str, case_text: &str, extra: &[&str], key: &str) {
+    let dir = scratch(name);
+    std::fs::create_dir_all(&dir).unwrap();
+    let case = dir.join("case.toml");
+    std::fs::write(&case, case_text).unwrap();
+    let out = dir.join("out");
+    let mut args = vec!["run", case.to_str().unwrap(), "--out", out.to_str().unwrap(), "--quiet"];
+    args.extend_from_slice(extra);
+    let o = bempd(&args);
+    let err = String::from_utf8_lossy(&o.stderr);
+    assert_eq!(o.status.code(), Some(2), "{name}: {err}");
+    assert_eq!(err.trim_end().lines().count(), 1, "{name}: not one line: {err}");
+    assert!(err.starts_with(&format!("error: {key}")), "{name}: {err}");
+    assert!(!out.exists(), "{name}: output folder was created");
+    std::fs::remove_dir_all(&dir).unwrap();
+}
+
+#[test]
+fn bad_input_is_refused_with_the_key() {
+    let cases: &[(&str, String, &[&str], &str)] = &[
+        (
+            "unknown-key",
+            mutated("[material]", "[material]\ncolour = \"red\""),
+            &[],
+            "material",
+        ),
+        (
+            "negative-spacing",
+            mutated("spacing = 1.2", "spacing = -3"),
+            &[],
+            "region[0].spacing: must be > 0, got -3",
+        ),
+        (
+            "poisson",
+            mutated("poisson = 0.3", "poisson = 0.6"),
+            &[],
+            "material.poisson",
+        ),
+        ("young", mutated("young = 3.0e7", "young = 0.0"), &[], "material.young"),
+        (
+            "lattice-fit",
+            mutated("spacing = 1.2", "spacing = 1.1"),
+            &[],
+            "region[0].spacing",
+        ),
+        (
+            "probe-outside",
+            mutated("at = [24.0, 0.0]", "at = [24.0, 7.0]"),
+            &[],
+            "probe[1].at",
+        ),
+        ("dt", mutated("dt = 5.0e-4", "dt = 0.0"), &[], "time.dt"),
+        ("t-end", mutated("t_end = 0.5", "t_end = -1.0"), &[], "time.t_end"),
+        (
+            "integrator",
+            mutated("integrator = \"newmark-modified\"", "integrator = \"euler\""),
+            &[],
+            "time.integrator",
+        ),
+        (
+            "explicit-dt",
+            mutated("integrator = \"newmark-modified\"", "integrator = \"cdm\""),
+            &[],
+            "time.dt",
+        ),
+        (
+            "bc-off-boundary",
+            mutated(
+                "segment = [[0.0, -6.0], [0.0, 6.0]]",
+                "segment = [[1.0, -6.0], [1.0, 6.0]]",
+            ),
+            &[],
+            "bc[0].segment",
+        ),
+        (
+            "load-both",
+            mutated(
+                "total_force = [0.0, -1000.0]",
+                "total_force = [0.0, -1000.0]\ntraction = [0.0, 1.0]",
+            ),
+            &[],
+            "load[0]",
+        ),
+        (
+            "step-order",
+            mutated("t0 = 0.0, t1 = 0.5", "t0 = 0.5, t1 = 0.1"),
+            &[],
+            "load[0].time.t1",
+        ),
+        (
+            "overlap",
+            mutated(
+                "[[bc]]",
+                "[[region]]\nkind = \"pd\"\nmin = [40.0, 0.0]\nmax = [60.0, 12.0]\nspacing = 1.0\n\n[[bc]]",
+            ),
+            &[],
+            "region[1]",
+        ),
+        (
+            "bem-not-yet",
+            mutated("kind = \"pd\"", "kind = \"bem\""),
+            &[],
+            "region[0]",
+        ),
+        (
+            "backend",
+            mutated("[time]", "[solver]\nbackend = \"umfpack\"\n\n[time]"),
+            &[],
+            "solver.backend",
+        ),
+        ("toml-syntax", mutated("[material]", "[material"), &[], "toml"),
+        ("cli-dt", mutated("dt = 5.0e-4", "dt = 5.0e-4"), &["--dt=-1"], "--dt"),
+    ];
+    for (name, text, extra, key) in cases {
+        assert_refused(name, text, extra, key);
+    }
+}
+
+#[test]
+fn unbuilt_backend_on_the_command_line() {
+    let out = scratch("backend-cli");
+    let o = bempd(&[
+        "run",
+        SHORT,
+        "--backend",
+        "cholmod",
+        "--out",
+        out.to_str().unwrap(),
+        "--quiet",
+    ]);
+    #[cfg(not(feature = "suitesparse"))]
+    {
+        assert_eq!(o.status.code(), Some(2));
+        assert!(String::from_utf8_lossy(&o.stderr).starts_with("error: solver.backend"));
+        assert!(!out.exists());
+    }
+    let _ = o;
+}

@@ -1,0 +1,65 @@
+//! Reruns the short regression cases (tests/reference/manifest.toml) and
+//! compares their probe histories with the stored ones, with the manifest's
+//! stated tolerances.
+
+use std::path::Path;
+
+use bempd::output::history::History;
+use bempd::regress::{compare_histories, read_manifest};
+use bempd::run::{run, Prepared, RunOptions};
+
+#[test]
+fn short_cases_match_stored_histories() {
+    let root = Path::new(env!("CARGO_MANIFEST_DIR"));
+    let manifest = read_manifest(&root.join("tests/reference/manifest.toml")).unwrap();
+    assert!(!manifest.cases.is_empty());
+    let out = std::env::temp_dir().join(format!("bempd-regression-{}", std::process::id()));
+    for entry in &manifest.cases {
+        let prep = Prepared::from_file(&root.join(&entry.file)).unwrap();
+        let settings = prep.settings(None, None, None, None);
+        let report = run(
+            &prep,
+            settings,
+            &RunOptions {
+                out: out.join(&prep.case.name),
+                quiet: true,
+                stop: None,
+            },
+        )
+        .unwrap();
+        assert!(report.error.is_none(), "{}: {:?}", prep.case.name, report.error);
+        // A linear implicit run factors its K* exactly once.
+        assert_eq!(report.summary.solver.factorizations, 1, "{}", prep.case.name);
+        assert_eq!(report.summary.steps, 1000);
+        let stored = History::read_csv(&root.join(&entry.history)).unwrap();
+        let cmp = compare_histories(&report.history, &stored);
+        assert!(cmp.structure.is_none(), "{}: {:?}", prep.case.name, cmp.structure);
+        assert!(
+            cmp.max_rel <= entry.tolerance,
+            "{}: max rel. difference {:e} in {} exceeds {:e} ({})",
+            prep.case.name,
+            cmp.max_rel,
+            cmp.column,
+            entry.tolerance,
+            entry.reason
+        );
+    }
+    std::fs::remove_dir_all(&out).ok();
+}
+
+#[test]
+fn a_perturbed_history_is_detected() {
+    let root = Path::new(env!("CARGO_MANIFEST_DIR"));
+    let stored = History::read_csv(&root.join("tests/reference/pd_only_transient_short.csv")).unwrap();
+    let mut changed = stored.clone();
+    let c = changed.column_index("A.uy").unwrap();
+    let w = changed.columns.len();
+    let last = changed.len() - 1;
+    changed.values[last * w + c] *= 1.0 + 1e-6;
+    let cmp = compare_histories(&changed, &stored);
+    assert!(cmp.max_rel > 1e-9 && cmp.column == "A.uy", "{cmp:?}");
+    let mut short = stored.clone();
+    short.t.pop();
+    short.values.truncate(short.values.len() - w);
+    assert!(compare_histories(&short, &stored).structure.is_some());
+}
