@@ -144,13 +144,8 @@ fn write_table(opts: &CompareOptions, rows: &[Row], probes: &[String]) -> Result
     let mut text = String::new();
     let _ = writeln!(
         text,
-        "{:<18} {:>11} {:>7} {:>8} {:>4}  {}",
-        "integrator",
-        "dt [s]",
-        "steps",
-        "wall [s]",
-        "fact",
-        "per probe: peak |u| [m], RMS diff to first (rel. to its peak)"
+        "{:<18} {:>11} {:>7} {:>8} {:>4}  per probe: peak |u| [m], RMS diff to first (rel. to its peak)",
+        "integrator", "dt [s]", "steps", "wall [s]", "fact"
     );
     for r in rows {
         let status = r.status.replace(',', ";");

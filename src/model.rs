@@ -297,7 +297,8 @@ impl Builder {
                     }
                 }
                 for c in axis_n.outside(high, lat.horizon) {
-                    for &t in axis_t.coords.iter().filter(|&&t| in_seg(t)) {
+                    let tangential_cells = axis_t.coords.iter().zip(&axis_t.widths);
+                    for (&t, &width) in tangential_cells.filter(|(&t, _)| in_seg(t)) {
                         let p = if normal_axis == 0 {
                             Point::new(c, t)
                         } else {
@@ -305,7 +306,9 @@ impl Builder {
                         };
                         let id = self.nodes.len();
                         self.nodes.push(p);
-                        self.volume.push(lat.x.spacing * lat.y.spacing);
+                        // a full cell across the edge, the lattice's own
+                        // (possibly half) width along it
+                        self.volume.push(axis_n.spacing * width);
                         self.region_of.push(-1);
                         self.fictitious[r].push(id);
                         targets.push(id);
@@ -316,7 +319,8 @@ impl Builder {
                 for n in region_nodes {
                     let p = self.nodes[n];
                     let (pn, pt) = if normal_axis == 0 { (p.x, p.y) } else { (p.y, p.x) };
-                    if (pn - edge).abs() <= lat.horizon + tol && in_seg(pt) {
+                    // strictly within δ, like the bonds
+                    if (pn - edge).abs() < lat.horizon - tol && in_seg(pt) {
                         targets.push(n);
                     }
                 }
@@ -431,13 +435,22 @@ impl Builder {
                     continue;
                 };
                 let w = shape_integral(load.distribution, s0 / len, s1 / len) * len;
-                for c in 0..2 {
-                    let f = mean[c] * w;
+                for (c, &m) in mean.iter().enumerate() {
+                    let f = m * w;
                     if f != 0.0 {
                         let free = dofs.free_of[2 * n + c];
-                        if free != PRESCRIBED {
-                            entries.push((free, f));
+                        if free == PRESCRIBED {
+                            return Err(InputError::new(
+                                format!("load[{k}].segment"),
+                                format!(
+                                    "loads node ({}, {}), whose {} is prescribed by a [[bc]]: that part of the load would be lost",
+                                    p.x,
+                                    p.y,
+                                    ["ux", "uy"][c]
+                                ),
+                            ));
                         }
+                        entries.push((free, f));
                     }
                 }
             }

@@ -8,10 +8,11 @@ use serde::{Deserialize, Serialize};
 use crate::error::InputError;
 
 /// The shape of a load or motion in time. `t` in s.
-#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+#[derive(Debug, Clone, PartialEq, Default, Serialize, Deserialize)]
 #[serde(tag = "kind", rename_all = "lowercase", deny_unknown_fields)]
 pub enum TimeFn {
     /// `g = 1` for all t.
+    #[default]
     Constant,
     /// `g = 1` for `t0 ≤ t ≤ t1`, else 0 (`t1` may be omitted: on forever).
     Step {
@@ -47,12 +48,6 @@ pub enum TimeFn {
 
 fn infinity() -> f64 {
     f64::INFINITY
-}
-
-impl Default for TimeFn {
-    fn default() -> Self {
-        Self::Constant
-    }
 }
 
 impl TimeFn {

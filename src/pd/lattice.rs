@@ -92,18 +92,24 @@ impl LatticeAxis {
         Ok(())
     }
 
-    /// Coordinates of `layers` fictitious nodes continuing the lattice past
-    /// the low (`high = false`) or high edge, nearest first.
+    /// Coordinates of the fictitious nodes that continue the lattice past
+    /// the low (`high = false`) or high edge, nearest first: every layer
+    /// closer than δ to the first *free* node row (a row on the edge is
+    /// clamped with the layer), so each one carries bonds.
     pub fn outside(&self, high: bool, horizon: f64) -> Vec<f64> {
         let (edge, dir, on) = if high {
             (self.hi, 1.0, self.on_edge[1])
         } else {
             (self.lo, -1.0, self.on_edge[0])
         };
-        let start = if on { 1.0 } else { 0.5 };
+        let (start, first_free) = if on {
+            (1.0, edge - dir * self.spacing)
+        } else {
+            (0.5, edge - dir * 0.5 * self.spacing)
+        };
         (0..)
             .map(|i| edge + dir * (start + i as f64) * self.spacing)
-            .take_while(|c| (c - edge).abs() < horizon * (1.0 - FIT_TOL))
+            .take_while(|c| (c - first_free).abs() < horizon * (1.0 - FIT_TOL))
             .collect()
     }
 }
@@ -172,10 +178,14 @@ mod tests {
     #[test]
     fn fictitious_layers() {
         let a = LatticeAxis::new(0.0, 12.0, 0.4, [false, false]).unwrap();
+        // First free row at 0.2: layers at -0.2 and -0.6 are closer than
+        // δ = 1.2 to it; -1.0 is at exactly δ (g = 0, no bond), so left out.
         let out = a.outside(false, 1.2);
-        assert_eq!(out.len(), 3);
-        assert!((out[2] + 1.0).abs() < 1e-12);
+        assert_eq!(out.len(), 2);
+        assert!((out[1] + 0.6).abs() < 1e-12);
+        // Row on the edge (clamped itself), first free row at 11.6: only
+        // 12.4 is closer than δ to it.
         let b = LatticeAxis::new(0.0, 12.0, 0.4, [true, true]).unwrap();
-        assert_eq!(b.outside(true, 1.2).len(), 2); // 12.4, 12.8 (13.2 is at δ, g = 0)
+        assert_eq!(b.outside(true, 1.2), vec![12.4]);
     }
 }
