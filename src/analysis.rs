@@ -16,7 +16,7 @@ use crate::assembly::System;
 use crate::case::Backend;
 use crate::case::BcKind;
 use crate::error::Error;
-use crate::linsolve::{csc_mul_into, new_solver, MatrixKind, SolverStats};
+use crate::linsolve::{mul_into, new_solver, MatrixKind, SolverStats};
 use crate::model::{Model, PRESCRIBED};
 
 /// A static solution.
@@ -95,7 +95,7 @@ pub fn natural_frequencies(sys: &System, count: usize, backend: Backend) -> Resu
         let mut Y = DMatrix::<f64>::zeros(n, p);
         for j in 0..p {
             col.copy_from_slice(X.column(j).as_slice());
-            csc_mul_into(&sys.M, &col, &mut tmp);
+            mul_into(&sys.M, sys.symmetric, &col, &mut tmp);
             solver.solve_in_place(&mut tmp)?;
             Y.column_mut(j).copy_from_slice(&tmp);
         }
@@ -103,9 +103,9 @@ pub fn natural_frequencies(sys: &System, count: usize, backend: Backend) -> Resu
         let (mut KY, mut MY) = (DMatrix::<f64>::zeros(n, p), DMatrix::<f64>::zeros(n, p));
         for j in 0..p {
             col.copy_from_slice(Y.column(j).as_slice());
-            csc_mul_into(&sys.K, &col, &mut tmp);
+            mul_into(&sys.K, sys.symmetric, &col, &mut tmp);
             KY.column_mut(j).copy_from_slice(&tmp);
-            csc_mul_into(&sys.M, &col, &mut tmp);
+            mul_into(&sys.M, sys.symmetric, &col, &mut tmp);
             MY.column_mut(j).copy_from_slice(&tmp);
         }
         let Kr = symmetrize(Y.transpose() * &KY);

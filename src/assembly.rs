@@ -20,6 +20,8 @@ pub struct System {
     pub M: CsMat<f64>,
     /// Stiffness matrix.
     pub K: CsMat<f64>,
+    /// True when M and K are symmetric (PD-only models).
+    pub symmetric: bool,
     /// The diagonal of M when M is diagonal (lumped PD mass), else None.
     pub mass_diagonal: Option<Vec<f64>>,
     /// Positions in the value arrays of each bond's 4×4 block entries
@@ -127,6 +129,7 @@ impl System {
         Self {
             M,
             K,
+            symmetric: true,
             mass_diagonal: Some(diag),
             bond_slots,
             K_fp,

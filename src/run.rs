@@ -22,6 +22,9 @@ use crate::output::summary::*;
 use crate::output::vtu::{write_pvd, write_vtu, IntData, PointData};
 use crate::simulation::{RunSettings, Simulation};
 
+/// Wall time between checkpoints of `history.csv` during a run, s.
+const CHECKPOINT_S: f64 = 5.0;
+
 /// A case with its model and assembled system.
 pub struct Prepared {
     /// The validated case.
@@ -53,12 +56,13 @@ impl Prepared {
         })
     }
 
-    /// Reads a case file and prepares it.
+    /// Reads a case file and prepares it (reading counts as setup).
     pub fn from_file(path: &Path) -> Result<Self, Error> {
         let t0 = Instant::now();
         let case = Case::from_toml_file(path)?;
+        let read_s = t0.elapsed().as_secs_f64();
         let mut p = Self::new(case)?;
-        p.setup_s += t0.elapsed().as_secs_f64() - p.setup_s - p.assembly_s;
+        p.setup_s += read_s;
         Ok(p)
     }
 
@@ -158,6 +162,8 @@ pub fn run(prep: &Prepared, settings: RunSettings, opts: &RunOptions) -> Result<
     let t_step = Instant::now();
     let mut out_s = 0.0;
     let (rec_every, field_every) = (out_cfg.record_every, out_cfg.field_every);
+    let history_path = opts.out.join("history.csv");
+    let mut last_checkpoint = 0.0;
     let n_steps = sim.n_steps;
     let result = sim.run(opts.stop, |sim| {
         let t0 = Instant::now();
@@ -168,7 +174,14 @@ pub fn run(prep: &Prepared, settings: RunSettings, opts: &RunOptions) -> Result<
             write_field(sim, &mut pvd)?;
         }
         if sim.step % 16 == 0 || sim.step == n_steps {
-            bar.tick(sim.step, sim.state.t, t_step.elapsed().as_secs_f64());
+            let elapsed = t_step.elapsed().as_secs_f64();
+            bar.tick(sim.step, sim.state.t, elapsed);
+            // Checkpoint: a killed run keeps its history up to the last few
+            // seconds (atomic rewrite; Ctrl-C and divergence write it fully).
+            if elapsed > last_checkpoint + CHECKPOINT_S {
+                last_checkpoint = elapsed;
+                history.write_csv(&history_path)?;
+            }
         }
         out_s += t0.elapsed().as_secs_f64();
         Ok(())
@@ -187,7 +200,7 @@ pub fn run(prep: &Prepared, settings: RunSettings, opts: &RunOptions) -> Result<
         Err(e) => return Err(e),
     };
     write_pvd(&opts.out.join("fields.pvd"), &pvd).map_err(|e| Error::io(opts.out.join("fields.pvd"), e))?;
-    history.write_csv(&opts.out.join("history.csv"))?;
+    history.write_csv(&history_path)?;
     let stats = sim.solver_stats();
     let energy = sim.energy();
     let status = match &error {

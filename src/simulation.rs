@@ -11,7 +11,7 @@ use crate::assembly::System;
 use crate::case::{Backend, TimeSettings};
 use crate::error::{Error, InputError};
 use crate::integrate::{self, Integrator, MassSolver, Method, State, StepCx, Workspace};
-use crate::linsolve::{csc_mul_into, new_solver, LinearSolver, MatrixKind, SolverStats};
+use crate::linsolve::{mul_into, new_solver, LinearSolver, MatrixKind, SolverStats};
 use crate::model::Model;
 
 /// The explicit stable step estimate `Δt < 2/ω_max`.
@@ -42,7 +42,7 @@ pub fn stable_step(sys: &System, mass: &mut MassSolver) -> Result<StableStep, Er
     let mut y = vec![0.0; n];
     let mut lambda = 0.0;
     for _ in 0..300 {
-        csc_mul_into(&sys.K, &x, &mut y);
+        mul_into(&sys.K, sys.symmetric, &x, &mut y);
         mass.solve_in_place(&mut y)?;
         let norm = y.iter().map(|v| v * v).sum::<f64>().sqrt();
         let xn = x.iter().map(|v| v * v).sum::<f64>().sqrt();
@@ -206,7 +206,7 @@ impl<'a> Simulation<'a> {
         };
         sim.load_at(0.0, true);
         let (s, f) = (&mut sim.state, &sim.f_n);
-        integrate::acceleration_into(&mut sim.mass, &sim.sys.K, f, &s.u, &mut s.a)?;
+        integrate::acceleration_into(&mut sim.mass, &sim.sys.K, sim.sys.symmetric, f, &s.u, &mut s.a)?;
         sim.factor_s = t0.elapsed().as_secs_f64();
         Ok(sim)
     }
@@ -241,6 +241,7 @@ impl<'a> Simulation<'a> {
             let mut cx = StepCx {
                 M: &self.sys.M,
                 K: &self.sys.K,
+                symmetric: self.sys.symmetric,
                 kstar: self.kstar.as_deref_mut(),
                 mass: &mut self.mass,
                 dt: self.settings.time.dt,
@@ -316,9 +317,9 @@ impl<'a> Simulation<'a> {
     /// Energies now.
     pub fn energy(&mut self) -> Energy {
         let s = &self.state;
-        csc_mul_into(&self.sys.M, &s.v, &mut self.ws.tmp);
+        mul_into(&self.sys.M, self.sys.symmetric, &s.v, &mut self.ws.tmp);
         let kinetic = 0.5 * dot(&self.ws.tmp, &s.v);
-        csc_mul_into(&self.sys.K, &s.u, &mut self.ws.tmp);
+        mul_into(&self.sys.K, self.sys.symmetric, &s.u, &mut self.ws.tmp);
         let strain = 0.5 * dot(&self.ws.tmp, &s.u);
         Energy {
             kinetic,

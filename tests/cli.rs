@@ -321,3 +321,31 @@ fn unbuilt_backend_on_the_command_line() {
     }
     let _ = o;
 }
+
+#[test]
+fn a_diverging_run_stops_and_keeps_its_history() {
+    // cdm at 5e-4 s, above its stable step (~2.9e-4 s on this lattice),
+    // forced: the run must stop with the step and time, exit code 3, and
+    // keep the history recorded up to there.
+    let out = scratch("diverge");
+    let o = bempd(&[
+        "run",
+        SHORT,
+        "--integrator",
+        "cdm",
+        "--force",
+        "--out",
+        out.to_str().unwrap(),
+        "--quiet",
+    ]);
+    assert_eq!(o.status.code(), Some(3), "{}", String::from_utf8_lossy(&o.stderr));
+    let err = String::from_utf8_lossy(&o.stderr);
+    assert!(err.contains("diverged at step"), "{err}");
+    let s = read_json(&out.join("summary.json"));
+    assert_eq!(s["status"], "diverged");
+    let steps = s["steps"].as_u64().unwrap() as usize;
+    assert!(steps > 0 && steps < 1000, "{steps}");
+    let hist = std::fs::read_to_string(out.join("history.csv")).unwrap();
+    assert_eq!(hist.lines().count(), 1 + steps + 1);
+    std::fs::remove_dir_all(&out).unwrap();
+}

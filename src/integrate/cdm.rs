@@ -41,7 +41,7 @@ impl Integrator for CentralDifference {
             self.prev[i] = s.u[i];
             s.u[i] = u_new;
         }
-        acceleration_into(cx.mass, cx.K, cx.f_np1, &s.u, &mut s.a)?;
+        acceleration_into(cx.mass, cx.K, cx.symmetric, cx.f_np1, &s.u, &mut s.a)?;
         for i in 0..s.u.len() {
             s.v[i] = (s.u[i] - self.prev[i]) / h + 0.5 * h * s.a[i];
         }

@@ -46,7 +46,7 @@ impl Integrator for GeneralizedAlpha {
         }
         // effective_rhs: F_{n+1−α_f} + M tmp − α_f K u_n
         cx.mass_times_tmp();
-        mul_acc(cx.K, -af, &s.u, &mut cx.ws.rhs);
+        mul_acc(cx.K, cx.symmetric, -af, &s.u, &mut cx.ws.rhs);
         for i in 0..s.u.len() {
             cx.ws.rhs[i] += (1.0 - af) * cx.f_np1[i] + af * cx.f_n[i];
         }

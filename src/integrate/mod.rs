@@ -29,7 +29,7 @@ use sprs::CsMat;
 
 use crate::case::TimeSettings;
 use crate::error::Error;
-use crate::linsolve::{csc_mul_acc, csc_mul_into, LinearSolver};
+use crate::linsolve::{mul_acc, mul_into, LinearSolver};
 
 /// The integration schemes a case or the CLI can ask for.
 #[derive(Debug, Clone, Copy, PartialEq, Eq, Hash, Default, Serialize, Deserialize, clap::ValueEnum)]
@@ -140,6 +140,8 @@ pub struct StepCx<'a> {
     pub M: &'a CsMat<f64>,
     /// Stiffness matrix.
     pub K: &'a CsMat<f64>,
+    /// True when M and K are symmetric (faster products).
+    pub symmetric: bool,
     /// The factored effective matrix of an implicit scheme.
     pub kstar: Option<&'a mut (dyn LinearSolver + 'static)>,
     /// Solves with M (explicit schemes, initial acceleration).
@@ -163,7 +165,7 @@ impl StepCx<'_> {
                     *r = x / mi;
                 }
             }
-            MassSolver::Factored(_) => mul_into(self.M, &self.ws.tmp, &mut self.ws.rhs),
+            MassSolver::Factored(_) => mul_into(self.M, self.symmetric, &self.ws.tmp, &mut self.ws.rhs),
         }
     }
 
@@ -231,28 +233,18 @@ pub(crate) fn build(method: Method, t: &TimeSettings, n: usize) -> Box<dyn Integ
     }
 }
 
-/// `a ← M⁻¹ (f − K u)` (uses `ws.rhs`).
+/// `a ← M⁻¹ (f − K u)`.
 pub(crate) fn acceleration_into(
     M_solver: &mut MassSolver,
     K: &CsMat<f64>,
+    symmetric: bool,
     f: &[f64],
     u: &[f64],
     a: &mut [f64],
 ) -> Result<(), Error> {
-    csc_mul_into(K, u, a);
-    for (ai, fi) in a.iter_mut().zip(f) {
-        *ai = fi - *ai;
-    }
+    a.copy_from_slice(f);
+    mul_acc(K, symmetric, -1.0, u, a);
     M_solver.solve_in_place(a)
-}
-
-/// `out = M x` and `out += M x` shorthands.
-pub(crate) fn mul_into(A: &CsMat<f64>, x: &[f64], out: &mut [f64]) {
-    csc_mul_into(A, x, out);
-}
-
-pub(crate) fn mul_acc(A: &CsMat<f64>, alpha: f64, x: &[f64], out: &mut [f64]) {
-    csc_mul_acc(A, alpha, x, out);
 }
 
 #[cfg(test)]

@@ -74,7 +74,7 @@ pub(super) fn run_oscillator(
         a: vec![0.0; n],
     };
     let f0 = f(0.0);
-    acceleration_into(&mut mass, &K, &f0, &s.u, &mut s.a).unwrap();
+    acceleration_into(&mut mass, &K, true, &f0, &s.u, &mut s.a).unwrap();
     let mut ws = Workspace::new(n);
     let mut out = vec![s.clone()];
     for step in 0..n_steps {
@@ -82,6 +82,7 @@ pub(super) fn run_oscillator(
         let mut cx = StepCx {
             M: &M,
             K: &K,
+            symmetric: true,
             kstar: kstar.as_deref_mut(),
             mass: &mut mass,
             dt,

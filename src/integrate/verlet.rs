@@ -19,7 +19,7 @@ impl Integrator for VelocityVerlet {
             s.u[i] += h * s.v[i] + 0.5 * h * h * s.a[i];
             s.v[i] += 0.5 * h * s.a[i];
         }
-        acceleration_into(cx.mass, cx.K, cx.f_np1, &s.u, &mut s.a)?;
+        acceleration_into(cx.mass, cx.K, cx.symmetric, cx.f_np1, &s.u, &mut s.a)?;
         for i in 0..s.u.len() {
             s.v[i] += 0.5 * h * s.a[i];
         }

@@ -107,6 +107,29 @@ pub fn csc_mul_into(a: &CsMat<f64>, x: &[f64], y: &mut [f64]) {
     csc_mul_acc(a, 1.0, x, y);
 }
 
+/// `y += alpha A x` for a CSC matrix, using `A`'s symmetry when `symmetric`
+/// (column j is then row j, so each `y_j` is a contiguous gather — about
+/// twice as fast as the scatter of the general product).
+pub fn mul_acc(a: &CsMat<f64>, symmetric: bool, alpha: f64, x: &[f64], y: &mut [f64]) {
+    if !symmetric {
+        return csc_mul_acc(a, alpha, x, y);
+    }
+    let ptr = a.indptr();
+    let ptr = ptr.raw_storage();
+    let (idx, val) = (a.indices(), a.data());
+    for (j, yj) in y.iter_mut().enumerate() {
+        let (lo, hi) = (ptr[j], ptr[j + 1]);
+        let s: f64 = idx[lo..hi].iter().zip(&val[lo..hi]).map(|(&i, &v)| v * x[i]).sum();
+        *yj += alpha * s;
+    }
+}
+
+/// `y = A x`, see [`mul_acc`].
+pub fn mul_into(a: &CsMat<f64>, symmetric: bool, x: &[f64], y: &mut [f64]) {
+    y.fill(0.0);
+    mul_acc(a, symmetric, 1.0, x, y);
+}
+
 /// `y += alpha A x` for a CSC matrix.
 pub fn csc_mul_acc(a: &CsMat<f64>, alpha: f64, x: &[f64], y: &mut [f64]) {
     let ptr = a.indptr();
@@ -171,6 +194,19 @@ mod tests {
             assert!(residual(&a2, &x2, &b) < 1e-12);
             let st = s.stats();
             assert_eq!((st.symbolic_analyses, st.factorizations, st.solves), (1, 2, 2));
+        }
+    }
+
+    #[test]
+    fn symmetric_gather_equals_scatter() {
+        let a = test_matrix(60, 0.0);
+        let x: Vec<f64> = (0..60).map(|i| (i as f64).cos()).collect();
+        let (mut y1, mut y2) = (vec![0.5; 60], vec![0.5; 60]);
+        csc_mul_acc(&a, -2.0, &x, &mut y1);
+        mul_acc(&a, true, -2.0, &x, &mut y2);
+        // Same products summed in another order: round-off only.
+        for (a, b) in y1.iter().zip(&y2) {
+            assert!((a - b).abs() < 1e-13, "{a} {b}");
         }
     }
 
