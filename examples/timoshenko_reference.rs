@@ -17,15 +17,27 @@ fn main() {
         load: p,
         plane: Plane::Stress,
     };
-    println!("Timoshenko & Goodier cantilever, P = {p} N, I = {} m^4:", c.second_moment());
+    println!(
+        "Timoshenko & Goodier cantilever, P = {p} N, I = {} m^4:",
+        c.second_moment()
+    );
     for (name, end) in [
         ("u = v = 0, dv/dx = 0 at the centroid (axis slope)", FixedEnd::AxisSlope),
-        ("u = v = 0, du/dy = 0 at the centroid (vertical element)", FixedEnd::VerticalElement),
-        ("v = 0 on the axis, u = 0 at the end corners (Augarde & Deeks)", FixedEnd::EndCorners),
+        (
+            "u = v = 0, du/dy = 0 at the centroid (vertical element)",
+            FixedEnd::VerticalElement,
+        ),
+        (
+            "v = 0 on the axis, u = 0 at the end corners (Augarde & Deeks)",
+            FixedEnd::EndCorners,
+        ),
     ] {
         println!("  uy(L, 0) = {:.6e} m   [{name}]", c.tip_deflection_with(end));
     }
-    println!("  Euler-Bernoulli PL^3/(3EI) = {:.6e} m", c.euler_bernoulli_tip_deflection());
+    println!(
+        "  Euler-Bernoulli PL^3/(3EI) = {:.6e} m",
+        c.euler_bernoulli_tip_deflection()
+    );
     let (area, i) = (d, d * d * d / 12.0);
     let g = e / (2.0 * (1.0 + nu));
     let eb = euler_bernoulli_cantilever_omegas(e, i, rho, area, l, 4);
@@ -35,7 +47,11 @@ fn main() {
     println!("Cantilever natural frequencies (rad/s), A = {area} m^2, G = {g:.6e} Pa:");
     println!("  {:<34} {:?}", "Euler-Bernoulli", round(&eb));
     println!("  {:<34} {:?}", "Timoshenko, kappa = 5/6", round(&t56));
-    println!("  {:<34} {:?}", format!("Timoshenko, Cowper kappa = {kc:.4}"), round(&tc));
+    println!(
+        "  {:<34} {:?}",
+        format!("Timoshenko, Cowper kappa = {kc:.4}"),
+        round(&tc)
+    );
 }
 
 fn round(v: &[f64]) -> Vec<f64> {

@@ -567,15 +567,6 @@ impl Case {
         }
         Ok(())
     }
-
-    /// The characteristic size of the body (diagonal of its bounding box), m.
-    pub fn body_diameter(&self) -> f64 {
-        let mut bb = self.regions[0].rect();
-        for r in &self.regions[1..] {
-            bb = bb.union(&r.rect());
-        }
-        bb.diameter()
-    }
 }
 
 /// Parses TOML into a [`Case`] with the key path of any type error.

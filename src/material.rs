@@ -124,11 +124,11 @@ mod tests {
 
     #[test]
     fn critical_stretch_value() {
-        // Eq. 8 evaluated by hand for G0 = 204, E = 65e9, δ = 3e-3:
-        // 1024π·204 / (7(120π − 133)·65e9·3e-3) = 6.5625e5 / 3.3313e8 ...
+        // Eq. 8 for Duran glass (G0 = 204 J/m², E = 65 GPa) with δ = 3 mm,
+        // evaluated by hand: 1024π·204 = 6.562661e5,
+        // 7(120π − 133)·65e9·3e-3 = 3.330479e11, ratio 1.970493e-6,
+        // s0 = 1.403740e-3. Tolerance: the 7 digits written here.
         let s0 = critical_stretch(204.0, 65e9, 3e-3);
-        let expect = (1024.0 * PI * 204.0 / (7.0 * (120.0 * PI - 133.0) * 65e9 * 3e-3)).sqrt();
-        assert_eq!(s0, expect);
-        assert!(s0 > 1e-3 && s0 < 2e-3, "{s0}");
+        assert!((s0 / 1.403740e-3 - 1.0).abs() < 1e-6, "{s0}");
     }
 }

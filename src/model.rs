@@ -110,7 +110,7 @@ impl Model {
         let mut b = Builder::default();
         for (r, region) in case.regions.iter().enumerate() {
             match region {
-                RegionSpec::Pd(pd) => b.add_pd_region(r, pd, case),
+                RegionSpec::Pd(pd) => b.add_pd_region(r, pd),
             }
         }
         let n_real = b.nodes.len();
@@ -213,7 +213,7 @@ struct Builder {
 }
 
 impl Builder {
-    fn add_pd_region(&mut self, r: usize, pd: &crate::case::PdRegionSpec, case: &Case) {
+    fn add_pd_region(&mut self, r: usize, pd: &crate::case::PdRegionSpec) {
         let lat = PdLattice::new(pd);
         let start = self.nodes.len();
         for (p, v) in lat.nodes() {
@@ -221,7 +221,6 @@ impl Builder {
             self.volume.push(v);
             self.region_of.push(r as i32);
         }
-        let _ = case;
         self.regions.push(RegionInfo {
             name: pd.name.clone().unwrap_or_else(|| format!("region[{r}]")),
             spacing: pd.spacing,

@@ -141,6 +141,8 @@ pub struct Simulation<'a> {
     pub factor_s: f64,
     /// The explicit stable step, when the scheme is explicit.
     pub stable: Option<StableStep>,
+    /// Displacements beyond this bound (10 body sizes) count as divergence, m.
+    divergence_limit: f64,
 }
 
 impl<'a> Simulation<'a> {
@@ -203,6 +205,7 @@ impl<'a> Simulation<'a> {
             factor_s: 0.0,
             stable,
             settings,
+            divergence_limit: 10.0 * body_diameter(model),
         };
         sim.load_at(0.0, true);
         let (s, f) = (&mut sim.state, &sim.f_n);
@@ -263,7 +266,7 @@ impl<'a> Simulation<'a> {
     }
 
     fn check_divergence(&self) -> Result<(), Error> {
-        let limit = 10.0 * self.model_diameter();
+        let limit = self.divergence_limit;
         let mut worst = 0.0f64;
         for &x in &self.state.u {
             if !x.is_finite() {
@@ -283,15 +286,6 @@ impl<'a> Simulation<'a> {
             });
         }
         Ok(())
-    }
-
-    fn model_diameter(&self) -> f64 {
-        let (mut lo, mut hi) = ([f64::INFINITY; 2], [f64::NEG_INFINITY; 2]);
-        for p in &self.model.nodes[..self.model.n_real] {
-            lo = [lo[0].min(p.x), lo[1].min(p.y)];
-            hi = [hi[0].max(p.x), hi[1].max(p.y)];
-        }
-        (hi[0] - lo[0]).hypot(hi[1] - lo[1])
     }
 
     /// Steps to the end, calling `observe` after every step; stops early
@@ -358,6 +352,16 @@ impl<'a> Simulation<'a> {
     pub fn settings(&self) -> &RunSettings {
         &self.settings
     }
+}
+
+/// Diagonal of the bounding box of the real nodes, m.
+fn body_diameter(model: &Model) -> f64 {
+    let (mut lo, mut hi) = ([f64::INFINITY; 2], [f64::NEG_INFINITY; 2]);
+    for p in &model.nodes[..model.n_real] {
+        lo = [lo[0].min(p.x), lo[1].min(p.y)];
+        hi = [hi[0].max(p.x), hi[1].max(p.y)];
+    }
+    (hi[0] - lo[0]).hypot(hi[1] - lo[1])
 }
 
 fn dot(a: &[f64], b: &[f64]) -> f64 {
