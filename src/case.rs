@@ -340,9 +340,9 @@ pub enum Backend {
     /// Pure-Rust faer (always built): Cholesky for SPD, LU otherwise.
     #[default]
     Faer,
-    /// SuiteSparse UMFPACK (feature `suitesparse`).
+    /// SuiteSparse UMFPACK (not built yet: issue 5/5).
     Umfpack,
-    /// SuiteSparse CHOLMOD (feature `suitesparse`).
+    /// SuiteSparse CHOLMOD (not built yet: issue 5/5).
     Cholmod,
 }
 

@@ -313,13 +313,10 @@ fn unbuilt_backend_on_the_command_line() {
         out.to_str().unwrap(),
         "--quiet",
     ]);
-    #[cfg(not(feature = "suitesparse"))]
-    {
-        assert_eq!(o.status.code(), Some(2));
-        assert!(String::from_utf8_lossy(&o.stderr).starts_with("error: solver.backend"));
-        assert!(!out.exists());
-    }
-    let _ = o;
+    // The SuiteSparse backends are not built yet (issue 5/5).
+    assert_eq!(o.status.code(), Some(2));
+    assert!(String::from_utf8_lossy(&o.stderr).starts_with("error: solver.backend"));
+    assert!(!out.exists());
 }
 
 #[test]
@@ -348,4 +345,14 @@ fn a_diverging_run_stops_and_keeps_its_history() {
     let hist = std::fs::read_to_string(out.join("history.csv")).unwrap();
     assert_eq!(hist.lines().count(), 1 + steps + 1);
     std::fs::remove_dir_all(&out).unwrap();
+}
+
+#[test]
+fn regress_passes_on_the_stored_histories() {
+    let out = scratch("regress");
+    let o = bempd(&["regress", "--quiet", "--out", out.to_str().unwrap()]);
+    let text = String::from_utf8_lossy(&o.stdout);
+    assert!(o.status.success(), "{text}{}", String::from_utf8_lossy(&o.stderr));
+    assert_eq!(text.lines().filter(|l| l.starts_with("ok ")).count(), 2, "{text}");
+    std::fs::remove_dir_all(&out).ok();
 }

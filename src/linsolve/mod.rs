@@ -2,9 +2,9 @@
 //! symbolic analysis (once per pattern), numeric factorization (when the
 //! values change) and solves, and one factory, [`new_solver`].
 //!
-//! faer is always built. The SuiteSparse backends (UMFPACK, CHOLMOD) sit
-//! behind the cargo feature `suitesparse`; asking for one that is not built
-//! in is an [`Error::Input`], never a panic.
+//! faer is always built. The SuiteSparse backends (UMFPACK, CHOLMOD) will sit
+//! behind a cargo feature `suitesparse` (issue 5/5, not built yet); asking
+//! for a backend that is not built in is an [`Error::Input`], never a panic.
 
 mod faer;
 
@@ -84,7 +84,7 @@ pub fn new_solver(backend: Backend, kind: MatrixKind) -> Result<Box<dyn LinearSo
         Backend::Umfpack | Backend::Cholmod => Err(InputError::new(
             "solver.backend",
             format!(
-                "backend {:?} needs the cargo feature `suitesparse`, which this build does not have",
+                "backend {:?} is not built into this binary (the SuiteSparse backends are not implemented yet; use \"faer\")",
                 backend.name()
             ),
         )
@@ -220,7 +220,6 @@ mod tests {
 
     #[test]
     fn unbuilt_backend_is_an_input_error() {
-        #[cfg(not(feature = "suitesparse"))]
         for b in [Backend::Umfpack, Backend::Cholmod] {
             let err = new_solver(b, MatrixKind::General).err().unwrap();
             assert!(err.is_input(), "{err}");
