@@ -8,6 +8,7 @@
 
 pub mod analysis;
 pub mod assembly;
+pub mod bem;
 pub mod case;
 pub mod cli;
 pub mod compare;

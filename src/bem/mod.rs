@@ -1,0 +1,14 @@
+//! The meshfree boundary-domain integral equation method (SPEC §1.2,
+//! paper §2.2) for the uncracked regions — issue 2/5, in progress.
+//!
+//! Built and tested so far, not yet wired into cases (`kind = "bem"` is
+//! still refused):
+//! - [`kernels`]: the Kelvin solutions U*, T* (Eq. 16) with a reference length;
+//! - [`mesh`]: rectangles discretized with straight quadratic elements,
+//!   per-edge spacing, double traction slots at corners, internal nodes;
+//! - [`rim`]: the radial integration method for the inertia term (Eqs. 17–20),
+//!   checked against SPEC's reference values.
+
+pub mod kernels;
+pub mod mesh;
+pub mod rim;
