@@ -6,9 +6,15 @@
 //! - [`kernels`]: the Kelvin solutions U*, T* (Eq. 16) with a reference length;
 //! - [`mesh`]: rectangles discretized with straight quadratic elements,
 //!   per-edge spacing, double traction slots at corners, internal nodes;
+//! - [`quadrature`]: Gauss–Legendre, log-weighted Gauss, split singular
+//!   rules, Telles, graded subdivision for near-singular integrals;
+//! - [`matrices`]: H and G collocated at boundary and internal nodes, and
+//!   the static mixed problem (patch tests);
 //! - [`rim`]: the radial integration method for the inertia term (Eqs. 17–20),
 //!   checked against SPEC's reference values.
 
 pub mod kernels;
+pub mod matrices;
 pub mod mesh;
+pub mod quadrature;
 pub mod rim;
