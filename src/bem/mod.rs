@@ -11,8 +11,14 @@
 //! - [`matrices`]: H and G collocated at boundary and internal nodes, and
 //!   the static mixed problem (patch tests);
 //! - [`rim`]: the radial integration method for the inertia term (Eqs. 17–20),
-//!   checked against SPEC's reference values.
+//!   checked against SPEC's reference values;
+//! - [`inertia`]: the inertia matrix M_B (RBF + linear interpolation of ü at
+//!   all nodes, RIM over the boundary elements).
+//!
+//! Still to come (issue 2/5): the condensation of Eqs. 22–24, the `bem`
+//! region kind in cases and its assembly, BEM-only cases and validation.
 
+pub mod inertia;
 pub mod kernels;
 pub mod matrices;
 pub mod mesh;

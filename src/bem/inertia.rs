@@ -1,0 +1,224 @@
+//! The inertia matrix `M_B` of a BEM region (Eqs. 17–21): the domain
+//! integral `∫_Ω ρ U*_ij(x, y) ü_j(y) dΩ` collocated at every boundary and
+//! internal node x, with the acceleration interpolated from its values at
+//! the application points (all boundary and internal nodes) by the
+//! 4th-order spline RBF plus a linear polynomial, and each domain integral
+//! turned into a boundary integral by the radial integration method
+//! ([`super::rim`]).
+//!
+//! Interpolation (one scalar system serves both components): with
+//! `Φ_BA = φ(|x_B − x_A|; d)` and `P_B = [1, x_B, y_B]`,
+//! `[Φ P; Pᵀ 0] [α; a] = [ü_t; 0]`; the first block column of the inverse,
+//! `[E_α; E_a]`, maps nodal accelerations to the coefficients. It is formed
+//! by an LU solve with the identity block, not by an explicit inverse.
+//!
+//! Then `M_B[2s+i, 2B+j] = ρ (Σ_A Q^A_ij(s) E_α[A, B] + Σ_m Q^m_ij(s) E_a[m, B])`
+//! with `Q^w_ij(s) = ∫_Γ (1/r)(∂r/∂n) P^w_ij dΓ` and `P^w_ij = ∫_0^r ρ U*_ij w dρ`.
+//! The reference length of the kernel adds `C(3 − 4ν) ln ℓ δ_ij ∫ρ w dρ`, the
+//! same constant as in G. On a straight element through the source
+//! `∂r/∂n = 0`, so such elements contribute nothing.
+
+#![allow(non_snake_case)]
+
+use nalgebra::DMatrix;
+
+use super::kernels::Kelvin;
+use super::mesh::RectangleMesh;
+use super::quadrature::{for_each_point_on_pieces, graded_pieces, DEFAULT_SUBDIVISION_RATIO};
+use super::rim::{kelvin_radial, ray_polynomial, spline_rbf, Column, RayIntegrals, RayQuadrature};
+
+/// Gauss points per boundary piece.
+const N_GAUSS: usize = 10;
+/// Gauss points per ray piece of the RBF columns (SPEC §1.2: 8 give ~1e-6).
+const N_RAY: usize = 8;
+
+/// Application points of a mesh: boundary nodes, then internal nodes.
+pub fn application_points(mesh: &RectangleMesh) -> Vec<[f64; 2]> {
+    mesh.nodes.iter().chain(&mesh.internal).copied().collect()
+}
+
+/// `[E_α; E_a]`: (N + 3) × N, the map from nodal values to the RBF and
+/// polynomial coefficients of the interpolant. None if the interpolation
+/// system is singular.
+pub fn interpolation_map(points: &[[f64; 2]], support: f64) -> Option<DMatrix<f64>> {
+    let n = points.len();
+    let mut A = DMatrix::<f64>::zeros(n + 3, n + 3);
+    for (b, pb) in points.iter().enumerate() {
+        for (a, pa) in points.iter().enumerate() {
+            A[(b, a)] = spline_rbf((pb[0] - pa[0]).hypot(pb[1] - pa[1]), support);
+        }
+        let p = [1.0, pb[0], pb[1]];
+        for m in 0..3 {
+            A[(b, n + m)] = p[m];
+            A[(n + m, b)] = p[m];
+        }
+    }
+    let mut rhs = DMatrix::<f64>::zeros(n + 3, n);
+    for b in 0..n {
+        rhs[(b, b)] = 1.0;
+    }
+    A.lu().solve(&rhs)
+}
+
+/// The inertia matrix `M_B` (2N × 2N over the application points, rows the
+/// same points as sources) for density `rho` (kg/m³) and RBF support `d` (m).
+pub fn inertia_matrix(mesh: &RectangleMesh, k: &Kelvin, rho: f64, support: f64) -> Option<DMatrix<f64>> {
+    let pts = application_points(mesh);
+    let n = pts.len();
+    let E = interpolation_map(&pts, support)?;
+    let ray = RayQuadrature::new(N_RAY);
+    let c_ln = k.c_u() * (3.0 - 4.0 * k.nu) * k.ref_length.ln();
+    let mut M = DMatrix::<f64>::zeros(2 * n, 2 * n);
+    // Q[col] = [Q11, Q12, Q22] for the columns: n RBFs, then 1, y1, y2.
+    let mut Q = vec![[0.0f64; 3]; n + 3];
+    for (s, &x) in pts.iter().enumerate() {
+        Q.iter_mut().for_each(|q| *q = [0.0; 3]);
+        let boundary_node = (s < mesh.nodes.len()).then_some(s);
+        for el in &mesh.elements {
+            if boundary_node.is_some_and(|b| el.nodes.contains(&b)) {
+                continue; // ∂r/∂n = 0 on a straight element through x
+            }
+            let (a, tgt, len, nrm, jac) = (el.a, el.tangent(), el.length(), el.normal(), el.jacobian());
+            let along = (x[0] - a[0]) * tgt[0] + (x[1] - a[1]) * tgt[1];
+            let off = ((x[0] - a[0]) * tgt[1] - (x[1] - a[1]) * tgt[0]).abs();
+            let pieces = graded_pieces(
+                -1.0,
+                1.0,
+                2.0 * along / len - 1.0,
+                (off / jac).max(1e-12),
+                DEFAULT_SUBDIVISION_RATIO,
+            );
+            for_each_point_on_pieces(pieces, N_GAUSS, |xi, w| {
+                let y = el.point(xi);
+                let d = [y[0] - x[0], y[1] - x[1]];
+                let r = d[0].hypot(d[1]);
+                let e = [d[0] / r, d[1] / r];
+                let factor = (e[0] * nrm[0] + e[1] * nrm[1]) / r * w * jac;
+                if factor == 0.0 {
+                    return;
+                }
+                let mut add = |col: usize, rays: RayIntegrals| {
+                    let mut p = kelvin_radial(rays, e, k.shear_modulus, k.nu);
+                    p[0] += c_ln * rays.rho;
+                    p[2] += c_ln * rays.rho;
+                    for c in 0..3 {
+                        Q[col][c] += factor * p[c];
+                    }
+                };
+                for (col, &xa) in pts.iter().enumerate() {
+                    // rays that miss the support circle contribute nothing
+                    let rays = ray.rbf(x, e, r, xa, support);
+                    if rays.rho != 0.0 || rays.rho_ln_rho != 0.0 {
+                        add(col, rays);
+                    }
+                }
+                add(n, ray_polynomial(x, e, r, Column::Constant));
+                add(n + 1, ray_polynomial(x, e, r, Column::Linear(0)));
+                add(n + 2, ray_polynomial(x, e, r, Column::Linear(1)));
+            });
+        }
+        // M_B[2s+i, 2B+j] = ρ Σ_col Q_ij(col) E[col, B]
+        for b in 0..n {
+            let mut m = [0.0; 3];
+            for (col, q) in Q.iter().enumerate() {
+                let e = E[(col, b)];
+                if e != 0.0 {
+                    for c in 0..3 {
+                        m[c] += q[c] * e;
+                    }
+                }
+            }
+            M[(2 * s, 2 * b)] = rho * m[0];
+            M[(2 * s, 2 * b + 1)] = rho * m[1];
+            M[(2 * s + 1, 2 * b)] = rho * m[1];
+            M[(2 * s + 1, 2 * b + 1)] = rho * m[2];
+        }
+    }
+    Some(M)
+}
+
+#[cfg(test)]
+mod tests {
+    use super::super::rim::{rim_integral_rectangle, RimOptions, Weight};
+    use super::*;
+
+    /// ρ ∫_Ω U*_ij w dΩ by the rectangle RIM driver (independent of the
+    /// element-wise assembly and of the interpolation), with the ℓ term.
+    fn domain_integral(k: &Kelvin, x: [f64; 2], column: Column, min: [f64; 2], max: [f64; 2]) -> [f64; 3] {
+        let mut v = rim_integral_rectangle(
+            x,
+            min,
+            max,
+            Weight::Polynomial(column),
+            k.shear_modulus,
+            k.nu,
+            &RimOptions::default(),
+        );
+        // ∫_Ω w dΩ for the ℓ term: area, or area × centroid coordinate.
+        let area = (max[0] - min[0]) * (max[1] - min[1]);
+        let moment = match column {
+            Column::Constant => area,
+            Column::Linear(c) => area * 0.5 * (min[c] + max[c]),
+        };
+        let c_ln = k.c_u() * (3.0 - 4.0 * k.nu) * k.ref_length.ln();
+        v[0] += c_ln * moment;
+        v[2] += c_ln * moment;
+        v
+    }
+
+    #[test]
+    fn interpolation_reproduces_linear_fields() {
+        let mesh = RectangleMesh::new([0.0, 0.0], [4.0, 2.0], [0.5, 0.5, 0.5, 0.5], (3, 1)).unwrap();
+        let pts = application_points(&mesh);
+        let E = interpolation_map(&pts, 1.5).unwrap();
+        let f: Vec<f64> = pts.iter().map(|p| 2.0 - 0.5 * p[0] + 3.0 * p[1]).collect();
+        let coef = &E * nalgebra::DVector::from_vec(f);
+        let n = pts.len();
+        // A linear field is reproduced by the polynomial part alone: α = 0
+        // and a = (2, −0.5, 3), to round-off of the LU solve.
+        assert!(coef.rows(0, n).amax() < 1e-10, "{}", coef.rows(0, n).amax());
+        assert!(
+            (coef[n] - 2.0).abs() < 1e-10 && (coef[n + 1] + 0.5).abs() < 1e-10 && (coef[n + 2] - 3.0).abs() < 1e-10
+        );
+    }
+
+    #[test]
+    fn uniform_and_linear_accelerations_match_the_domain_integral() {
+        // For ü = a (uniform) and ü = y1 a (linear) the interpolation is
+        // exact, so M_B ü_t must equal ρ ∫_Ω U* ü dΩ computed independently.
+        let (min, max) = ([0.0, 0.0], [4.0, 2.0]);
+        let mesh = RectangleMesh::new(min, max, [0.5, 0.25, 0.5, 0.5], (3, 2)).unwrap();
+        let k = Kelvin::plane_stress(1.0, 0.25, 2.0 * 20f64.sqrt());
+        let rho = 2.0;
+        let M = inertia_matrix(&mesh, &k, rho, 1.2).unwrap();
+        let pts = application_points(&mesh);
+        let acc = [0.3, -0.7];
+        for column in [Column::Constant, Column::Linear(0)] {
+            let w = |p: [f64; 2]| match column {
+                Column::Constant => 1.0,
+                Column::Linear(c) => p[c],
+            };
+            let u: Vec<f64> = pts.iter().flat_map(|&p| [acc[0] * w(p), acc[1] * w(p)]).collect();
+            let mu = &M * nalgebra::DVector::from_vec(u);
+            for (s, &x) in pts.iter().enumerate() {
+                let d = domain_integral(&k, x, column, min, max);
+                let want = [
+                    rho * (d[0] * acc[0] + d[1] * acc[1]),
+                    rho * (d[1] * acc[0] + d[2] * acc[1]),
+                ];
+                let scale = want[0].abs().max(want[1].abs()).max(1e-3);
+                // Both sides resolve the same smooth radial integrals with
+                // graded Gauss rules (~1e-10); the interpolation is exact for
+                // linear fields up to its LU round-off.
+                for c in 0..2 {
+                    assert!(
+                        (mu[2 * s + c] - want[c]).abs() < 1e-8 * scale,
+                        "{column:?} at {x:?}: {} vs {}",
+                        mu[2 * s + c],
+                        want[c]
+                    );
+                }
+            }
+        }
+    }
+}
