@@ -13,11 +13,16 @@
 //! - [`rim`]: the radial integration method for the inertia term (Eqs. 17–20),
 //!   checked against SPEC's reference values;
 //! - [`inertia`]: the inertia matrix M_B (RBF + linear interpolation of ü at
-//!   all nodes, RIM over the boundary elements).
+//!   all nodes, RIM over the boundary elements);
+//! - [`condense`]: the condensed super-element M̄, K̄ of Eqs. 22–24, with one
+//!   primary traction slot per node and the corners' secondary slots on the
+//!   right-hand side.
 //!
-//! Still to come (issue 2/5): the condensation of Eqs. 22–24, the `bem`
-//! region kind in cases and its assembly, BEM-only cases and validation.
+//! Still to come (issue 2/5): the `bem` region kind in cases and its
+//! assembly into the global system, BEM-only cases, modes of the
+//! unsymmetric system, and validation.
 
+pub mod condense;
 pub mod inertia;
 pub mod kernels;
 pub mod matrices;
