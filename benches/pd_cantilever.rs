@@ -45,8 +45,7 @@ fn main() {
         if method.is_explicit() {
             // the explicit schemes run at 0.9x their stable step
             let mut mass =
-                bempd::simulation::mass_solver(&prep.system, settings.backend, bempd::linsolve::MatrixKind::Spd)
-                    .expect("mass");
+                bempd::simulation::mass_solver(&prep.system, settings.backend, prep.system.kind()).expect("mass");
             let st = bempd::simulation::stable_step(&prep.system, &mut mass).expect("stable step");
             settings.time.dt = 0.9 * st.dt();
         }

@@ -41,7 +41,7 @@ pub fn static_solve(model: &Model, sys: &System, backend: Backend) -> Result<Sta
         .collect();
     let mut f = vec![0.0; n];
     sys.load_into(|_| 1.0, Some(&u_p), &mut f);
-    let mut solver = new_solver(backend, MatrixKind::Spd)?;
+    let mut solver = new_solver(backend, sys.kind())?;
     solver.factorize(&sys.K)?;
     solver.solve_in_place(&mut f)?;
     let mut u_all = vec![0.0; model.n_dofs()];
@@ -77,6 +77,11 @@ pub fn natural_frequencies(sys: &System, count: usize, backend: Backend) -> Resu
     let n = sys.n();
     let count = count.min(n);
     let p = (2 * count).max(count + 8).min(n);
+    if !sys.symmetric {
+        return Err(Error::Solver(
+            "modes: the eigenproblem of an unsymmetric (BEM) system is not implemented yet".into(),
+        ));
+    }
     let mut solver = new_solver(backend, MatrixKind::Spd)?;
     solver.factorize(&sys.K)?;
     // Start block: M times smooth and rough deterministic vectors.

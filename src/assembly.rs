@@ -1,14 +1,80 @@
 //! Global assembly (SPEC §2): the sparsity pattern over the free DOFs is
-//! built once from the local contributions (bonds, the mass diagonal); M and
-//! K are sprs CSC matrices on that one shared pattern, so `K* = a M + b K`
-//! is a linear combination of value arrays. Each bond keeps the positions of
-//! its 16 entries, so a changed bond refills values in place (4/5).
+//! built once from the local contributions (bonds, the mass diagonal, the
+//! dense condensed blocks of BEM regions); M and K are sprs CSC matrices on
+//! that one shared pattern, so `K* = a M + b K` is a linear combination of
+//! value arrays. Each bond keeps the positions of its 16 entries, so a
+//! changed bond refills values in place (4/5).
+//!
+//! BEM rows are traction equations (`M̄ ü + K̄ u = t`, N/m² on unit
+//! thickness). Each is multiplied by a length so that every row of the
+//! global system is a force balance (N): a boundary node's row by its
+//! tributary length (half the distance to each neighbour along the
+//! boundary; Δx on an interface with a PD lattice, as in Eq. 27), an
+//! internal node's row (`0 = ...`) by the region's smallest spacing (any
+//! length would do; this one keeps the rows' scale alike). Rows of
+//! prescribed DOFs are the reaction equations and are left out.
 
 #![allow(non_snake_case)]
 
+use std::time::Instant;
+
+use nalgebra::DMatrix;
 use sprs::CsMat;
 
-use crate::model::{Model, PRESCRIBED};
+use crate::bem::condense::condense;
+use crate::bem::inertia::inertia_matrix;
+use crate::bem::matrices::boundary_matrices;
+use crate::model::{BemRegionModel, Model, PRESCRIBED};
+
+/// The condensed, row-scaled block of one BEM region.
+struct BemBlock {
+    /// Global DOFs of the region's nodes (boundary, then internal).
+    dofs: Vec<usize>,
+    /// Row-scaled M̄ and K̄ (N·s²/m and N/m).
+    M: DMatrix<f64>,
+    K: DMatrix<f64>,
+    /// Row-scaled S (maps secondary corner tractions to row forces).
+    S: DMatrix<f64>,
+    /// Row weights (m).
+    weight: Vec<f64>,
+}
+
+fn bem_block(model: &Model, r: &BemRegionModel) -> Result<BemBlock, String> {
+    let bm = boundary_matrices(&r.mesh, &r.kelvin);
+    let m_b = inertia_matrix(&r.mesh, &r.kelvin, r.density, r.support)
+        .ok_or("the RBF interpolation system of the region is singular (change rbf_support)")?;
+    let c = condense(&bm, &m_b, &r.split)?;
+    let nb = r.mesh.nodes.len();
+    let n = r.n_nodes();
+    let h = model
+        .regions
+        .iter()
+        .find(|g| g.nodes.start == r.first_node)
+        .map_or(1.0, |g| g.spacing);
+    let mut node_w = vec![h; n];
+    for (k, w) in node_w.iter_mut().enumerate().take(nb) {
+        let (p, prev, next) = (
+            r.mesh.nodes[k],
+            r.mesh.nodes[(k + nb - 1) % nb],
+            r.mesh.nodes[(k + 1) % nb],
+        );
+        *w = 0.5 * ((p[0] - prev[0]).hypot(p[1] - prev[1]) + (p[0] - next[0]).hypot(p[1] - next[1]));
+    }
+    let weight: Vec<f64> = (0..2 * n).map(|row| node_w[row / 2]).collect();
+    let scale = |mut a: DMatrix<f64>| {
+        for (row, w) in weight.iter().enumerate() {
+            a.row_mut(row).scale_mut(*w);
+        }
+        a
+    };
+    Ok(BemBlock {
+        dofs: (0..2 * n).map(|d| 2 * r.first_node + d).collect(),
+        M: scale(c.M),
+        K: scale(c.K),
+        S: scale(c.S),
+        weight,
+    })
+}
 
 /// Marker for a bond entry that touches a prescribed DOF.
 const NONE: u32 = u32::MAX;
@@ -33,15 +99,35 @@ pub struct System {
     /// Load vectors as dense arrays over the free DOFs, with their time
     /// function index.
     pub loads: Vec<(usize, Vec<f64>)>,
+    /// Time spent building the BEM matrices (H, G, M_B, condensation), s.
+    pub bem_matrices_s: f64,
 }
 
 impl System {
-    /// Assembles M and K of `model`.
-    pub fn assemble(model: &Model) -> Self {
+    /// Assembles M and K of `model`; fails only when a BEM region's
+    /// matrices are singular.
+    pub fn assemble(model: &Model) -> Result<Self, String> {
         let n = model.dofs.n_free();
         let free = &model.dofs.free_of;
-        // 1. the pattern: every free diagonal plus each bond's entries.
+        let t_bem = Instant::now();
+        let blocks = model
+            .bem
+            .iter()
+            .map(|r| bem_block(model, r))
+            .collect::<Result<Vec<_>, _>>()?;
+        let bem_matrices_s = t_bem.elapsed().as_secs_f64();
+        // 1. the pattern: every free diagonal, each bond's entries, and the
+        //    free rows × free columns of every BEM block.
         let mut pairs: Vec<(u32, u32)> = (0..n as u32).map(|d| (d, d)).collect();
+        for blk in &blocks {
+            for &c in &blk.dofs {
+                for &r in &blk.dofs {
+                    if free[c] != PRESCRIBED && free[r] != PRESCRIBED {
+                        pairs.push((free[c] as u32, free[r] as u32));
+                    }
+                }
+            }
+        }
         pairs.reserve(16 * model.bonds.len());
         for b in 0..model.bonds.len() {
             let d = bond_dofs(model, b);
@@ -113,9 +199,10 @@ impl System {
             m_vals[slot(k, k) as usize] = m;
             diag[k] = m;
         }
-        let loads = model
+        let mut loads: Vec<(usize, Vec<f64>)> = model
             .loads
             .iter()
+            .filter(|l| !l.entries.is_empty())
             .map(|l| {
                 let mut f = vec![0.0; n];
                 for &(d, v) in &l.entries {
@@ -124,16 +211,67 @@ impl System {
                 (l.time, f)
             })
             .collect();
+        // 3. BEM blocks: values, prescribed columns, slot loads.
+        for (blk, r) in blocks.iter().zip(&model.bem) {
+            for (a, &c) in blk.dofs.iter().enumerate() {
+                for (b, &row) in blk.dofs.iter().enumerate() {
+                    if free[row] == PRESCRIBED {
+                        continue;
+                    }
+                    if free[c] != PRESCRIBED {
+                        let s = slot(free[row], free[c]) as usize;
+                        k_vals[s] += blk.K[(b, a)];
+                        m_vals[s] += blk.M[(b, a)];
+                    } else if blk.K[(b, a)] != 0.0 {
+                        K_fp.push((free[row], prescribed_index[&c], blk.K[(b, a)]));
+                    }
+                }
+            }
+            for sl in &r.slot_loads {
+                let mut f = vec![0.0; n];
+                let node = r.mesh.traction_slots[sl.slot].1;
+                match r.split.secondary.iter().position(|&q| q == sl.slot) {
+                    None => {
+                        for c in 0..2 {
+                            let row = 2 * node + c;
+                            let d = free[blk.dofs[row]];
+                            if d != PRESCRIBED {
+                                f[d] += blk.weight[row] * sl.value[c];
+                            }
+                        }
+                    }
+                    Some(j) => {
+                        for (row, &g) in blk.dofs.iter().enumerate() {
+                            if free[g] != PRESCRIBED {
+                                f[free[g]] += blk.S[(row, 2 * j)] * sl.value[0] + blk.S[(row, 2 * j + 1)] * sl.value[1];
+                            }
+                        }
+                    }
+                }
+                loads.push((sl.time, f));
+            }
+        }
+        let has_bem = !blocks.is_empty();
         let M = CsMat::new_csc((n, n), indptr.clone(), indices.clone(), m_vals);
         let K = CsMat::new_csc((n, n), indptr, indices, k_vals);
-        Self {
+        Ok(Self {
             M,
             K,
-            symmetric: true,
-            mass_diagonal: Some(diag),
+            symmetric: !has_bem,
+            mass_diagonal: (!has_bem).then_some(diag),
             bond_slots,
             K_fp,
             loads,
+            bem_matrices_s,
+        })
+    }
+
+    /// The factorization M, K and their combinations need.
+    pub fn kind(&self) -> crate::linsolve::MatrixKind {
+        if self.symmetric {
+            crate::linsolve::MatrixKind::Spd
+        } else {
+            crate::linsolve::MatrixKind::General
         }
     }
 

@@ -99,6 +99,67 @@ pub enum Side {
 pub enum RegionSpec {
     /// A bond-based peridynamic lattice.
     Pd(PdRegionSpec),
+    /// A meshfree BEM (boundary-domain integral equation) rectangle.
+    Bem(BemRegionSpec),
+}
+
+/// `[[region]] kind = "bem"`: a rectangle discretized by straight quadratic
+/// boundary elements (each two node spacings long) and a grid of internal
+/// nodes; its inertia is interpolated by the spline RBF of support
+/// `rbf_support` plus linear terms (Eqs. 17–20).
+#[derive(Debug, Clone, Serialize, Deserialize)]
+#[serde(deny_unknown_fields)]
+pub struct BemRegionSpec {
+    /// Optional name, shown in messages.
+    #[serde(default)]
+    pub name: Option<String>,
+    /// Lower-left corner, m.
+    pub min: [f64; 2],
+    /// Upper-right corner, m.
+    pub max: [f64; 2],
+    /// Boundary node spacing, m (every edge's length must be an even
+    /// number of spacings).
+    pub spacing: f64,
+    /// Per-edge spacing `[bottom, right, top, left]`, m, overriding `spacing`.
+    #[serde(default)]
+    pub edge_spacing: Option<[f64; 4]>,
+    /// Internal nodes `[nx, ny]` on a regular grid strictly inside.
+    #[serde(default)]
+    pub internal: [usize; 2],
+    /// RBF support d_A, m (default: 4 × the largest node spacing of the
+    /// region, boundary or internal grid).
+    #[serde(default)]
+    pub rbf_support: Option<f64>,
+    /// Reference length ℓ of the kernel's `ln(ℓ/r)`, m (default: twice the
+    /// region's diagonal, which keeps `ln(ℓ/r) > 0` and the region far from
+    /// the degenerate scale).
+    #[serde(default)]
+    pub ref_length: Option<f64>,
+}
+
+impl BemRegionSpec {
+    /// Spacing per edge `[bottom, right, top, left]`, m.
+    pub fn edge_spacings(&self) -> [f64; 4] {
+        self.edge_spacing.unwrap_or([self.spacing; 4])
+    }
+
+    /// The RBF support d_A, m.
+    pub fn support(&self) -> f64 {
+        self.rbf_support.unwrap_or_else(|| {
+            let grid = [
+                (self.max[0] - self.min[0]) / (self.internal[0] + 1) as f64,
+                (self.max[1] - self.min[1]) / (self.internal[1] + 1) as f64,
+            ];
+            let h = self.edge_spacings().into_iter().chain(grid).fold(0.0, f64::max);
+            4.0 * h
+        })
+    }
+
+    /// The reference length ℓ, m.
+    pub fn reference_length(&self) -> f64 {
+        self.ref_length
+            .unwrap_or_else(|| 2.0 * (self.max[0] - self.min[0]).hypot(self.max[1] - self.min[1]))
+    }
 }
 
 /// `[[region]] kind = "pd"`: a rectangle filled with a square lattice.
@@ -137,6 +198,7 @@ impl RegionSpec {
     pub fn rect(&self) -> Rect {
         match self {
             Self::Pd(p) => Rect::new(p.min, p.max),
+            Self::Bem(b) => Rect::new(b.min, b.max),
         }
     }
 }
@@ -503,6 +565,42 @@ impl Case {
                     }
                     crate::pd::lattice::LatticeAxis::check_region(pd, &key)?;
                 }
+                RegionSpec::Bem(bem) => {
+                    check_finite2(&format!("{key}.min"), bem.min)?;
+                    check_finite2(&format!("{key}.max"), bem.max)?;
+                    positive(&format!("{key}.spacing"), bem.spacing)?;
+                    if bem.max[0] <= bem.min[0] || bem.max[1] <= bem.min[1] {
+                        return Err(InputError::new(
+                            format!("{key}.max"),
+                            format!(
+                                "must exceed min in every coordinate, got {:?} vs {:?}",
+                                bem.max, bem.min
+                            ),
+                        ));
+                    }
+                    if let Some(d) = bem.rbf_support {
+                        positive(&format!("{key}.rbf_support"), d)?;
+                    }
+                    if let Some(l) = bem.ref_length {
+                        positive(&format!("{key}.ref_length"), l)?;
+                    }
+                    let spacings = bem.edge_spacings();
+                    let sub = if bem.edge_spacing.is_some() {
+                        "edge_spacing"
+                    } else {
+                        "spacing"
+                    };
+                    crate::bem::mesh::RectangleMesh::new(
+                        bem.min,
+                        bem.max,
+                        spacings,
+                        (bem.internal[0], bem.internal[1]),
+                    )
+                    .map_err(|e| {
+                        let edge = e.edge.map(|k| ["bottom", "right", "top", "left"][k]).unwrap_or("?");
+                        InputError::new(format!("{key}.{sub}"), format!("{} edge: {}", edge, e.reason))
+                    })?;
+                }
             }
         }
         for i in 0..self.regions.len() {
@@ -512,11 +610,18 @@ impl Case {
                     return Err(InputError::new(format!("region[{i}]"), format!("overlaps region[{j}]")));
                 }
                 if a.touches(&b) {
+                    let both_pd = matches!(
+                        (&self.regions[i], &self.regions[j]),
+                        (RegionSpec::Pd(_), RegionSpec::Pd(_))
+                    );
+                    let why = if both_pd {
+                        "two PD regions must be one region (PD-PD interfaces are not supported)"
+                    } else {
+                        "BEM interfaces (BEM-PD coupling, BEM-BEM subregions) are not supported yet"
+                    };
                     return Err(InputError::new(
                         format!("region[{i}]"),
-                        format!(
-                            "touches region[{j}]: two PD regions must be one region (PD-PD interfaces are not supported)"
-                        ),
+                        format!("touches region[{j}]: {why}"),
                     ));
                 }
             }

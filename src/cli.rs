@@ -312,21 +312,38 @@ pub fn check_report(prep: &Prepared) -> Result<String, Error> {
     let (case, model) = (&prep.case, &prep.model);
     let mut s = String::new();
     let _ = writeln!(s, "case {}: {}", case.name, case.description.trim());
-    for r in &model.regions {
-        let _ = writeln!(
-            s,
-            "  region {} (pd): {} nodes, spacing {} m, horizon {} m",
-            r.name,
-            r.nodes.len(),
-            r.spacing,
-            r.horizon
-        );
+    for (r, region) in model.regions.iter().enumerate() {
+        match model.bem.iter().find(|b| b.region == r) {
+            None => {
+                let _ = writeln!(
+                    s,
+                    "  region {} (pd): {} nodes, spacing {} m, horizon {} m",
+                    region.name,
+                    region.nodes.len(),
+                    region.spacing,
+                    region.horizon
+                );
+            }
+            Some(b) => {
+                let _ = writeln!(
+                    s,
+                    "  region {} (bem): {} quadratic elements, {} boundary + {} internal nodes, smallest spacing {} m, RBF support {} m, reference length {} m",
+                    region.name,
+                    b.mesh.elements.len(),
+                    b.mesh.nodes.len(),
+                    b.mesh.internal.len(),
+                    region.spacing,
+                    b.support,
+                    b.kelvin.ref_length
+                );
+            }
+        }
     }
     let n = prep.node_counts();
     let _ = writeln!(
         s,
-        "  nodes: {} total ({} pd, 0 bem boundary, 0 bem internal, {} interface), {} fictitious (clamp layers)",
-        n.total, n.pd, n.interface, n.fictitious
+        "  nodes: {} total ({} pd, {} bem boundary, {} bem internal, {} interface), {} fictitious (clamp layers)",
+        n.total, n.pd, n.bem_boundary, n.bem_internal, n.interface, n.fictitious
     );
     let _ = writeln!(
         s,
@@ -336,7 +353,7 @@ pub fn check_report(prep: &Prepared) -> Result<String, Error> {
         model.bonds.len(),
         model.total_mass()
     );
-    let mut mass = mass_solver(&prep.system, case.solver.backend, crate::linsolve::MatrixKind::Spd)?;
+    let mut mass = mass_solver(&prep.system, case.solver.backend, prep.system.kind())?;
     let st = stable_step(&prep.system, &mut mass)?;
     let _ = writeln!(
         s,

@@ -57,7 +57,7 @@ pub fn compare(prep: &Prepared, opts: &CompareOptions) -> Result<String, Error> 
     for &method in &opts.methods {
         let mut settings = prep.settings(Some(method), None, opts.t_end, opts.backend);
         if method.is_explicit() {
-            let mut mass = mass_solver(&prep.system, settings.backend, crate::linsolve::MatrixKind::Spd)?;
+            let mut mass = mass_solver(&prep.system, settings.backend, prep.system.kind())?;
             let st = stable_step(&prep.system, &mut mass)?;
             if case_dt > st.dt() {
                 settings.time.dt = 0.9 * st.dt();

@@ -6,6 +6,9 @@
 //! DOFs are node-major: `[ux0, uy0, ux1, uy1, ...]` over all nodes; the
 //! solved system runs over the free DOFs only.
 
+use crate::bem::condense::SlotSplit;
+use crate::bem::kernels::Kelvin;
+use crate::bem::mesh::RectangleMesh;
 use crate::case::{BcKind, Case, Component, Distribution, PdLayer, RegionSpec, Side};
 use crate::error::InputError;
 use crate::geometry::{Point, Rect, Segment};
@@ -102,6 +105,49 @@ pub struct Model {
     pub probes: Vec<Probe>,
     /// Smallest lattice spacing, m.
     pub min_spacing: f64,
+    /// The BEM regions.
+    pub bem: Vec<BemRegionModel>,
+}
+
+/// A known traction on a BEM traction slot: `t(t) = value · g(t)`.
+#[derive(Debug, Clone)]
+pub struct SlotLoad {
+    /// Slot index in the region's mesh.
+    pub slot: usize,
+    /// Amplitude `[tx, ty]`, Pa.
+    pub value: [f64; 2],
+    /// Index into [`Model::time_fns`].
+    pub time: usize,
+}
+
+/// A BEM region of the model: its mesh, kernel constants and loads. Its
+/// nodes are the model nodes `first_node..first_node + n_b + n_i` (boundary
+/// nodes, then internal nodes).
+#[derive(Debug, Clone)]
+pub struct BemRegionModel {
+    /// Index in the case's regions.
+    pub region: usize,
+    /// Boundary elements, traction slots and internal nodes.
+    pub mesh: RectangleMesh,
+    /// Global index of the mesh's boundary node 0.
+    pub first_node: usize,
+    /// Kernel constants (plane stress uses ν̄).
+    pub kelvin: Kelvin,
+    /// Density ρ, kg/m³.
+    pub density: f64,
+    /// RBF support d_A, m.
+    pub support: f64,
+    /// Primary and secondary traction slots.
+    pub split: SlotSplit,
+    /// Known tractions on slots (loads); all other known slots are free.
+    pub slot_loads: Vec<SlotLoad>,
+}
+
+impl BemRegionModel {
+    /// Number of nodes (boundary + internal).
+    pub fn n_nodes(&self) -> usize {
+        self.mesh.nodes.len() + self.mesh.internal.len()
+    }
 }
 
 impl Model {
@@ -111,6 +157,7 @@ impl Model {
         for (r, region) in case.regions.iter().enumerate() {
             match region {
                 RegionSpec::Pd(pd) => b.add_pd_region(r, pd),
+                RegionSpec::Bem(bem) => b.add_bem_region(r, bem, case),
             }
         }
         let n_real = b.nodes.len();
@@ -118,6 +165,7 @@ impl Model {
         for (k, bc) in case.bcs.iter().enumerate() {
             b.add_bc(k, bc, case)?;
         }
+        b.split_bem_slots(case)?;
         b.make_bonds(case);
         let dofs = b.dof_map();
         let loads = b.loads(case, &dofs)?;
@@ -144,6 +192,7 @@ impl Model {
             v0,
             probes,
             min_spacing: b.min_spacing,
+            bem: b.bem.into_iter().flatten().collect(),
         })
     }
 
@@ -189,9 +238,27 @@ impl Model {
         }
     }
 
-    /// Total mass of the body, kg.
+    /// Total mass of the body, kg (PD nodal masses plus ρ × area of the
+    /// BEM regions).
     pub fn total_mass(&self) -> f64 {
-        self.mass[..self.n_real].iter().sum()
+        let bem: f64 = self
+            .bem
+            .iter()
+            .map(|b| {
+                let c = b.mesh.corners.map(|k| b.mesh.nodes[k]);
+                b.density * (c[2][0] - c[0][0]) * (c[2][1] - c[0][1])
+            })
+            .sum();
+        self.mass[..self.n_real].iter().sum::<f64>() + bem
+    }
+
+    /// Number of PD nodes, BEM boundary nodes and BEM internal nodes.
+    pub fn node_kinds(&self) -> (usize, usize, usize) {
+        let (nb, ni) = self
+            .bem
+            .iter()
+            .fold((0, 0), |(b, i), r| (b + r.mesh.nodes.len(), i + r.mesh.internal.len()));
+        (self.n_real - nb - ni, nb, ni)
     }
 }
 
@@ -201,7 +268,13 @@ struct Builder {
     volume: Vec<f64>,
     region_of: Vec<i32>,
     regions: Vec<RegionInfo>,
-    lattices: Vec<PdLattice>,
+    /// Per region: the PD lattice (None for BEM regions).
+    lattices: Vec<Option<PdLattice>>,
+    /// Per region: the BEM region (None for PD regions).
+    bem: Vec<Option<BemRegionModel>>,
+    /// Per BEM region and corner: the edge whose Dirichlet BC covers the
+    /// corner node, with the BC index.
+    bem_corner_dirichlet: Vec<[Vec<(usize, usize)>; 4]>,
     /// Fictitious nodes per region (indices into `nodes`).
     fictitious: Vec<Vec<usize>>,
     fictitious_start: usize,
@@ -232,8 +305,158 @@ impl Builder {
         } else {
             self.min_spacing.min(pd.spacing)
         };
-        self.lattices.push(lat);
+        self.lattices.push(Some(lat));
+        self.bem.push(None);
+        self.bem_corner_dirichlet.push(Default::default());
         self.fictitious.push(Vec::new());
+    }
+
+    fn add_bem_region(&mut self, r: usize, spec: &crate::case::BemRegionSpec, case: &Case) {
+        let mesh = RectangleMesh::new(
+            spec.min,
+            spec.max,
+            spec.edge_spacings(),
+            (spec.internal[0], spec.internal[1]),
+        )
+        .expect("validated BEM mesh");
+        let first = self.nodes.len();
+        for p in mesh.nodes.iter().chain(&mesh.internal) {
+            self.nodes.push(Point::new(p[0], p[1]));
+            self.volume.push(0.0);
+            self.region_of.push(r as i32);
+        }
+        let m = &case.material;
+        let g = m.shear_modulus();
+        let kelvin = match m.plane {
+            crate::case::Plane::Stress => Kelvin::plane_stress(g, m.poisson, spec.reference_length()),
+            crate::case::Plane::Strain => Kelvin::plane_strain(g, m.poisson, spec.reference_length()),
+        };
+        let spacing = spec.edge_spacings().into_iter().fold(f64::INFINITY, f64::min);
+        self.regions.push(RegionInfo {
+            name: spec.name.clone().unwrap_or_else(|| format!("region[{r}]")),
+            spacing,
+            horizon: 0.0,
+            nodes: first..self.nodes.len(),
+        });
+        self.min_spacing = if self.min_spacing == 0.0 {
+            spacing
+        } else {
+            self.min_spacing.min(spacing)
+        };
+        let split = SlotSplit::new(&mesh, [0, 1, 2, 3]).expect("default split");
+        self.lattices.push(None);
+        self.bem.push(Some(BemRegionModel {
+            region: r,
+            mesh,
+            first_node: first,
+            kelvin,
+            density: m.density,
+            support: spec.support(),
+            split,
+            slot_loads: Vec::new(),
+        }));
+        self.bem_corner_dirichlet.push(Default::default());
+        self.fictitious.push(Vec::new());
+    }
+
+    /// Prescribes the BEM boundary nodes on the segment of `bc`.
+    fn add_bem_bc(
+        &mut self,
+        k: usize,
+        bc: &crate::case::BcSpec,
+        r: usize,
+        side: Side,
+        seg: &Segment,
+    ) -> Result<(), InputError> {
+        let edge = side_index(side);
+        let bem = self.bem[r].as_ref().expect("BEM region");
+        let tol = 1e-9 * self.regions[r].spacing;
+        let mut targets = Vec::new();
+        for (q, &(e, node)) in bem.mesh.traction_slots.iter().enumerate() {
+            let _ = q;
+            let p = bem.mesh.nodes[node];
+            if e == edge && on_segment(seg, p, tol) && !targets.contains(&node) {
+                targets.push(node);
+            }
+        }
+        for (c, &corner) in bem.mesh.corners.iter().enumerate() {
+            // corner c joins edges c − 1 and c
+            if targets.contains(&corner) && (edge == c || edge == (c + 3) % 4) {
+                self.bem_corner_dirichlet[r][c].push((edge, k));
+            }
+        }
+        let first = bem.first_node;
+        let global: Vec<usize> = targets.iter().map(|&n| first + n).collect();
+        self.prescribe(k, bc, &global)
+    }
+
+    /// Chooses each BEM corner's primary traction slot: the edge whose
+    /// Dirichlet BC covers the corner (its traction is unknown there); a
+    /// corner whose displacement is prescribed from both edges would have
+    /// two unknown tractions and is refused.
+    fn split_bem_slots(&mut self, case: &Case) -> Result<(), InputError> {
+        for r in 0..self.bem.len() {
+            let Some(bem) = self.bem[r].as_mut() else { continue };
+            let mut primary = [0, 1, 2, 3];
+            for (c, list) in self.bem_corner_dirichlet[r].iter().enumerate() {
+                let mut edges: Vec<usize> = list.iter().map(|&(e, _)| e).collect();
+                edges.sort_unstable();
+                edges.dedup();
+                match edges.as_slice() {
+                    [] => {}
+                    [e] => primary[c] = *e,
+                    _ => {
+                        let p = bem.mesh.nodes[bem.mesh.corners[c]];
+                        let k = list.iter().map(|&(_, k)| k).max().unwrap_or(0);
+                        return Err(InputError::new(
+                            format!("bc[{k}]"),
+                            format!(
+                                "the corner ({}, {}) of region[{r}] gets prescribed displacements from both its edges: two unknown tractions meet there (unsupported corner)",
+                                p[0], p[1]
+                            ),
+                        ));
+                    }
+                }
+            }
+            bem.split = SlotSplit::new(&bem.mesh, primary).expect("corner edges meet their corner");
+            let _ = case;
+        }
+        Ok(())
+    }
+
+    /// Records the prescription of `bc` on the global nodes `targets`.
+    fn prescribe(&mut self, k: usize, bc: &crate::case::BcSpec, targets: &[usize]) -> Result<(), InputError> {
+        let key = format!("bc[{k}]");
+        if targets.is_empty() {
+            return Err(InputError::new(
+                format!("{key}.segment"),
+                "selects no nodes (is it shorter than the node spacing?)",
+            ));
+        }
+        let time = self.time_fn(&bc.time);
+        self.prescription.resize(2 * self.nodes.len(), None);
+        for &n in targets {
+            for comp in &bc.fix {
+                let c = match comp {
+                    Component::Ux => 0,
+                    Component::Uy => 1,
+                };
+                let dof = 2 * n + c;
+                let new = (k, bc.kind, bc.value[c], time);
+                match self.prescription[dof] {
+                    None => self.prescription[dof] = Some(new),
+                    Some((k0, kind0, v0, t0)) => {
+                        if (kind0, v0, t0) != (bc.kind, bc.value[c], time) {
+                            return Err(InputError::new(
+                                key,
+                                format!("prescribes a different motion on nodes already prescribed by bc[{k0}]"),
+                            ));
+                        }
+                    }
+                }
+            }
+        }
+        Ok(())
     }
 
     fn time_fn(&mut self, g: &TimeFn) -> usize {
@@ -257,7 +480,10 @@ impl Builder {
         let key = format!("bc[{k}]");
         let seg = Segment::new(bc.segment[0].into(), bc.segment[1].into());
         let (r, side) = Self::edge_of(case, &seg);
-        let lat = self.lattices[r].clone();
+        if self.bem[r].is_some() {
+            return self.add_bem_bc(k, bc, r, side, &seg);
+        }
+        let lat = self.lattices[r].clone().expect("PD region");
         let (normal_axis, high) = side_axis(side);
         let tangential = 1 - normal_axis;
         let (axis_n, axis_t) = if normal_axis == 0 {
@@ -276,7 +502,6 @@ impl Builder {
         };
         let tol = 1e-9 * lat.x.spacing;
         let in_seg = |t: f64| t >= t_lo - tol && t <= t_hi + tol;
-        let time = self.time_fn(&bc.time);
         let mut targets: Vec<usize> = Vec::new();
         let region_nodes = self.regions[r].nodes.clone();
         match bc.pd_layer {
@@ -325,40 +550,13 @@ impl Builder {
                 }
             }
         }
-        if targets.is_empty() {
-            return Err(InputError::new(
-                format!("{key}.segment"),
-                "selects no nodes (is it shorter than the lattice spacing?)",
-            ));
-        }
-        self.prescription.resize(2 * self.nodes.len(), None);
-        for n in targets {
-            for comp in &bc.fix {
-                let c = match comp {
-                    Component::Ux => 0,
-                    Component::Uy => 1,
-                };
-                let dof = 2 * n + c;
-                let new = (k, bc.kind, bc.value[c], time);
-                match self.prescription[dof] {
-                    None => self.prescription[dof] = Some(new),
-                    Some((k0, kind0, v0, t0)) => {
-                        if (kind0, v0, t0) != (bc.kind, bc.value[c], time) {
-                            return Err(InputError::new(
-                                key,
-                                format!("prescribes a different motion on nodes already prescribed by bc[{k0}]"),
-                            ));
-                        }
-                    }
-                }
-            }
-        }
-        Ok(())
+        self.prescribe(k, bc, &targets)
     }
 
     fn make_bonds(&mut self, case: &Case) {
         let n_fict = self.fictitious_start;
         for (r, lat) in self.lattices.iter().enumerate() {
+            let Some(lat) = lat else { continue };
             let mut ids: Vec<u32> = self.regions[r].nodes.clone().map(|n| n as u32).collect();
             ids.extend(self.fictitious[r].iter().map(|&n| n as u32));
             let pts: Vec<[f64; 2]> = ids.iter().map(|&n| self.nodes[n as usize].to_array()).collect();
@@ -404,7 +602,21 @@ impl Builder {
         for (k, load) in case.loads.iter().enumerate() {
             let seg = Segment::new(load.segment[0].into(), load.segment[1].into());
             let (r, side) = Self::edge_of(case, &seg);
-            let lat = &self.lattices[r];
+            let len = seg.length();
+            let mean = match (load.traction, load.total_force) {
+                (Some(t), _) => t,
+                (None, Some(f)) => [f[0] / len, f[1] / len],
+                _ => unreachable!("validated"),
+            };
+            if self.bem[r].is_some() {
+                self.bem_load(k, load, r, side, &seg, mean, dofs)?;
+                out.push(LoadVector {
+                    time: self.time_fn(&load.time),
+                    entries: Vec::new(),
+                });
+                continue;
+            }
+            let lat = self.lattices[r].as_ref().expect("PD region");
             let (normal_axis, high) = side_axis(side);
             let tangential = 1 - normal_axis;
             let axis_n = if normal_axis == 0 { &lat.x } else { &lat.y };
@@ -413,12 +625,6 @@ impl Builder {
                 *axis_n.coords.last().unwrap()
             } else {
                 axis_n.coords[0]
-            };
-            let len = seg.length();
-            let mean = match (load.traction, load.total_force) {
-                (Some(t), _) => t,
-                (None, Some(f)) => [f[0] / len, f[1] / len],
-                _ => unreachable!("validated"),
             };
             let half = 0.5 * lat.x.spacing;
             let mut entries = Vec::new();
@@ -465,6 +671,59 @@ impl Builder {
         Ok(out)
     }
 
+    /// A load on a BEM edge: the traction at every slot of that edge whose
+    /// node lies on the segment (quadratic elements interpolate it).
+    #[allow(clippy::too_many_arguments)]
+    fn bem_load(
+        &mut self,
+        k: usize,
+        load: &crate::case::LoadSpec,
+        r: usize,
+        side: Side,
+        seg: &Segment,
+        mean: [f64; 2],
+        dofs: &DofMap,
+    ) -> Result<(), InputError> {
+        let time = self.time_fn(&load.time);
+        let edge = side_index(side);
+        let tol = 1e-9 * self.regions[r].spacing;
+        let bem = self.bem[r].as_mut().expect("BEM region");
+        let len = seg.length();
+        let mut loaded = 0;
+        for (q, &(e, node)) in bem.mesh.traction_slots.iter().enumerate() {
+            let p = bem.mesh.nodes[node];
+            if e != edge || !on_segment(seg, p, tol) {
+                continue;
+            }
+            let s = Point::new(p[0], p[1]).dist(seg.a) / len;
+            let phi = match load.distribution {
+                Distribution::Uniform => 1.0,
+                Distribution::Parabolic => 6.0 * s * (1.0 - s),
+            };
+            let value = [mean[0] * phi, mean[1] * phi];
+            let primary = bem.split.primary[node] == q;
+            for (c, &v) in value.iter().enumerate() {
+                if v != 0.0 && primary && dofs.free_of[2 * (bem.first_node + node) + c] == PRESCRIBED {
+                    return Err(InputError::new(
+                        format!("load[{k}].segment"),
+                        format!(
+                            "loads node ({}, {}), whose {} is prescribed by a [[bc]]: that part of the load would be lost",
+                            p[0],
+                            p[1],
+                            ["ux", "uy"][c]
+                        ),
+                    ));
+                }
+            }
+            bem.slot_loads.push(SlotLoad { slot: q, value, time });
+            loaded += 1;
+        }
+        if loaded == 0 {
+            return Err(InputError::new(format!("load[{k}].segment"), "loads no boundary node"));
+        }
+        Ok(())
+    }
+
     fn initial(&self, case: &Case) -> (Vec<f64>, Vec<f64>) {
         let n = 2 * self.nodes.len();
         let (mut u0, mut v0) = (vec![0.0; n], vec![0.0; n]);
@@ -484,6 +743,26 @@ impl Builder {
         }
         (u0, v0)
     }
+}
+
+/// Mesh edge index of a side: 0 bottom, 1 right, 2 top, 3 left.
+fn side_index(side: Side) -> usize {
+    match side {
+        Side::Bottom => 0,
+        Side::Right => 1,
+        Side::Top => 2,
+        Side::Left => 3,
+    }
+}
+
+/// True if `p` lies on the segment (within `tol`).
+fn on_segment(seg: &Segment, p: [f64; 2], tol: f64) -> bool {
+    let (a, b) = (seg.a, seg.b);
+    let len = seg.length();
+    let t = [(b.x - a.x) / len, (b.y - a.y) / len];
+    let along = (p[0] - a.x) * t[0] + (p[1] - a.y) * t[1];
+    let off = ((p[0] - a.x) * t[1] - (p[1] - a.y) * t[0]).abs();
+    off <= tol && along >= -tol && along <= len + tol
 }
 
 /// (normal axis, is the high edge) of a side.

@@ -35,7 +35,7 @@ pub struct Prepared {
     pub system: System,
     /// Time to build the model, s.
     pub setup_s: f64,
-    /// Time to assemble, s.
+    /// Time to assemble M and K (BEM matrices excluded: `system.bem_matrices_s`), s.
     pub assembly_s: f64,
 }
 
@@ -46,13 +46,14 @@ impl Prepared {
         let model = Model::build(&case)?;
         let setup_s = t0.elapsed().as_secs_f64();
         let t1 = Instant::now();
-        let system = System::assemble(&model);
+        let system = System::assemble(&model).map_err(Error::Solver)?;
+        let assembly_s = t1.elapsed().as_secs_f64() - system.bem_matrices_s;
         Ok(Self {
             case,
             model,
             system,
             setup_s,
-            assembly_s: t1.elapsed().as_secs_f64(),
+            assembly_s,
         })
     }
 
@@ -93,11 +94,14 @@ impl Prepared {
 
     /// Node counts for reports.
     pub fn node_counts(&self) -> NodeCounts {
+        let (pd, bem_boundary, bem_internal) = self.model.node_kinds();
         NodeCounts {
-            pd: self.model.n_real,
+            pd,
+            bem_boundary,
+            bem_internal,
+            interface: 0,
             total: self.model.n_real,
             fictitious: self.model.nodes.len() - self.model.n_real,
-            ..Default::default()
         }
     }
 }
@@ -247,7 +251,7 @@ pub fn run(prep: &Prepared, settings: RunSettings, opts: &RunOptions) -> Result<
         },
         timing_s: Timing {
             setup: prep.setup_s,
-            bem_matrices: 0.0,
+            bem_matrices: prep.system.bem_matrices_s,
             assembly: prep.assembly_s,
             factorization: stats.analyze_s + stats.factor_s,
             stepping,
@@ -262,7 +266,8 @@ pub fn run(prep: &Prepared, settings: RunSettings, opts: &RunOptions) -> Result<
     if prep.case.output.plots {
         plot_history(&opts.out.join("plots"), &prep.case.name, method.name(), &history)?;
     }
-    summary.timing_s.total = t_total.elapsed().as_secs_f64() + prep.setup_s + prep.assembly_s;
+    summary.timing_s.total =
+        t_total.elapsed().as_secs_f64() + prep.setup_s + prep.assembly_s + prep.system.bem_matrices_s;
     write_json(&opts.out.join("summary.json"), &summary)?;
     Ok(RunReport {
         summary,

@@ -153,7 +153,7 @@ impl<'a> Simulation<'a> {
         let n = sys.n();
         let dt = settings.time.dt;
         let n_steps = (settings.time.t_end / dt - 1e-9).ceil() as usize;
-        let kind = MatrixKind::Spd;
+        let kind = sys.kind();
         let mut mass = mass_solver(sys, settings.backend, kind)?;
         let integrator = integrate::build(settings.method, &settings.time, n);
         let mut stable = None;

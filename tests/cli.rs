@@ -282,10 +282,10 @@ fn bad_input_is_refused_with_the_key() {
             "region[1]",
         ),
         (
-            "bem-not-yet",
+            "pd-key-in-bem",
             mutated("kind = \"pd\"", "kind = \"bem\""),
             &[],
-            "region[0]",
+            "region[0]: unknown field `horizon_factor`",
         ),
         (
             "backend",
@@ -299,6 +299,81 @@ fn bad_input_is_refused_with_the_key() {
     for (name, text, extra, key) in cases {
         assert_refused(name, text, extra, key);
     }
+}
+
+const BEM_SHORT: &str = "cases/cantilever/bem_only_transient_short.toml";
+
+fn bem_mutated(from: &str, to: &str) -> String {
+    let text = std::fs::read_to_string(Path::new(env!("CARGO_MANIFEST_DIR")).join(BEM_SHORT)).unwrap();
+    assert!(text.contains(from), "{from}");
+    text.replacen(from, to, 1)
+}
+
+#[test]
+fn bem_bad_input_is_refused_with_the_key() {
+    let cases: &[(&str, String, &str)] = &[
+        (
+            "bem-spacing",
+            bem_mutated("spacing = 3.0", "spacing = 2.5"),
+            "region[0].spacing",
+        ),
+        (
+            "bem-support",
+            bem_mutated("internal = [7, 1]", "internal = [7, 1]\nrbf_support = -1.0"),
+            "region[0].rbf_support",
+        ),
+        (
+            "two-clamps-at-a-corner",
+            bem_mutated("[[load]]", "[[bc]]\nsegment = [[0.0, -6.0], [48.0, -6.0]]\n\n[[load]]"),
+            "bc[1]: the corner (0, -6)",
+        ),
+        (
+            "bem-touches-pd",
+            bem_mutated(
+                "[[bc]]",
+                "[[region]]\nkind = \"pd\"\nmin = [48.0, -6.0]\nmax = [60.0, 6.0]\nspacing = 1.0\n\n[[bc]]",
+            ),
+            "region[1]: touches region[0]",
+        ),
+    ];
+    for (name, text, key) in cases {
+        assert_refused(name, text, &[], key);
+    }
+}
+
+#[test]
+fn bem_static_and_run() {
+    let out = scratch("bem");
+    let o = bempd(&["static", BEM_SHORT, "--out", out.to_str().unwrap(), "--quiet"]);
+    assert!(o.status.success(), "{}", String::from_utf8_lossy(&o.stderr));
+    let s = read_json(&out.join("static.json"));
+    let uy = s["probes"][0]["uy"].as_f64().unwrap();
+    // Timoshenko's −8.90e-3 m (SPEC §5); the coarse 3 m spacing stays within
+    // a few per cent (the 1.5 m case is checked to 1 % in bem::matrices).
+    assert!((uy / -8.9e-3 - 1.0).abs() < 0.05, "{uy}");
+    let o = bempd(&[
+        "run",
+        BEM_SHORT,
+        "--out",
+        out.to_str().unwrap(),
+        "--quiet",
+        "--t-end",
+        "0.05",
+    ]);
+    assert!(o.status.success(), "{}", String::from_utf8_lossy(&o.stderr));
+    let s = read_json(&out.join("summary.json"));
+    // 48/3 nodes on each long edge and 12/3 on each short one.
+    assert_eq!(s["nodes"]["bem_boundary"], 40);
+    assert_eq!(s["nodes"]["bem_internal"], 7);
+    assert_eq!(s["solver"]["backend"], "faer-lu");
+    // K* once, and the non-diagonal M̄ once for the initial acceleration.
+    assert_eq!(s["solver"]["factorizations"], 2);
+    assert!(s["timing_s"]["bem_matrices"].as_f64().unwrap() > 0.0);
+    // Modes of the unsymmetric system are not implemented yet: a clear error.
+    let o = bempd(&["modes", BEM_SHORT, "--out", out.to_str().unwrap(), "--quiet"]);
+    assert_eq!(o.status.code(), Some(1));
+    assert!(String::from_utf8_lossy(&o.stderr).contains("not implemented yet"));
+    std::fs::remove_dir_all(&out).unwrap();
 }
 
 #[test]
@@ -353,6 +428,6 @@ fn regress_passes_on_the_stored_histories() {
     let o = bempd(&["regress", "--quiet", "--out", out.to_str().unwrap()]);
     let text = String::from_utf8_lossy(&o.stdout);
     assert!(o.status.success(), "{text}{}", String::from_utf8_lossy(&o.stderr));
-    assert_eq!(text.lines().filter(|l| l.starts_with("ok ")).count(), 2, "{text}");
+    assert_eq!(text.lines().filter(|l| l.starts_with("ok ")).count(), 4, "{text}");
     std::fs::remove_dir_all(&out).ok();
 }

@@ -127,7 +127,7 @@ fn stiffness_is_symmetric_and_mass_is_diagonal_rho_v() {
         "{}[[bc]]\nsegment = [[0.0, 0.0], [0.0, 2.0]]\n",
         region([0.0, 0.0], [3.0, 2.0], 0.25, 3.0, "")
     ));
-    let sys = System::assemble(&md);
+    let sys = System::assemble(&md).unwrap();
     let n = md.dofs.n_free();
     assert_eq!((sys.K.rows(), sys.K.cols()), (n, n));
     assert_eq!((sys.M.rows(), sys.M.cols()), (n, n));
@@ -176,7 +176,7 @@ fn free_body_null_space_is_exactly_the_three_rigid_modes() {
     // 6 × 5 cell-centred nodes, Δx = 1, m = 3: 60 DOFs, no [[bc]].
     let md = model(&region([0.0, 0.0], [6.0, 5.0], 1.0, 3.0, ""));
     assert_eq!(md.n_real, 30);
-    let sys = System::assemble(&md);
+    let sys = System::assemble(&md).unwrap();
     assert_eq!(sys.n(), md.n_dofs());
     assert!(md.dofs.global_of.iter().enumerate().all(|(k, &g)| k == g));
 
@@ -284,7 +284,7 @@ fn uniform_strain_is_in_equilibrium_inside_and_not_at_the_surface() {
     // Free 16 × 16 plate, Δx = 0.25, δ = 0.75.
     let (l, dx, delta) = (4.0, 0.25, 0.75);
     let md = model(&region([0.0, 0.0], [l, l], dx, 3.0, ""));
-    let sys = System::assemble(&md);
+    let sys = System::assemble(&md).unwrap();
     let strains = [
         ("dilatation", [[1e-3, 0.0], [0.0, 1e-3]]),
         ("pure shear", [[0.0, 1e-3], [1e-3, 0.0]]),
@@ -491,7 +491,7 @@ fn edge_loads_sum_to_total_force_on_outermost_column() {
                  total_force = [0.0, -1000.0]\ndistribution = \"{dist}\"\n",
                 region([0.0, 0.0], [max_x, 2.0], 0.25, 3.0, on_edges)
             ));
-            let sys = System::assemble(&md);
+            let sys = System::assemble(&md).unwrap();
             assert_eq!(sys.loads.len(), 1);
             let f = &sys.loads[0].1;
             let (mut fx, mut fy, mut loaded) = (0.0, 0.0, Vec::new());
@@ -569,7 +569,7 @@ fn bar_tension_tip_displacement_matches_fl_over_ea() {
          [[load]]\nsegment = [[{l}, 0.0], [{l}, {h}]]\ntotal_force = [{f:e}, 0.0]\n",
         region([0.0, 0.0], [l, h], dx, m, "")
     ));
-    let sys = System::assemble(&md);
+    let sys = System::assemble(&md).unwrap();
     let sol = static_solve(&md, &sys, Backend::Faer).unwrap();
     let column_mean = |x: f64| {
         let (mut s, mut c) = (0.0, 0);

@@ -28,9 +28,17 @@ fn short_cases_match_stored_histories() {
         )
         .unwrap();
         assert!(report.error.is_none(), "{}: {:?}", prep.case.name, report.error);
-        // A linear implicit run factors its K* exactly once.
-        assert_eq!(report.summary.solver.factorizations, 1, "{}", prep.case.name);
-        assert_eq!(report.summary.steps, 1000);
+        // A linear implicit run factors its K* exactly once; a model with a
+        // non-diagonal mass (BEM) also factors M once, for a0 = M⁻¹(F0 − K u0).
+        let mass_factorizations = usize::from(prep.system.mass_diagonal.is_none());
+        assert_eq!(
+            report.summary.solver.factorizations,
+            1 + mass_factorizations,
+            "{}",
+            prep.case.name
+        );
+        let t = &prep.case.time;
+        assert_eq!(report.summary.steps, (t.t_end / t.dt).round() as usize);
         let stored = History::read_csv(&root.join(&entry.history)).unwrap();
         let cmp = compare_histories(&report.history, &stored);
         assert!(cmp.structure.is_none(), "{}: {:?}", prep.case.name, cmp.structure);
