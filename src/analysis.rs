@@ -63,8 +63,12 @@ pub fn static_solve(model: &Model, sys: &System, backend: Backend) -> Result<Sta
 /// Natural frequencies with their convergence record.
 #[derive(Debug, Clone, serde::Serialize)]
 pub struct Modes {
-    /// Lowest circular frequencies ω, rad/s, ascending.
+    /// Lowest circular frequencies ω, rad/s, ascending (for a complex
+    /// eigenvalue ω² = 1/λ, the real part of ω).
     pub omega: Vec<f64>,
+    /// Imaginary part of each ω, rad/s (zero for a symmetric system; for
+    /// the unsymmetric BEM system a non-zero value flags a complex pair).
+    pub omega_imag: Vec<f64>,
     /// Subspace iterations used.
     pub iterations: usize,
     /// Largest relative change of the requested ω² in the last iteration.
@@ -78,17 +82,11 @@ pub fn natural_frequencies(sys: &System, count: usize, backend: Backend) -> Resu
     let count = count.min(n);
     let p = (2 * count).max(count + 8).min(n);
     if !sys.symmetric {
-        return Err(Error::Solver(
-            "modes: the eigenproblem of an unsymmetric (BEM) system is not implemented yet".into(),
-        ));
+        return unsymmetric_frequencies(sys, count, p, backend);
     }
     let mut solver = new_solver(backend, MatrixKind::Spd)?;
     solver.factorize(&sys.K)?;
-    // Start block: M times smooth and rough deterministic vectors.
-    let mut X = DMatrix::<f64>::from_fn(n, p, |i, j| {
-        let x = (i + 1) as f64 / n as f64;
-        ((j + 1) as f64 * std::f64::consts::PI * x).sin() + 0.01 * ((i * 7 + j * 13) % 17) as f64
-    });
+    let mut X = start_block(n, p);
     let (mut col, mut tmp) = (vec![0.0; n], vec![0.0; n]);
     let mut prev = vec![f64::INFINITY; count];
     let mut change = f64::INFINITY;
@@ -151,6 +149,75 @@ pub fn natural_frequencies(sys: &System, count: usize, backend: Backend) -> Resu
     }
     Ok(Modes {
         omega: omega2[..count].iter().map(|w2| w2.max(0.0).sqrt()).collect(),
+        omega_imag: vec![0.0; count],
+        iterations,
+        converged_to: change,
+    })
+}
+
+/// Start block of the subspace iterations: smooth and rough deterministic vectors.
+fn start_block(n: usize, p: usize) -> DMatrix<f64> {
+    DMatrix::<f64>::from_fn(n, p, |i, j| {
+        let x = (i + 1) as f64 / n as f64;
+        ((j + 1) as f64 * std::f64::consts::PI * x).sin() + 0.01 * ((i * 7 + j * 13) % 17) as f64
+    })
+}
+
+/// Subspace iteration on `A = K⁻¹M` for the unsymmetric (BEM) system:
+/// `Q ← orth(A Q)`, Ritz values from the eigenvalues of the small `Qᵀ A Q`
+/// (real Schur form, complex pairs allowed). `λ = 1/ω²`, so the largest |λ|
+/// are the lowest frequencies.
+fn unsymmetric_frequencies(sys: &System, count: usize, p: usize, backend: Backend) -> Result<Modes, Error> {
+    let n = sys.n();
+    let mut solver = new_solver(backend, MatrixKind::General)?;
+    solver.factorize(&sys.K)?;
+    let (mut col, mut tmp) = (vec![0.0; n], vec![0.0; n]);
+    let mut apply = |X: &DMatrix<f64>| -> Result<DMatrix<f64>, Error> {
+        let mut Y = DMatrix::<f64>::zeros(n, X.ncols());
+        for j in 0..X.ncols() {
+            col.copy_from_slice(X.column(j).as_slice());
+            mul_into(&sys.M, false, &col, &mut tmp);
+            solver.solve_in_place(&mut tmp)?;
+            Y.column_mut(j).copy_from_slice(&tmp);
+        }
+        Ok(Y)
+    };
+    let mut Q = start_block(n, p).qr().q();
+    let mut prev = vec![f64::INFINITY; count];
+    let (mut change, mut iterations) = (f64::INFINITY, 0);
+    let mut ritz: Vec<nalgebra::Complex<f64>> = Vec::new();
+    for it in 0..500 {
+        iterations = it + 1;
+        let AQ = apply(&Q)?;
+        let Hm = Q.transpose() * &AQ;
+        let schur = nalgebra::linalg::Schur::try_new(Hm, 1e-14, 10_000)
+            .ok_or_else(|| Error::Solver("modes: the projected eigenproblem did not converge".into()))?;
+        ritz = schur.complex_eigenvalues().iter().copied().collect();
+        ritz.sort_by(|a, b| b.norm().total_cmp(&a.norm()));
+        change = (0..count)
+            .map(|k| ((ritz[k].norm() - prev[k]) / ritz[k].norm()).abs())
+            .fold(0.0, f64::max);
+        for k in 0..count {
+            prev[k] = ritz[k].norm();
+        }
+        Q = AQ.qr().q();
+        if change < 1e-12 {
+            break;
+        }
+    }
+    if change > 1e-8 {
+        return Err(Error::Solver(format!(
+            "modes: subspace iteration did not converge (relative change {change:.1e} after {iterations} iterations)"
+        )));
+    }
+    // ω = sqrt(1/λ) on the principal branch
+    let omega: Vec<nalgebra::Complex<f64>> = ritz[..count]
+        .iter()
+        .map(|l| (nalgebra::Complex::new(1.0, 0.0) / l).sqrt())
+        .collect();
+    Ok(Modes {
+        omega: omega.iter().map(|w| w.re).collect(),
+        omega_imag: omega.iter().map(|w| w.im).collect(),
         iterations,
         converged_to: change,
     })

@@ -275,6 +275,9 @@ pub fn execute(cli: Cli, stop: &AtomicBool) -> Result<Outcome, Error> {
             std::fs::create_dir_all(&out).map_err(|e| Error::io(&out, e))?;
             write_json(&out.join("modes.json"), &modes)?;
             if !a.common.quiet {
+                if modes.omega_imag.iter().any(|w| w.abs() > 1e-9 * modes.omega[0].abs()) {
+                    println!("warning: complex eigenvalues (see omega_imag in modes.json)");
+                }
                 for (k, w) in modes.omega.iter().enumerate() {
                     println!(
                         "omega[{}] = {:.6} rad/s  (f = {:.6} Hz, T = {:.6} s)",

@@ -369,10 +369,26 @@ fn bem_static_and_run() {
     // K* once, and the non-diagonal M̄ once for the initial acceleration.
     assert_eq!(s["solver"]["factorizations"], 2);
     assert!(s["timing_s"]["bem_matrices"].as_f64().unwrap() > 0.0);
-    // Modes of the unsymmetric system are not implemented yet: a clear error.
-    let o = bempd(&["modes", BEM_SHORT, "--out", out.to_str().unwrap(), "--quiet"]);
-    assert_eq!(o.status.code(), Some(1));
-    assert!(String::from_utf8_lossy(&o.stderr).contains("not implemented yet"));
+    // Modes of the unsymmetric condensed system: real, and ω1 near the
+    // Timoshenko beam's 27.63 rad/s (coarse 3 m spacing: within 5 %).
+    let o = bempd(&[
+        "modes",
+        BEM_SHORT,
+        "--count",
+        "3",
+        "--out",
+        out.to_str().unwrap(),
+        "--quiet",
+    ]);
+    assert!(o.status.success(), "{}", String::from_utf8_lossy(&o.stderr));
+    let m = read_json(&out.join("modes.json"));
+    let w1 = m["omega"][0].as_f64().unwrap();
+    assert!((w1 / 27.627 - 1.0).abs() < 0.05, "{w1}");
+    assert!(m["omega_imag"]
+        .as_array()
+        .unwrap()
+        .iter()
+        .all(|v| v.as_f64().unwrap() == 0.0));
     std::fs::remove_dir_all(&out).unwrap();
 }
 

@@ -621,3 +621,27 @@ fn bar_tension_tip_displacement_matches_fl_over_ea() {
     let l_eff = tip / strain;
     assert!((l_eff - (l - delta)).abs() < 0.5 * delta, "effective length {l_eff}");
 }
+
+/// The unsymmetric modes path (Schur of the projected K⁻¹M, used for BEM
+/// systems) agrees with the symmetric Rayleigh–Ritz path on a symmetric
+/// system: same lowest frequencies, no imaginary parts.
+#[test]
+fn unsymmetric_modes_path_matches_the_symmetric_one() {
+    let root = std::path::Path::new(env!("CARGO_MANIFEST_DIR"));
+    let prep = bempd::run::Prepared::from_file(&root.join("cases/cantilever/pd_only_transient_short.toml")).unwrap();
+    let backend = bempd::case::Backend::Faer;
+    let sym = bempd::analysis::natural_frequencies(&prep.system, 4, backend).unwrap();
+    let mut unsym_sys = prep.system.clone();
+    unsym_sys.symmetric = false;
+    let uns = bempd::analysis::natural_frequencies(&unsym_sys, 4, backend).unwrap();
+    for k in 0..4 {
+        // Both converge to 1e-12 in the eigenvalues; 1e-9 relative in ω.
+        assert!(
+            (uns.omega[k] / sym.omega[k] - 1.0).abs() < 1e-9,
+            "{k}: {} vs {}",
+            uns.omega[k],
+            sym.omega[k]
+        );
+        assert_eq!(uns.omega_imag[k], 0.0);
+    }
+}

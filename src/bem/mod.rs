@@ -1,8 +1,7 @@
 //! The meshfree boundary-domain integral equation method (SPEC §1.2,
 //! paper §2.2) for the uncracked regions — issue 2/5, in progress.
 //!
-//! Built and tested so far, not yet wired into cases (`kind = "bem"` is
-//! still refused):
+//! Parts:
 //! - [`kernels`]: the Kelvin solutions U*, T* (Eq. 16) with a reference length;
 //! - [`mesh`]: rectangles discretized with straight quadratic elements,
 //!   per-edge spacing, double traction slots at corners, internal nodes;
@@ -18,9 +17,10 @@
 //!   primary traction slot per node and the corners' secondary slots on the
 //!   right-hand side.
 //!
-//! Still to come (issue 2/5): the `bem` region kind in cases and its
-//! assembly into the global system, BEM-only cases, modes of the
-//! unsymmetric system, and validation.
+//! Wired into cases as `kind = "bem"` (rectangles; assembly in
+//! [`crate::assembly`]). Still to come (issue 2/5): probes inside a region
+//! by the internal-point equation or the RBF interpolation (MLS for now),
+//! polygons, and the validation report.
 
 pub mod condense;
 pub mod inertia;
