@@ -37,13 +37,23 @@ struct BemBlock {
     S: DMatrix<f64>,
     /// Row weights (m).
     weight: Vec<f64>,
+    /// Wall time of H and G, of M_B (RIM), and of the condensation, s.
+    stages_s: [f64; 3],
 }
 
 fn bem_block(model: &Model, r: &BemRegionModel) -> Result<BemBlock, String> {
+    let t0 = Instant::now();
     let bm = boundary_matrices(&r.mesh, &r.kelvin);
+    let t1 = Instant::now();
     let m_b = inertia_matrix(&r.mesh, &r.kelvin, r.density, r.support)
         .ok_or("the RBF interpolation system of the region is singular (change rbf_support)")?;
+    let t2 = Instant::now();
     let c = condense(&bm, &m_b, &r.split)?;
+    let stages_s = [
+        (t1 - t0).as_secs_f64(),
+        (t2 - t1).as_secs_f64(),
+        t2.elapsed().as_secs_f64(),
+    ];
     let nb = r.mesh.nodes.len();
     let n = r.n_nodes();
     let h = model
@@ -73,6 +83,7 @@ fn bem_block(model: &Model, r: &BemRegionModel) -> Result<BemBlock, String> {
         K: scale(c.K),
         S: scale(c.S),
         weight,
+        stages_s,
     })
 }
 
@@ -101,6 +112,8 @@ pub struct System {
     pub loads: Vec<(usize, Vec<f64>)>,
     /// Time spent building the BEM matrices (H, G, M_B, condensation), s.
     pub bem_matrices_s: f64,
+    /// The same split into H and G, M_B (RIM) and condensation, s.
+    pub bem_stages_s: [f64; 3],
 }
 
 impl System {
@@ -252,6 +265,9 @@ impl System {
             }
         }
         let has_bem = !blocks.is_empty();
+        let bem_stages_s = blocks.iter().fold([0.0; 3], |acc, b| {
+            [acc[0] + b.stages_s[0], acc[1] + b.stages_s[1], acc[2] + b.stages_s[2]]
+        });
         let M = CsMat::new_csc((n, n), indptr.clone(), indices.clone(), m_vals);
         let K = CsMat::new_csc((n, n), indptr, indices, k_vals);
         Ok(Self {
@@ -263,6 +279,7 @@ impl System {
             K_fp,
             loads,
             bem_matrices_s,
+            bem_stages_s,
         })
     }
 

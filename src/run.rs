@@ -252,6 +252,11 @@ pub fn run(prep: &Prepared, settings: RunSettings, opts: &RunOptions) -> Result<
         timing_s: Timing {
             setup: prep.setup_s,
             bem_matrices: prep.system.bem_matrices_s,
+            bem_stages: BemStages {
+                h_g: prep.system.bem_stages_s[0],
+                rim: prep.system.bem_stages_s[1],
+                condensation: prep.system.bem_stages_s[2],
+            },
             assembly: prep.assembly_s,
             factorization: stats.analyze_s + stats.factor_s,
             stepping,

@@ -71,6 +71,7 @@ pub fn inertia_matrix(mesh: &RectangleMesh, k: &Kelvin, rho: f64, support: f64) 
     let mut M = DMatrix::<f64>::zeros(2 * n, 2 * n);
     // Q[col] = [Q11, Q12, Q22] for the columns: n RBFs, then 1, y1, y2.
     let mut Q = vec![[0.0f64; 3]; n + 3];
+    let mut candidates: Vec<usize> = Vec::with_capacity(n);
     for (s, &x) in pts.iter().enumerate() {
         Q.iter_mut().for_each(|q| *q = [0.0; 3]);
         let boundary_node = (s < mesh.nodes.len()).then_some(s);
@@ -88,6 +89,10 @@ pub fn inertia_matrix(mesh: &RectangleMesh, k: &Kelvin, rho: f64, support: f64) 
                 (off / jac).max(1e-12),
                 DEFAULT_SUBDIVISION_RATIO,
             );
+            // The rays to this element sweep the triangle (x, a, b): only the
+            // RBFs whose support disc meets it contribute.
+            candidates.clear();
+            candidates.extend((0..n).filter(|&c| distance_to_triangle(pts[c], x, el.a, el.b) < support));
             for_each_point_on_pieces(pieces, N_GAUSS, |xi, w| {
                 let y = el.point(xi);
                 let d = [y[0] - x[0], y[1] - x[1]];
@@ -105,9 +110,9 @@ pub fn inertia_matrix(mesh: &RectangleMesh, k: &Kelvin, rho: f64, support: f64) 
                         Q[col][c] += factor * p[c];
                     }
                 };
-                for (col, &xa) in pts.iter().enumerate() {
+                for &col in &candidates {
                     // rays that miss the support circle contribute nothing
-                    let rays = ray.rbf(x, e, r, xa, support);
+                    let rays = ray.rbf(x, e, r, pts[col], support);
                     if rays.rho != 0.0 || rays.rho_ln_rho != 0.0 {
                         add(col, rays);
                     }
@@ -137,6 +142,28 @@ pub fn inertia_matrix(mesh: &RectangleMesh, k: &Kelvin, rho: f64, support: f64) 
     Some(M)
 }
 
+/// Euclidean distance from `p` to the triangle (a, b, c) (0 inside).
+fn distance_to_triangle(p: [f64; 2], a: [f64; 2], b: [f64; 2], c: [f64; 2]) -> f64 {
+    let cross = |o: [f64; 2], u: [f64; 2], v: [f64; 2]| (u[0] - o[0]) * (v[1] - o[1]) - (u[1] - o[1]) * (v[0] - o[0]);
+    let (d1, d2, d3) = (cross(a, b, p), cross(b, c, p), cross(c, a, p));
+    let has_neg = d1 < 0.0 || d2 < 0.0 || d3 < 0.0;
+    let has_pos = d1 > 0.0 || d2 > 0.0 || d3 > 0.0;
+    if !(has_neg && has_pos) {
+        return 0.0;
+    }
+    let seg = |u: [f64; 2], v: [f64; 2]| {
+        let (dx, dy) = (v[0] - u[0], v[1] - u[1]);
+        let l2 = dx * dx + dy * dy;
+        let t = if l2 > 0.0 {
+            (((p[0] - u[0]) * dx + (p[1] - u[1]) * dy) / l2).clamp(0.0, 1.0)
+        } else {
+            0.0
+        };
+        (p[0] - u[0] - t * dx).hypot(p[1] - u[1] - t * dy)
+    };
+    seg(a, b).min(seg(b, c)).min(seg(c, a))
+}
+
 #[cfg(test)]
 mod tests {
     use super::super::rim::{rim_integral_rectangle, RimOptions, Weight};
@@ -164,6 +191,16 @@ mod tests {
         v[0] += c_ln * moment;
         v[2] += c_ln * moment;
         v
+    }
+
+    #[test]
+    fn triangle_distance() {
+        let (a, b, c) = ([0.0, 0.0], [2.0, 0.0], [0.0, 2.0]);
+        assert_eq!(distance_to_triangle([0.5, 0.5], a, b, c), 0.0);
+        // nearest to the hypotenuse x + y = 2, to a vertex, and to a leg
+        assert!((distance_to_triangle([2.0, 2.0], a, b, c) - 2f64.sqrt()).abs() < 1e-15);
+        assert!((distance_to_triangle([3.0, -1.0], a, b, c) - 2f64.sqrt()).abs() < 1e-15);
+        assert!((distance_to_triangle([-1.0, 1.0], a, b, c) - 1.0).abs() < 1e-15);
     }
 
     #[test]

@@ -54,6 +54,8 @@ pub struct Timing {
     pub setup: f64,
     /// BEM matrices (0 without BEM regions).
     pub bem_matrices: f64,
+    /// BEM matrices by stage: H and G, the inertia M_B (RIM), condensation.
+    pub bem_stages: BemStages,
     /// Assembling M, K.
     pub assembly: f64,
     /// Symbolic + numeric factorization.
@@ -64,6 +66,17 @@ pub struct Timing {
     pub total: f64,
     /// Stepping time per node per step, µs.
     pub us_per_node_step: f64,
+}
+
+/// BEM matrix time by stage, s.
+#[derive(Debug, Clone, Default, Serialize)]
+pub struct BemStages {
+    /// H and G.
+    pub h_g: f64,
+    /// M_B by the radial integration method.
+    pub rim: f64,
+    /// Condensation with G_bb (Eqs. 22–24).
+    pub condensation: f64,
 }
 
 /// A probe in the summary.
