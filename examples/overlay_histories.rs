@@ -53,7 +53,7 @@ fn main() {
     }
     let cols: Vec<Vec<f64>> = runs.iter().map(|(_, h, c)| h.column(*c)).collect();
     let plot = LinePlot {
-        title: format!("{column}"),
+        title: column.to_string(),
         x_label: "t [s]".into(),
         y_label: format!("{column} [m]"),
         series: runs
