@@ -382,14 +382,12 @@ pub fn check_report(prep: &Prepared) -> Result<String, Error> {
         );
     }
     for p in &model.probes {
-        let _ = writeln!(
-            s,
-            "  probe {} at ({}, {}): MLS over {} nodes",
-            p.name,
-            p.at.x,
-            p.at.y,
-            p.nodes.len()
-        );
+        let how = if p.nodes.len() == 1 {
+            "on a node".to_string()
+        } else {
+            format!("MLS over {} nodes", p.nodes.len())
+        };
+        let _ = writeln!(s, "  probe {} at ({}, {}): {how}", p.name, p.at.x, p.at.y);
     }
     Ok(s)
 }

@@ -5,7 +5,8 @@
 //! the MLS value at the probe is `u(x_P) = Σ_k φ_k u_k` with
 //! `φ_k = w_k [A⁻¹ p_k]_0`, `A = Σ_k w_k p_k p_kᵀ`. The stencil reproduces any
 //! linear field exactly, so a probe on the boundary (between a node row and
-//! the edge) is extrapolated consistently.
+//! the edge) is extrapolated consistently. A probe that coincides with a
+//! node reads that node's value.
 
 use nalgebra::{Matrix3, Vector3};
 
@@ -29,6 +30,16 @@ impl Probe {
     /// 2.1 spacings (3×3 to 5×5 nodes) and grows until the moment matrix is
     /// well conditioned.
     pub fn new(name: &str, at: Point, nodes: &[Point], spacing: f64) -> Self {
+        // A probe on a node reads that node (MLS does not interpolate: it
+        // would return a weighted average there).
+        if let Some(k) = nodes.iter().position(|p| p.dist(at) <= 1e-9 * spacing) {
+            return Self {
+                name: name.to_string(),
+                at,
+                nodes: vec![k],
+                weights: vec![1.0],
+            };
+        }
         let mut radius = 2.1 * spacing;
         loop {
             if let Some((ids, w)) = stencil(at, nodes, radius) {
@@ -95,6 +106,19 @@ fn stencil(at: Point, nodes: &[Point], radius: f64) -> Option<(Vec<usize>, Vec<f
 #[cfg(test)]
 mod tests {
     use super::*;
+
+    #[test]
+    fn a_probe_on_a_node_reads_it() {
+        let nodes = [
+            Point::new(0.0, 0.0),
+            Point::new(1.0, 0.0),
+            Point::new(0.0, 1.0),
+            Point::new(1.0, 1.0),
+        ];
+        let p = Probe::new("A", Point::new(1.0, 0.0), &nodes, 1.0);
+        assert_eq!((p.nodes.clone(), p.weights.clone()), (vec![1], vec![1.0]));
+        assert_eq!(p.displacement(&[0.0, 0.0, 3.0, -2.0, 0.0, 0.0, 0.0, 0.0]), [3.0, -2.0]);
+    }
 
     #[test]
     fn reproduces_linear_fields_on_the_boundary() {
