@@ -382,8 +382,14 @@ pub fn check_report(prep: &Prepared) -> Result<String, Error> {
         );
     }
     for p in &model.probes {
+        let in_bem = model
+            .region_of
+            .get(p.nodes[0])
+            .is_some_and(|&r| model.bem.iter().any(|b| b.region as i32 == r));
         let how = if p.nodes.len() == 1 {
             "on a node".to_string()
+        } else if in_bem {
+            format!("BEM RBF interpolation over {} nodes", p.nodes.len())
         } else {
             format!("MLS over {} nodes", p.nodes.len())
         };

@@ -171,10 +171,13 @@ impl Model {
         let loads = b.loads(case, &dofs)?;
         let (u0, v0) = b.initial(case);
         let real: Vec<Point> = b.nodes[..n_real].to_vec();
+        let bem: Vec<BemRegionModel> = b.bem.iter().flatten().cloned().collect();
         let probes = case
             .probes
             .iter()
-            .map(|p| Probe::new(&p.name, p.at.into(), &real, b.min_spacing))
+            .map(|p| {
+                bem_probe(&bem, &p.name, p.at).unwrap_or_else(|| Probe::new(&p.name, p.at.into(), &real, b.min_spacing))
+            })
             .collect();
         let mass = b.volume.iter().map(|v| v * case.material.density).collect();
         Ok(Model {
@@ -192,7 +195,7 @@ impl Model {
             v0,
             probes,
             min_spacing: b.min_spacing,
-            bem: b.bem.into_iter().flatten().collect(),
+            bem,
         })
     }
 
@@ -743,6 +746,29 @@ impl Builder {
         }
         (u0, v0)
     }
+}
+
+/// A probe inside (or on the boundary of) a BEM region: the node it sits
+/// on, else the region's RBF + linear interpolation of its nodal values.
+fn bem_probe(bem: &[BemRegionModel], name: &str, at: [f64; 2]) -> Option<Probe> {
+    let r = bem.iter().find(|r| {
+        let (lo, hi) = (r.mesh.nodes[r.mesh.corners[0]], r.mesh.nodes[r.mesh.corners[2]]);
+        let tol = 1e-9 * (hi[0] - lo[0]).hypot(hi[1] - lo[1]);
+        at[0] >= lo[0] - tol && at[0] <= hi[0] + tol && at[1] >= lo[1] - tol && at[1] <= hi[1] + tol
+    })?;
+    let pts = crate::bem::inertia::application_points(&r.mesh);
+    let h = r.mesh.elements.iter().map(|e| e.length()).fold(f64::INFINITY, f64::min);
+    if let Some(k) = pts.iter().position(|p| (p[0] - at[0]).hypot(p[1] - at[1]) <= 1e-9 * h) {
+        return Some(Probe::with_weights(name, at.into(), vec![r.first_node + k], vec![1.0]));
+    }
+    let e = crate::bem::inertia::interpolation_map(&pts, r.support)?;
+    let w = crate::bem::inertia::interpolation_weights(&pts, &e, r.support, at);
+    Some(Probe::with_weights(
+        name,
+        at.into(),
+        (0..pts.len()).map(|k| r.first_node + k).collect(),
+        w,
+    ))
 }
 
 /// Mesh edge index of a side: 0 bottom, 1 right, 2 top, 3 left.

@@ -6,7 +6,8 @@
 //! `φ_k = w_k [A⁻¹ p_k]_0`, `A = Σ_k w_k p_k p_kᵀ`. The stencil reproduces any
 //! linear field exactly, so a probe on the boundary (between a node row and
 //! the edge) is extrapolated consistently. A probe that coincides with a
-//! node reads that node's value.
+//! node reads that node's value. Inside a BEM region the probe uses the
+//! region's own RBF + linear interpolation instead (see `model.rs`).
 
 use nalgebra::{Matrix3, Vector3};
 
@@ -55,6 +56,16 @@ impl Probe {
                 radius < 1e6 * spacing.max(1e-300),
                 "probe {name}: no nodes to interpolate from"
             );
+        }
+    }
+
+    /// A probe with a given stencil.
+    pub fn with_weights(name: &str, at: Point, nodes: Vec<usize>, weights: Vec<f64>) -> Self {
+        Self {
+            name: name.to_string(),
+            at,
+            nodes,
+            weights,
         }
     }
 

@@ -447,3 +447,45 @@ fn regress_passes_on_the_stored_histories() {
     assert_eq!(text.lines().filter(|l| l.starts_with("ok ")).count(), 4, "{text}");
     std::fs::remove_dir_all(&out).ok();
 }
+
+#[test]
+fn a_probe_between_bem_nodes_uses_the_region_interpolation() {
+    // Static BEM cantilever with an extra probe at (30, 1.7), not a node:
+    // the RBF + linear interpolation of the nodal displacements against
+    // Timoshenko & Goodier's field there (end-corner clamp, SPEC §5).
+    let dir = scratch("bem-probe");
+    std::fs::create_dir_all(&dir).unwrap();
+    let case = dir.join("case.toml");
+    let text =
+        std::fs::read_to_string(Path::new(env!("CARGO_MANIFEST_DIR")).join("cases/cantilever/bem_only_transient.toml"))
+            .unwrap()
+            .replacen("[[probe]]", "[[probe]]\nname = \"C\"\nat = [30.0, 1.7]\n\n[[probe]]", 1);
+    std::fs::write(&case, text).unwrap();
+    let o = bempd(&[
+        "static",
+        case.to_str().unwrap(),
+        "--out",
+        dir.join("out").to_str().unwrap(),
+        "--quiet",
+    ]);
+    assert!(o.status.success(), "{}", String::from_utf8_lossy(&o.stderr));
+    let s = read_json(&dir.join("out/static.json"));
+    let c = &s["probes"][0];
+    assert_eq!(c["name"], "C");
+    let beam = bempd::reference::Cantilever {
+        length: 48.0,
+        depth: 12.0,
+        young: 3e7,
+        poisson: 0.3,
+        load: 1000.0,
+        plane: bempd::reference::Plane::Stress,
+    };
+    let exact = beam.displacement_with(30.0, 1.7, bempd::reference::FixedEnd::EndCorners);
+    let (ux, uy) = (c["ux"].as_f64().unwrap(), c["uy"].as_f64().unwrap());
+    // The nodal field is within 0.16 % of the tip deflection of Timoshenko's
+    // (bem::matrices); the interpolation between nodes 3 m apart adds a
+    // little: 1 % of the local deflection bounds both.
+    assert!((uy - exact[1]).abs() < 1e-2 * exact[1].abs(), "uy {uy} vs {}", exact[1]);
+    assert!((ux - exact[0]).abs() < 1e-2 * exact[1].abs(), "ux {ux} vs {}", exact[0]);
+    std::fs::remove_dir_all(&dir).unwrap();
+}

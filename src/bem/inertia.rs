@@ -60,6 +60,23 @@ pub fn interpolation_map(points: &[[f64; 2]], support: f64) -> Option<DMatrix<f6
     A.lu().solve(&rhs)
 }
 
+/// Weights `w_B` of the RBF + linear interpolant at `p`: `f(p) = Σ_B w_B f_B`
+/// for nodal values `f_B` (`E` from [`interpolation_map`]). Exact for
+/// linear fields; used for probes inside a BEM region.
+pub fn interpolation_weights(points: &[[f64; 2]], E: &DMatrix<f64>, support: f64, p: [f64; 2]) -> Vec<f64> {
+    let n = points.len();
+    (0..n)
+        .map(|b| {
+            let rbf: f64 = points
+                .iter()
+                .enumerate()
+                .map(|(a, pa)| spline_rbf((p[0] - pa[0]).hypot(p[1] - pa[1]), support) * E[(a, b)])
+                .sum();
+            rbf + E[(n, b)] + p[0] * E[(n + 1, b)] + p[1] * E[(n + 2, b)]
+        })
+        .collect()
+}
+
 /// The inertia matrix `M_B` (2N × 2N over the application points, rows the
 /// same points as sources) for density `rho` (kg/m³) and RBF support `d` (m).
 pub fn inertia_matrix(mesh: &RectangleMesh, k: &Kelvin, rho: f64, support: f64) -> Option<DMatrix<f64>> {
@@ -201,6 +218,25 @@ mod tests {
         assert!((distance_to_triangle([2.0, 2.0], a, b, c) - 2f64.sqrt()).abs() < 1e-15);
         assert!((distance_to_triangle([3.0, -1.0], a, b, c) - 2f64.sqrt()).abs() < 1e-15);
         assert!((distance_to_triangle([-1.0, 1.0], a, b, c) - 1.0).abs() < 1e-15);
+    }
+
+    #[test]
+    fn interpolation_weights_reproduce_linear_fields_and_nodal_values() {
+        let mesh = RectangleMesh::new([0.0, 0.0], [4.0, 2.0], [0.5, 0.5, 0.5, 0.5], (3, 1)).unwrap();
+        let pts = application_points(&mesh);
+        let E = interpolation_map(&pts, 1.5).unwrap();
+        let f: Vec<f64> = pts.iter().map(|p| 2.0 - 0.5 * p[0] + 3.0 * p[1]).collect();
+        for p in [[1.3, 0.7], [0.0, 0.25], [3.9, 1.95]] {
+            let w = interpolation_weights(&pts, &E, 1.5, p);
+            let v: f64 = w.iter().zip(&f).map(|(w, f)| w * f).sum();
+            // exact for a linear field, to the LU round-off
+            assert!((v - (2.0 - 0.5 * p[0] + 3.0 * p[1])).abs() < 1e-10, "{p:?}: {v}");
+        }
+        // the interpolant passes through the nodal values
+        let w = interpolation_weights(&pts, &E, 1.5, pts[5]);
+        for (b, wb) in w.iter().enumerate() {
+            assert!((wb - if b == 5 { 1.0 } else { 0.0 }).abs() < 1e-10);
+        }
     }
 
     #[test]

@@ -450,6 +450,23 @@ mod tests {
             plane: crate::reference::Plane::Stress,
         };
         let timoshenko = beam.tip_deflection_with(crate::reference::FixedEnd::EndCorners);
+        // The whole displacement field away from the clamp: boundary and
+        // internal nodes with x ≥ L/4, against Timoshenko & Goodier's field.
+        let mut worst: f64 = 0.0;
+        let nodes = m
+            .nodes
+            .iter()
+            .zip(&sol.u_boundary)
+            .chain(m.internal.iter().zip(&sol.u_internal));
+        for (q, u) in nodes.filter(|(q, _)| q[0] >= 0.25 * len) {
+            let exact = beam.displacement_with(q[0], q[1], crate::reference::FixedEnd::EndCorners);
+            worst = worst.max((u[0] - exact[0]).hypot(u[1] - exact[1]));
+        }
+        // Measured: 1.4e-5 m, 0.16 % of the tip deflection. What remains is
+        // the fully clamped edge against the end-corner idealization, which
+        // decays away from the clamp (Saint-Venant), plus discretization;
+        // 0.5 % bounds it.
+        assert!(worst < 5e-3 * timoshenko.abs(), "field error {worst:e} m");
         // Issue 2/5: within 1 % of Timoshenko's −8.90e-3 m (measured:
         // −8.8933e-3 m, −0.08 %). The fully clamped
         // edge is stiffer than the end-corner idealization and softer than
