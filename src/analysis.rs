@@ -23,6 +23,9 @@ use crate::model::{Model, PRESCRIBED};
 pub struct StaticSolution {
     /// Displacement over all global DOFs, m.
     pub u_all: Vec<f64>,
+    /// Reaction force of each prescribed DOF (same order as
+    /// `model.dofs.prescribed`), N: `R_p = (K u)_p − F_p`.
+    pub reactions: Vec<f64>,
     /// Solver counters.
     pub stats: SolverStats,
 }
@@ -54,8 +57,16 @@ pub fn static_solve(model: &Model, sys: &System, backend: Backend) -> Result<Sta
     for (p, v) in model.dofs.prescribed.iter().zip(&u_p) {
         u_all[p.dof] = *v;
     }
+    let mut reactions = vec![0.0; u_p.len()];
+    for &(p, g, v) in &sys.K_p {
+        reactions[p] += v * u_all[g];
+    }
+    for &(p, v, _) in &sys.loads_p {
+        reactions[p] -= v;
+    }
     Ok(StaticSolution {
         u_all,
+        reactions,
         stats: solver.stats().clone(),
     })
 }

@@ -7,12 +7,13 @@
 //!
 //! BEM rows are traction equations (`M̄ ü + K̄ u = t`, N/m² on unit
 //! thickness). Each is multiplied by a length so that every row of the
-//! global system is a force balance (N): a boundary node's row by its
-//! tributary length (half the distance to each neighbour along the
-//! boundary; Δx on an interface with a PD lattice, as in Eq. 27), an
-//! internal node's row (`0 = ...`) by the region's smallest spacing (any
-//! length would do; this one keeps the rows' scale alike). Rows of
-//! prescribed DOFs are the reaction equations and are left out.
+//! global system is a force balance (N): a boundary node's row by the
+//! consistent weight `∫N_k dΓ` of the node on the edge of its primary
+//! traction slot, an internal node's row (`0 = ...`) by the region's
+//! smallest spacing (any length would do; this one keeps the rows' scale
+//! alike). The scaling does not change the solution. Rows of prescribed
+//! DOFs are the reaction equations: they are left out of the solved system
+//! and kept in `K_p` to report reactions.
 
 #![allow(non_snake_case)]
 
@@ -61,14 +62,21 @@ fn bem_block(model: &Model, r: &BemRegionModel) -> Result<BemBlock, String> {
         .iter()
         .find(|g| g.nodes.start == r.first_node)
         .map_or(1.0, |g| g.spacing);
+    // Boundary rows: the consistent weight ∫N_k dΓ of the node on the edge
+    // of its primary traction slot (L/6 at element ends, 2L/3 at the middle),
+    // so that a row's force is the resultant of its traction share and the
+    // reactions of Dirichlet rows add up to the integrated traction.
     let mut node_w = vec![h; n];
-    for (k, w) in node_w.iter_mut().enumerate().take(nb) {
-        let (p, prev, next) = (
-            r.mesh.nodes[k],
-            r.mesh.nodes[(k + nb - 1) % nb],
-            r.mesh.nodes[(k + 1) % nb],
-        );
-        *w = 0.5 * ((p[0] - prev[0]).hypot(p[1] - prev[1]) + (p[0] - next[0]).hypot(p[1] - next[1]));
+    for w in node_w.iter_mut().take(nb) {
+        *w = 0.0;
+    }
+    for el in &r.mesh.elements {
+        for (k, &node) in el.nodes.iter().enumerate() {
+            let primary_edge = r.mesh.traction_slots[r.split.primary[node]].0;
+            if el.edge == primary_edge {
+                node_w[node] += el.length() * if k == 1 { 2.0 / 3.0 } else { 1.0 / 6.0 };
+            }
+        }
     }
     let weight: Vec<f64> = (0..2 * n).map(|row| node_w[row / 2]).collect();
     let scale = |mut a: DMatrix<f64>| {
@@ -107,6 +115,12 @@ pub struct System {
     /// `K_fp`: coupling of free rows to prescribed DOFs, (free row,
     /// prescribed index, value), for non-zero prescribed motion.
     pub K_fp: Vec<(usize, usize, f64)>,
+    /// The rows of the prescribed DOFs (reaction equations), as (prescribed
+    /// index, global DOF, value): `R_p = Σ K_pg u_g − F_p`.
+    pub K_p: Vec<(usize, usize, f64)>,
+    /// Known loads on the prescribed rows, (prescribed index, value, time
+    /// function), e.g. BEM corner tractions carried by S.
+    pub loads_p: Vec<(usize, f64, usize)>,
     /// Load vectors as dense arrays over the free DOFs, with their time
     /// function index.
     pub loads: Vec<(usize, Vec<f64>)>,
@@ -171,6 +185,7 @@ impl System {
         let mut k_vals = vec![0.0; nnz];
         let mut bond_slots = Vec::with_capacity(model.bonds.len());
         let mut K_fp = Vec::new();
+        let (mut K_p, mut loads_p) = (Vec::new(), Vec::new());
         let prescribed_index: std::collections::HashMap<usize, usize> = model
             .dofs
             .prescribed
@@ -199,6 +214,7 @@ impl System {
                         (true, false) if v != 0.0 => {
                             K_fp.push((free[r], prescribed_index[&c], v));
                         }
+                        (false, _) if v != 0.0 => K_p.push((prescribed_index[&r], c, v)),
                         _ => {}
                     }
                 }
@@ -229,6 +245,9 @@ impl System {
             for (a, &c) in blk.dofs.iter().enumerate() {
                 for (b, &row) in blk.dofs.iter().enumerate() {
                     if free[row] == PRESCRIBED {
+                        if blk.K[(b, a)] != 0.0 {
+                            K_p.push((prescribed_index[&row], c, blk.K[(b, a)]));
+                        }
                         continue;
                     }
                     if free[c] != PRESCRIBED {
@@ -255,8 +274,11 @@ impl System {
                     }
                     Some(j) => {
                         for (row, &g) in blk.dofs.iter().enumerate() {
+                            let v = blk.S[(row, 2 * j)] * sl.value[0] + blk.S[(row, 2 * j + 1)] * sl.value[1];
                             if free[g] != PRESCRIBED {
-                                f[free[g]] += blk.S[(row, 2 * j)] * sl.value[0] + blk.S[(row, 2 * j + 1)] * sl.value[1];
+                                f[free[g]] += v;
+                            } else {
+                                loads_p.push((prescribed_index[&g], v, sl.time));
                             }
                         }
                     }
@@ -277,6 +299,8 @@ impl System {
             mass_diagonal: (!has_bem).then_some(diag),
             bond_slots,
             K_fp,
+            K_p,
+            loads_p,
             loads,
             bem_matrices_s,
             bem_stages_s,

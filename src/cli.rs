@@ -248,7 +248,20 @@ pub fn execute(cli: Cli, stop: &AtomicBool) -> Result<Outcome, Error> {
                     serde_json::json!({"name": p.name, "at": p.at.to_array(), "ux": d[0], "uy": d[1]})
                 })
                 .collect();
-            write_json(&out.join("static.json"), &serde_json::json!({ "probes": probes }))?;
+            // Reaction force per [[bc]], N: the sum over its prescribed DOFs.
+            let mut per_bc = vec![[0.0f64; 2]; prep.case.bcs.len()];
+            for (p, r) in prep.model.dofs.prescribed.iter().zip(&sol.reactions) {
+                per_bc[p.bc][p.dof % 2] += r;
+            }
+            let reactions: Vec<serde_json::Value> = per_bc
+                .iter()
+                .enumerate()
+                .map(|(k, f)| serde_json::json!({"bc": k, "force": f}))
+                .collect();
+            write_json(
+                &out.join("static.json"),
+                &serde_json::json!({ "probes": probes, "reactions": reactions }),
+            )?;
             let zero = vec![0.0; sol.u_all.len()];
             write_field_vtu(&out.join("static.vtu"), &prep.model, &sol.u_all, &zero)?;
             if !a.common.quiet {
@@ -259,6 +272,9 @@ pub fn execute(cli: Cli, stop: &AtomicBool) -> Result<Outcome, Error> {
                         p["ux"].as_f64().unwrap_or(f64::NAN),
                         p["uy"].as_f64().unwrap_or(f64::NAN)
                     );
+                }
+                for r in &reactions {
+                    println!("reaction of bc[{}]: {:?} N", r["bc"], r["force"]);
                 }
                 println!("results in {}", out.display());
             }

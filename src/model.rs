@@ -32,6 +32,8 @@ pub struct Prescribed {
     pub kind: BcKind,
     /// Index into [`Model::time_fns`].
     pub time: usize,
+    /// The `[[bc]]` that prescribes it.
+    pub bc: usize,
 }
 
 /// Which global DOFs are solved for.
@@ -585,11 +587,12 @@ impl Builder {
                     free_of[dof] = global_of.len();
                     global_of.push(dof);
                 }
-                Some((_, kind, value, time)) => prescribed.push(Prescribed {
+                Some((bc, kind, value, time)) => prescribed.push(Prescribed {
                     dof,
                     value: *value,
                     kind: *kind,
                     time: *time,
+                    bc: *bc,
                 }),
             }
         }

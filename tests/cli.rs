@@ -489,3 +489,25 @@ fn a_probe_between_bem_nodes_uses_the_region_interpolation() {
     assert!((ux - exact[0]).abs() < 1e-2 * exact[1].abs(), "ux {ux} vs {}", exact[0]);
     std::fs::remove_dir_all(&dir).unwrap();
 }
+
+#[test]
+fn static_reports_the_clamp_reaction() {
+    // The clamp carries the 1000 N end load. PD: exactly, by the translation
+    // invariance of the bond forces (round-off of ~1e4 bond terms: 1e-9).
+    // BEM: collocation does not enforce global equilibrium and the clamped
+    // corners are stress singularities: 0.2 % short at 3 m spacing
+    // (measured 0.21 % at 1.5 m); 1 % bounds it.
+    for (case, tol) in [(SHORT, 1e-9), (BEM_SHORT, 1e-2)] {
+        let out = scratch("reaction");
+        let o = bempd(&["static", case, "--out", out.to_str().unwrap(), "--quiet"]);
+        assert!(o.status.success(), "{}", String::from_utf8_lossy(&o.stderr));
+        let s = read_json(&out.join("static.json"));
+        let f = &s["reactions"][0]["force"];
+        let (fx, fy) = (f[0].as_f64().unwrap(), f[1].as_f64().unwrap());
+        assert!(
+            (fy - 1000.0).abs() < tol * 1000.0 && fx.abs() < tol * 1000.0,
+            "{case}: {fx}, {fy}"
+        );
+        std::fs::remove_dir_all(&out).unwrap();
+    }
+}
