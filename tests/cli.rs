@@ -176,11 +176,16 @@ fn compare_runs_explicit_schemes_at_their_stable_step() {
     std::fs::remove_dir_all(&out).unwrap();
 }
 
-/// A case text with one substitution applied.
-fn mutated(from: &str, to: &str) -> String {
-    let text = std::fs::read_to_string(Path::new(env!("CARGO_MANIFEST_DIR")).join(SHORT)).unwrap();
+/// The text of `case` with one substitution applied.
+fn mutated_case(case: &str, from: &str, to: &str) -> String {
+    let text = std::fs::read_to_string(Path::new(env!("CARGO_MANIFEST_DIR")).join(case)).unwrap();
     assert!(text.contains(from), "{from}");
     text.replacen(from, to, 1)
+}
+
+/// The short PD case with one substitution applied.
+fn mutated(from: &str, to: &str) -> String {
+    mutated_case(SHORT, from, to)
 }
 
 fn assert_refused(name: &str, case_text: &str, extra: &[&str], key: &str) {
@@ -304,9 +309,7 @@ fn bad_input_is_refused_with_the_key() {
 const BEM_SHORT: &str = "cases/cantilever/bem_only_transient_short.toml";
 
 fn bem_mutated(from: &str, to: &str) -> String {
-    let text = std::fs::read_to_string(Path::new(env!("CARGO_MANIFEST_DIR")).join(BEM_SHORT)).unwrap();
-    assert!(text.contains(from), "{from}");
-    text.replacen(from, to, 1)
+    mutated_case(BEM_SHORT, from, to)
 }
 
 #[test]

@@ -24,7 +24,7 @@ use nalgebra::DMatrix;
 
 use super::kernels::Kelvin;
 use super::mesh::RectangleMesh;
-use super::quadrature::{for_each_point_on_pieces, graded_pieces, DEFAULT_SUBDIVISION_RATIO};
+use super::quadrature::for_each_point_on_pieces;
 use super::rim::{kelvin_radial, ray_polynomial, spline_rbf, Column, RayIntegrals, RayQuadrature};
 
 /// Gauss points per boundary piece.
@@ -96,16 +96,8 @@ pub fn inertia_matrix(mesh: &RectangleMesh, k: &Kelvin, rho: f64, support: f64) 
             if boundary_node.is_some_and(|b| el.nodes.contains(&b)) {
                 continue; // ∂r/∂n = 0 on a straight element through x
             }
-            let (a, tgt, len, nrm, jac) = (el.a, el.tangent(), el.length(), el.normal(), el.jacobian());
-            let along = (x[0] - a[0]) * tgt[0] + (x[1] - a[1]) * tgt[1];
-            let off = ((x[0] - a[0]) * tgt[1] - (x[1] - a[1]) * tgt[0]).abs();
-            let pieces = graded_pieces(
-                -1.0,
-                1.0,
-                2.0 * along / len - 1.0,
-                (off / jac).max(1e-12),
-                DEFAULT_SUBDIVISION_RATIO,
-            );
+            let (nrm, jac) = (el.normal(), el.jacobian());
+            let pieces = el.graded_pieces(x);
             // The rays to this element sweep the triangle (x, a, b): only the
             // RBFs whose support disc meets it contribute.
             candidates.clear();

@@ -28,10 +28,7 @@ use nalgebra::DMatrix;
 
 use super::kernels::Kelvin;
 use super::mesh::{shape, Element, RectangleMesh, NODE_XI};
-use super::quadrature::{
-    for_each_log_singular_point, for_each_point_on_pieces, gauss_legendre_cached, graded_pieces,
-    DEFAULT_SUBDIVISION_RATIO,
-};
+use super::quadrature::{for_each_log_singular_point, for_each_point_on_pieces, gauss_legendre_cached};
 
 /// Gauss points per piece for regular and near-singular element integrals.
 const N_GAUSS: usize = 10;
@@ -123,13 +120,7 @@ fn add_point(
 
 /// Source away from the element: Gauss on pieces graded toward the nearest point.
 fn regular_element(k: &Kelvin, x: [f64; 2], el: &Element, s: usize, H: &mut DMatrix<f64>, G: &mut DMatrix<f64>) {
-    let (a, tgt, len) = (el.a, el.tangent(), el.length());
-    // nearest point of the segment, as ξ, and the distance to it in ξ units
-    let along = (x[0] - a[0]) * tgt[0] + (x[1] - a[1]) * tgt[1];
-    let xi0 = 2.0 * along / len - 1.0;
-    let off = ((x[0] - a[0]) * tgt[1] - (x[1] - a[1]) * tgt[0]).abs();
-    let d_xi = (off / el.jacobian()).max(1e-12);
-    let pieces = graded_pieces(-1.0, 1.0, xi0, d_xi, DEFAULT_SUBDIVISION_RATIO);
+    let pieces = el.graded_pieces(x);
     for_each_point_on_pieces(pieces, N_GAUSS, |xi, w| add_point(k, x, el, xi, w, s, H, G));
 }
 

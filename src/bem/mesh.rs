@@ -57,6 +57,23 @@ impl Element {
         [(self.b[0] - self.a[0]) / l, (self.b[1] - self.a[1]) / l]
     }
 
+    /// Pieces of ξ ∈ [−1, 1] graded toward the source `x` for near-singular
+    /// integration (each piece no longer than its distance to x): the foot
+    /// of the perpendicular from x as ξ0, the distance to the element's line
+    /// in ξ units as d.
+    pub fn graded_pieces(&self, x: [f64; 2]) -> super::quadrature::GradedPieces {
+        let (a, t, len) = (self.a, self.tangent(), self.length());
+        let along = (x[0] - a[0]) * t[0] + (x[1] - a[1]) * t[1];
+        let off = ((x[0] - a[0]) * t[1] - (x[1] - a[1]) * t[0]).abs();
+        super::quadrature::graded_pieces(
+            -1.0,
+            1.0,
+            2.0 * along / len - 1.0,
+            (off / self.jacobian()).max(1e-12),
+            super::quadrature::DEFAULT_SUBDIVISION_RATIO,
+        )
+    }
+
     /// Outward unit normal (the boundary runs counter-clockwise).
     pub fn normal(&self) -> [f64; 2] {
         let t = self.tangent();
