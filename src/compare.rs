@@ -6,8 +6,9 @@
 //! diverges gets a row saying so (with the step and time), not a crash.
 //! `compare.csv` columns: integrator, status, dt, steps, wall_s,
 //! factorizations, then per probe the peak |u| and the RMS difference of
-//! the displacement vector to the first listed integrator (absolute, m, and
-//! relative to that integrator's peak |u|), on the first one's time points.
+//! the displacement vector to the first listed integrator that completed
+//! (absolute, m, and relative to that integrator's peak |u|), on its time
+//! points.
 
 use std::fmt::Write as _;
 use std::path::PathBuf;
@@ -135,7 +136,12 @@ fn rms_diff(h: &History, reference: &History, k: usize) -> f64 {
 }
 
 fn write_table(opts: &CompareOptions, rows: &[Row], probes: &[String]) -> Result<String, Error> {
-    let reference = rows.first().and_then(|r| r.history.as_ref());
+    // The first listed integrator that completed is the reference (a
+    // diverged run makes no reference).
+    let reference = rows
+        .iter()
+        .find(|r| r.status == "completed")
+        .and_then(|r| r.history.as_ref());
     let mut csv = String::from("integrator,status,dt,steps,wall_s,factorizations");
     for p in probes {
         let _ = write!(csv, ",{p}.peak_u,{p}.rms_diff,{p}.rms_diff_rel");
@@ -165,7 +171,7 @@ fn write_table(opts: &CompareOptions, rows: &[Row], probes: &[String]) -> Result
         );
         for (k, p) in probes.iter().enumerate() {
             match (&r.history, reference) {
-                (Some(h), Some(href)) => {
+                (Some(h), Some(href)) if r.status == "completed" => {
                     let (pk, d) = (peak(h, k), rms_diff(h, href, k));
                     let rel = d / peak(href, k).max(f64::MIN_POSITIVE);
                     let _ = write!(csv, ",{pk:e},{d:e},{rel:e}");
