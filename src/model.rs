@@ -167,7 +167,7 @@ impl Model {
         for (k, bc) in case.bcs.iter().enumerate() {
             b.add_bc(k, bc, case)?;
         }
-        b.split_bem_slots(case)?;
+        b.split_bem_slots()?;
         b.make_bonds(case);
         let dofs = b.dof_map();
         let loads = b.loads(case, &dofs)?;
@@ -377,8 +377,7 @@ impl Builder {
         let bem = self.bem[r].as_ref().expect("BEM region");
         let tol = 1e-9 * self.regions[r].spacing;
         let mut targets = Vec::new();
-        for (q, &(e, node)) in bem.mesh.traction_slots.iter().enumerate() {
-            let _ = q;
+        for &(e, node) in &bem.mesh.traction_slots {
             let p = bem.mesh.nodes[node];
             if e == edge && on_segment(seg, p, tol) && !targets.contains(&node) {
                 targets.push(node);
@@ -399,7 +398,7 @@ impl Builder {
     /// Dirichlet BC covers the corner (its traction is unknown there); a
     /// corner whose displacement is prescribed from both edges would have
     /// two unknown tractions and is refused.
-    fn split_bem_slots(&mut self, case: &Case) -> Result<(), InputError> {
+    fn split_bem_slots(&mut self) -> Result<(), InputError> {
         for r in 0..self.bem.len() {
             let Some(bem) = self.bem[r].as_mut() else { continue };
             let mut primary = [0, 1, 2, 3];
@@ -424,7 +423,6 @@ impl Builder {
                 }
             }
             bem.split = SlotSplit::new(&bem.mesh, primary).expect("corner edges meet their corner");
-            let _ = case;
         }
         Ok(())
     }
