@@ -21,6 +21,7 @@
 #![allow(non_snake_case)]
 
 use nalgebra::DMatrix;
+use rayon::prelude::*;
 
 use super::kernels::Kelvin;
 use super::mesh::RectangleMesh;
@@ -85,12 +86,14 @@ pub fn inertia_matrix(mesh: &RectangleMesh, k: &Kelvin, rho: f64, support: f64) 
     let E = interpolation_map(&pts, support)?;
     let ray = RayQuadrature::new(N_RAY);
     let c_ln = k.c_u() * (3.0 - 4.0 * k.nu) * k.ref_length.ln();
-    let mut M = DMatrix::<f64>::zeros(2 * n, 2 * n);
-    // Q[col] = [Q11, Q12, Q22] for the columns: n RBFs, then 1, y1, y2.
-    let mut Q = vec![[0.0f64; 3]; n + 3];
-    let mut candidates: Vec<usize> = Vec::with_capacity(n);
-    for (s, &x) in pts.iter().enumerate() {
-        Q.iter_mut().for_each(|q| *q = [0.0; 3]);
+    // Q[col] = [Q11, Q12, Q22] of one source for the columns: n RBFs, then
+    // 1, y1, y2. Sources are independent: computed in parallel, each with
+    // the same arithmetic as a sequential loop (results do not depend on
+    // the number of threads).
+    let source_row = |s: usize| -> Vec<[f64; 3]> {
+        let x = pts[s];
+        let mut Q = vec![[0.0f64; 3]; n + 3];
+        let mut candidates: Vec<usize> = Vec::with_capacity(n);
         let boundary_node = (s < mesh.nodes.len()).then_some(s);
         for el in &mesh.elements {
             if boundary_node.is_some_and(|b| el.nodes.contains(&b)) {
@@ -131,6 +134,11 @@ pub fn inertia_matrix(mesh: &RectangleMesh, k: &Kelvin, rho: f64, support: f64) 
                 add(n + 2, ray_polynomial(x, e, r, Column::Linear(1)));
             });
         }
+        Q
+    };
+    let rows: Vec<Vec<[f64; 3]>> = (0..n).into_par_iter().map(source_row).collect();
+    let mut M = DMatrix::<f64>::zeros(2 * n, 2 * n);
+    for (s, Q) in rows.iter().enumerate() {
         // M_B[2s+i, 2B+j] = ρ Σ_col Q_ij(col) E[col, B]
         for b in 0..n {
             let mut m = [0.0; 3];
