@@ -143,6 +143,8 @@ pub struct Simulation<'a> {
     pub stable: Option<StableStep>,
     /// Displacements beyond this bound (10 body sizes) count as divergence, m.
     divergence_limit: f64,
+    /// Every prescribed displacement is zero at all times (no `K_fp u_p` term).
+    homogeneous_dirichlet: bool,
 }
 
 impl<'a> Simulation<'a> {
@@ -206,6 +208,7 @@ impl<'a> Simulation<'a> {
             stable,
             settings,
             divergence_limit: 10.0 * body_diameter(model),
+            homogeneous_dirichlet: model.homogeneous_dirichlet(),
         };
         sim.load_at(0.0, true);
         let (s, f) = (&mut sim.state, &sim.f_n);
@@ -217,7 +220,7 @@ impl<'a> Simulation<'a> {
     /// Fills `f_n` (`current`) or `f_np1` with F(t).
     fn load_at(&mut self, t: f64, current: bool) {
         let model = self.model;
-        let u_p = if model.homogeneous_dirichlet() {
+        let u_p = if self.homogeneous_dirichlet {
             None
         } else {
             for (k, p) in model.dofs.prescribed.iter().enumerate() {

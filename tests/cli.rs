@@ -13,6 +13,13 @@ fn bempd(args: &[&str]) -> Output {
         .expect("binary runs")
 }
 
+/// Runs the binary and asserts that it succeeded (stderr shown otherwise).
+fn bempd_ok(args: &[&str]) -> Output {
+    let o = bempd(args);
+    assert!(o.status.success(), "{}", String::from_utf8_lossy(&o.stderr));
+    o
+}
+
 fn scratch(name: &str) -> PathBuf {
     let d = std::env::temp_dir().join(format!("bempd-cli-{}-{name}", std::process::id()));
     let _ = std::fs::remove_dir_all(&d);
@@ -28,7 +35,7 @@ fn read_json(p: &Path) -> serde_json::Value {
 #[test]
 fn run_writes_every_output() {
     let out = scratch("run");
-    let o = bempd(&[
+    bempd_ok(&[
         "run",
         SHORT,
         "--out",
@@ -37,7 +44,6 @@ fn run_writes_every_output() {
         "--t-end",
         "0.05",
     ]);
-    assert!(o.status.success(), "{}", String::from_utf8_lossy(&o.stderr));
     let s = read_json(&out.join("summary.json"));
     for key in [
         "case",
@@ -74,7 +80,7 @@ fn run_writes_every_output() {
 #[test]
 fn cli_overrides_reach_the_run() {
     let out = scratch("override");
-    let o = bempd(&[
+    bempd_ok(&[
         "run",
         SHORT,
         "--out",
@@ -87,7 +93,6 @@ fn cli_overrides_reach_the_run() {
         "--t-end",
         "0.02",
     ]);
-    assert!(o.status.success(), "{}", String::from_utf8_lossy(&o.stderr));
     let s = read_json(&out.join("summary.json"));
     assert_eq!(s["integrator"], "houbolt");
     assert_eq!(s["dt"], 1e-3);
@@ -110,8 +115,7 @@ fn check_prints_the_discretization() {
 #[test]
 fn static_and_modes() {
     let out = scratch("static");
-    let o = bempd(&["static", SHORT, "--out", out.to_str().unwrap(), "--quiet"]);
-    assert!(o.status.success(), "{}", String::from_utf8_lossy(&o.stderr));
+    bempd_ok(&["static", SHORT, "--out", out.to_str().unwrap(), "--quiet"]);
     let s = read_json(&out.join("static.json"));
     let probes = s["probes"].as_array().unwrap();
     assert_eq!(probes[0]["name"], "A");
@@ -120,7 +124,7 @@ fn static_and_modes() {
     // 1.2 m lattice is softer still. Only the sign and order are checked here.
     assert!(uy < -8e-3 && uy > -1.2e-2, "{uy}");
     assert!(out.join("static.vtu").exists());
-    let o = bempd(&[
+    bempd_ok(&[
         "modes",
         SHORT,
         "--count",
@@ -129,7 +133,6 @@ fn static_and_modes() {
         out.to_str().unwrap(),
         "--quiet",
     ]);
-    assert!(o.status.success(), "{}", String::from_utf8_lossy(&o.stderr));
     let m = read_json(&out.join("modes.json"));
     let w: Vec<f64> = m["omega"]
         .as_array()
@@ -145,7 +148,7 @@ fn static_and_modes() {
 #[test]
 fn compare_runs_explicit_schemes_at_their_stable_step() {
     let out = scratch("compare");
-    let o = bempd(&[
+    bempd_ok(&[
         "compare",
         SHORT,
         "--integrators",
@@ -156,7 +159,6 @@ fn compare_runs_explicit_schemes_at_their_stable_step() {
         out.to_str().unwrap(),
         "--quiet",
     ]);
-    assert!(o.status.success(), "{}", String::from_utf8_lossy(&o.stderr));
     let csv = std::fs::read_to_string(out.join("compare.csv")).unwrap();
     let rows: Vec<Vec<&str>> = csv.lines().map(|l| l.split(',').collect()).collect();
     assert_eq!(rows.len(), 4, "{csv}");
@@ -347,14 +349,13 @@ fn bem_bad_input_is_refused_with_the_key() {
 #[test]
 fn bem_static_and_run() {
     let out = scratch("bem");
-    let o = bempd(&["static", BEM_SHORT, "--out", out.to_str().unwrap(), "--quiet"]);
-    assert!(o.status.success(), "{}", String::from_utf8_lossy(&o.stderr));
+    bempd_ok(&["static", BEM_SHORT, "--out", out.to_str().unwrap(), "--quiet"]);
     let s = read_json(&out.join("static.json"));
     let uy = s["probes"][0]["uy"].as_f64().unwrap();
     // Timoshenko's −8.90e-3 m (SPEC §5); the coarse 3 m spacing stays within
     // a few per cent (the 1.5 m case is checked to 1 % in bem::matrices).
     assert!((uy / -8.9e-3 - 1.0).abs() < 0.05, "{uy}");
-    let o = bempd(&[
+    bempd_ok(&[
         "run",
         BEM_SHORT,
         "--out",
@@ -363,7 +364,6 @@ fn bem_static_and_run() {
         "--t-end",
         "0.05",
     ]);
-    assert!(o.status.success(), "{}", String::from_utf8_lossy(&o.stderr));
     let s = read_json(&out.join("summary.json"));
     // 48/3 nodes on each long edge and 12/3 on each short one.
     assert_eq!(s["nodes"]["bem_boundary"], 40);
@@ -374,7 +374,7 @@ fn bem_static_and_run() {
     assert!(s["timing_s"]["bem_matrices"].as_f64().unwrap() > 0.0);
     // Modes of the unsymmetric condensed system: real, and ω1 near the
     // Timoshenko beam's 27.63 rad/s (coarse 3 m spacing: within 5 %).
-    let o = bempd(&[
+    bempd_ok(&[
         "modes",
         BEM_SHORT,
         "--count",
@@ -383,7 +383,6 @@ fn bem_static_and_run() {
         out.to_str().unwrap(),
         "--quiet",
     ]);
-    assert!(o.status.success(), "{}", String::from_utf8_lossy(&o.stderr));
     let m = read_json(&out.join("modes.json"));
     let w1 = m["omega"][0].as_f64().unwrap();
     assert!((w1 / 27.627 - 1.0).abs() < 0.05, "{w1}");
@@ -464,14 +463,13 @@ fn a_probe_between_bem_nodes_uses_the_region_interpolation() {
             .unwrap()
             .replacen("[[probe]]", "[[probe]]\nname = \"C\"\nat = [30.0, 1.7]\n\n[[probe]]", 1);
     std::fs::write(&case, text).unwrap();
-    let o = bempd(&[
+    bempd_ok(&[
         "static",
         case.to_str().unwrap(),
         "--out",
         dir.join("out").to_str().unwrap(),
         "--quiet",
     ]);
-    assert!(o.status.success(), "{}", String::from_utf8_lossy(&o.stderr));
     let s = read_json(&dir.join("out/static.json"));
     let c = &s["probes"][0];
     assert_eq!(c["name"], "C");
@@ -502,8 +500,7 @@ fn static_reports_the_clamp_reaction() {
     // (measured 0.21 % at 1.5 m); 1 % bounds it.
     for (case, tol) in [(SHORT, 1e-9), (BEM_SHORT, 1e-2)] {
         let out = scratch("reaction");
-        let o = bempd(&["static", case, "--out", out.to_str().unwrap(), "--quiet"]);
-        assert!(o.status.success(), "{}", String::from_utf8_lossy(&o.stderr));
+        bempd_ok(&["static", case, "--out", out.to_str().unwrap(), "--quiet"]);
         let s = read_json(&out.join("static.json"));
         let f = &s["reactions"][0]["force"];
         let (fx, fy) = (f[0].as_f64().unwrap(), f[1].as_f64().unwrap());
