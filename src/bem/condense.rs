@@ -187,6 +187,100 @@ mod tests {
         [resultant[0] / (mass * a[0]) - 1.0, resultant[1] / (mass * a[1]) - 1.0]
     }
 
+    /// Dynamic patch test: uniform acceleration `a` with the displacement
+    /// that balances it, `σ_xx = ρ a_x x`, `σ_yy = ρ a_y y`, `σ_xy = 0`
+    /// (so `div σ = ρ a`), i.e. in plane stress (E, ν)
+    /// `u_x = ρ/E (a_x (x² + ν y²)/2 − ν a_y x y)`,
+    /// `u_y = ρ/E (a_y (y² + ν x²)/2 − ν a_x x y)`.
+    /// The boundary trace of u is quadratic and the tractions are linear
+    /// along each straight edge, so both lie in the quadratic element space;
+    /// the RBF + linear interpolant reproduces the uniform acceleration, so
+    /// the discrete equations hold up to quadrature error. Returns the
+    /// largest traction error relative to the largest traction, the
+    /// largest internal-row residual relative to the same scale, and the
+    /// relative error of the boundary resultant against mass × a.
+    fn dynamic_patch(h: f64) -> (f64, f64, [f64; 2]) {
+        let (_, k) = setup();
+        let (mu, nu, rho) = (1.0, 0.25, 2.0);
+        let e = 2.0 * mu * (1.0 + nu);
+        let mesh = RectangleMesh::new([0.0, 0.0], [4.0, 2.0], [h; 4], (3, 2)).unwrap();
+        let bm = boundary_matrices(&mesh, &k);
+        let M_B = inertia_matrix(&mesh, &k, rho, 1.2).unwrap();
+        let split = SlotSplit::new(&mesh, [0, 1, 2, 3]).unwrap();
+        let c = condense(&bm, &M_B, &split).unwrap();
+        let a = [0.3, -0.7];
+        let pts = application_points(&mesh);
+        let u: Vec<f64> = pts
+            .iter()
+            .flat_map(|&[x, y]| {
+                [
+                    rho / e * (a[0] * (x * x + nu * y * y) / 2.0 - nu * a[1] * x * y),
+                    rho / e * (a[1] * (y * y + nu * x * x) / 2.0 - nu * a[0] * x * y),
+                ]
+            })
+            .collect();
+        let acc: Vec<f64> = (0..pts.len()).flat_map(|_| a).collect();
+        let normals = [[0.0, -1.0], [1.0, 0.0], [0.0, 1.0], [-1.0, 0.0]];
+        let traction = |q: usize| {
+            let (edge, node) = mesh.traction_slots[q];
+            let [x, y] = mesh.nodes[node];
+            let n = normals[edge];
+            [rho * a[0] * x * n[0], rho * a[1] * y * n[1]]
+        };
+        let ts: Vec<f64> = split.secondary.iter().flat_map(|&q| traction(q)).collect();
+        let r = &c.K * nalgebra::DVector::from_vec(u) + &c.M * nalgebra::DVector::from_vec(acc)
+            - &c.S * nalgebra::DVector::from_vec(ts);
+        let scale = (0..mesh.traction_slots.len())
+            .flat_map(traction)
+            .fold(0.0_f64, |m, t| m.max(t.abs()));
+        let nb = mesh.nodes.len();
+        let mut t_err = 0.0_f64;
+        let mut slot_t = vec![[0.0; 2]; mesh.traction_slots.len()];
+        for (node, &q) in split.primary.iter().enumerate() {
+            let exact = traction(q);
+            for comp in 0..2 {
+                t_err = t_err.max((r[2 * node + comp] - exact[comp]).abs() / scale);
+            }
+            slot_t[q] = [r[2 * node], r[2 * node + 1]];
+        }
+        for &q in &split.secondary {
+            slot_t[q] = traction(q);
+        }
+        let internal = r.rows(2 * nb, r.len() - 2 * nb).amax() / scale;
+        let (x, w) = gauss_legendre_cached(4);
+        let mut resultant = [0.0; 2];
+        for el in &mesh.elements {
+            for (&xi, &wi) in x.iter().zip(w) {
+                let nf = shape(xi);
+                for kk in 0..3 {
+                    for comp in 0..2 {
+                        resultant[comp] += nf[kk] * slot_t[el.traction[kk]][comp] * wi * el.jacobian();
+                    }
+                }
+            }
+        }
+        let mass = rho * 8.0;
+        (
+            t_err,
+            internal,
+            [resultant[0] / (mass * a[0]) - 1.0, resultant[1] / (mass * a[1]) - 1.0],
+        )
+    }
+
+    #[test]
+    fn uniform_acceleration_with_its_balancing_field_is_exact() {
+        // Measured: traction 7e-12 (h = 1) and 1e-12 (h = 0.5), internal rows
+        // 7e-13, resultant 4e-14. Asserted to 1e-9: round-off of the dense LU
+        // of G_bp (condition ~1e4 here) times the 1e-13 of the H, G and
+        // closed-form polynomial ray integrals, with room to spare.
+        for h in [1.0, 0.5] {
+            let (t_err, internal, momentum) = dynamic_patch(h);
+            eprintln!("h = {h}: traction {t_err:.2e}, internal rows {internal:.2e}, momentum {momentum:?}");
+            assert!(t_err < 1e-9 && internal < 1e-9, "h = {h}: {t_err:e}, {internal:e}");
+            assert!(momentum.iter().all(|m| m.abs() < 1e-9), "h = {h}: {momentum:?}");
+        }
+    }
+
     #[test]
     fn uniform_acceleration_tractions_carry_the_mass() {
         // u = 0, ü = a: the condensed rows give the nodal tractions
@@ -196,9 +290,11 @@ mod tests {
         // but recovering t from G t = M_B a is a discretization with corner
         // singularities: measured relative errors, component (x, y),
         // h = 1: (4.7e-4, 1.5e-3); 0.5: (1.5e-4, 3.1e-4); 0.25: (3.9e-5, 6.6e-5);
-        // 0.125: (9.9e-6, 1.4e-5) — second order in h, not the 1e-6 at any
-        // practical spacing that issue 2/5 expected. Asserted: the h = 0.25
-        // level and the second-order decrease.
+        // 0.125: (9.9e-6, 1.4e-5) — second order in h: u = 0 with ü = a is
+        // not an elastic state the elements represent exactly. The exact
+        // form of the momentum check is the dynamic patch test above (the
+        // balancing displacement included), which holds to ~1e-11.
+        // Asserted here: the h = 0.25 level and the second-order decrease.
         let (coarse, fine) = (momentum_error(0.5), momentum_error(0.25));
         for comp in 0..2 {
             assert!(fine[comp].abs() < 1e-4, "h = 0.25: {fine:?}");
