@@ -234,6 +234,86 @@ fn unsymmetric_frequencies(sys: &System, count: usize, p: usize, backend: Backen
     })
 }
 
+/// Largest system the dense spectrum is computed for (DOFs): the real
+/// Schur form costs ~25 n³ flops, a few seconds at 3000.
+pub const SPECTRUM_MAX_DOFS: usize = 3000;
+
+/// The whole spectrum `λ = ω²` of `K φ = λ M φ` (dense), and what it means
+/// for time stepping. An eigenvalue off the positive real axis is a mode
+/// the semi-discrete system itself lets grow: `e^{i√λ t}` with
+/// `Im √λ ≠ 0`. The central difference and Verlet schemes amplify such a
+/// mode at any Δt (their roots have product 1, so one leaves the unit
+/// circle), dissipative implicit schemes survive it only if their numerical
+/// damping at `√λ Δt` exceeds the growth rate.
+#[derive(Debug, Clone, serde::Serialize)]
+pub struct Spectrum {
+    /// Number of eigenvalues (free DOFs).
+    pub n: usize,
+    /// Eigenvalues that are complex (|Im λ| > 1e-9 |λ|).
+    pub n_complex: usize,
+    /// Real or complex eigenvalues with negative real part.
+    pub n_negative_real: usize,
+    /// Largest |λ|, rad²/s²; `2/√` of it is the explicit step limit when the
+    /// spectrum is real and positive.
+    pub max_abs: f64,
+    /// Largest growth rate `|Im √λ|` over all modes, 1/s.
+    pub max_growth_rate: f64,
+    /// `√|λ|` of the mode with that growth rate, rad/s.
+    pub fastest_growing_omega: f64,
+    /// All eigenvalues `[Re λ, Im λ]`, by increasing |λ|.
+    pub eigenvalues: Vec<[f64; 2]>,
+}
+
+/// The dense spectrum of `M⁻¹K` (systems up to [`SPECTRUM_MAX_DOFS`]).
+pub fn spectrum(sys: &System) -> Result<Spectrum, Error> {
+    let n = sys.n();
+    if n > SPECTRUM_MAX_DOFS {
+        return Err(Error::Solver(format!(
+            "modes --spectrum: {n} free DOFs; the dense spectrum is limited to {SPECTRUM_MAX_DOFS}"
+        )));
+    }
+    let dense = |a: &sprs::CsMat<f64>| {
+        let mut d = DMatrix::<f64>::zeros(n, n);
+        for (j, col) in a.outer_iterator().enumerate() {
+            for (i, &v) in col.iter() {
+                d[(i, j)] += v;
+                if sys.symmetric && i != j {
+                    d[(j, i)] += v;
+                }
+            }
+        }
+        d
+    };
+    // The shared pattern stores a symmetric system's upper triangle only.
+    let (K, M) = (dense(&sys.K), dense(&sys.M));
+    let A = M
+        .lu()
+        .solve(&K)
+        .ok_or_else(|| Error::Solver("modes --spectrum: M is singular".into()))?;
+    let schur = nalgebra::linalg::Schur::try_new(A, 1e-14, 100_000)
+        .ok_or_else(|| Error::Solver("modes --spectrum: the eigenvalue iteration did not converge".into()))?;
+    let mut lam: Vec<nalgebra::Complex<f64>> = schur.complex_eigenvalues().iter().copied().collect();
+    lam.sort_by(|a, b| a.norm().total_cmp(&b.norm()));
+    let max_abs = lam.last().map_or(0.0, |l| l.norm());
+    let (mut max_growth_rate, mut fastest_growing_omega) = (0.0_f64, 0.0);
+    for l in &lam {
+        let g = l.sqrt().im.abs();
+        if g > max_growth_rate {
+            max_growth_rate = g;
+            fastest_growing_omega = l.norm().sqrt();
+        }
+    }
+    Ok(Spectrum {
+        n,
+        n_complex: lam.iter().filter(|l| l.im.abs() > 1e-9 * l.norm()).count(),
+        n_negative_real: lam.iter().filter(|l| l.re < 0.0).count(),
+        max_abs,
+        max_growth_rate,
+        fastest_growing_omega,
+        eigenvalues: lam.iter().map(|l| [l.re, l.im]).collect(),
+    })
+}
+
 fn symmetrize(a: DMatrix<f64>) -> DMatrix<f64> {
     (&a + a.transpose()) * 0.5
 }

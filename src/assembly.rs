@@ -25,6 +25,7 @@ use sprs::CsMat;
 use crate::bem::condense::condense;
 use crate::bem::inertia::inertia_matrix;
 use crate::bem::matrices::boundary_matrices;
+use crate::case::TractionWeight;
 use crate::model::{BemRegionModel, Model, PRESCRIBED};
 
 /// The condensed, row-scaled block of one BEM region.
@@ -42,7 +43,7 @@ struct BemBlock {
     stages_s: [f64; 3],
 }
 
-fn bem_block(model: &Model, r: &BemRegionModel) -> Result<BemBlock, String> {
+fn bem_block(r: &BemRegionModel) -> Result<BemBlock, String> {
     let t0 = Instant::now();
     let bm = boundary_matrices(&r.mesh, &r.kelvin);
     let t1 = Instant::now();
@@ -57,15 +58,15 @@ fn bem_block(model: &Model, r: &BemRegionModel) -> Result<BemBlock, String> {
     ];
     let nb = r.mesh.nodes.len();
     let n = r.n_nodes();
-    let h = model
-        .regions
-        .iter()
-        .find(|g| g.nodes.start == r.first_node)
-        .map_or(1.0, |g| g.spacing);
+    let h = r.spacing;
     // Boundary rows: the consistent weight ∫N_k dΓ of the node on the edge
     // of its primary traction slot (L/6 at element ends, 2L/3 at the middle),
     // so that a row's force is the resultant of its traction share and the
     // reactions of Dirichlet rows add up to the integrated traction.
+    // Interface nodes keep the consistent weight by default (the BEM row is
+    // then the node's share of the interface force, and adds to the PD
+    // node's force row b_pc V_c as Eq. 28 does); `traction_weight = "dx"`
+    // uses Eq. 27's length Δx instead (half at an interface's ends).
     let mut node_w = vec![h; n];
     for w in node_w.iter_mut().take(nb) {
         *w = 0.0;
@@ -78,6 +79,11 @@ fn bem_block(model: &Model, r: &BemRegionModel) -> Result<BemBlock, String> {
             }
         }
     }
+    for (w, &wi) in node_w.iter_mut().zip(&r.interface_weight) {
+        if wi > 0.0 && r.traction_weight == TractionWeight::Dx {
+            *w = wi;
+        }
+    }
     let weight: Vec<f64> = (0..2 * n).map(|row| node_w[row / 2]).collect();
     let scale = |mut a: DMatrix<f64>| {
         for (row, w) in weight.iter().enumerate() {
@@ -86,7 +92,7 @@ fn bem_block(model: &Model, r: &BemRegionModel) -> Result<BemBlock, String> {
         a
     };
     Ok(BemBlock {
-        dofs: (0..2 * n).map(|d| 2 * r.first_node + d).collect(),
+        dofs: r.nodes.iter().flat_map(|&g| [2 * g, 2 * g + 1]).collect(),
         M: scale(c.M),
         K: scale(c.K),
         S: scale(c.S),
@@ -137,11 +143,7 @@ impl System {
         let n = model.dofs.n_free();
         let free = &model.dofs.free_of;
         let t_bem = Instant::now();
-        let blocks = model
-            .bem
-            .iter()
-            .map(|r| bem_block(model, r))
-            .collect::<Result<Vec<_>, _>>()?;
+        let blocks = model.bem.iter().map(bem_block).collect::<Result<Vec<_>, _>>()?;
         let bem_matrices_s = t_bem.elapsed().as_secs_f64();
         // 1. the pattern: every free diagonal, each bond's entries, and the
         //    free rows × free columns of every BEM block.

@@ -49,6 +49,9 @@ pub struct Case {
     /// Linear solver.
     #[serde(default)]
     pub solver: SolverSettings,
+    /// BEM-PD coupling.
+    #[serde(default)]
+    pub coupling: CouplingSettings,
 }
 
 /// Plane stress or plane strain.
@@ -419,6 +422,35 @@ impl Backend {
     }
 }
 
+/// How an interface node's traction row becomes a force row (SPEC §1.3).
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Default, Serialize, Deserialize)]
+#[serde(rename_all = "lowercase")]
+pub enum TractionWeight {
+    /// The consistent weight `∫N_k dΓ` of the quadratic elements (Δx/3 at
+    /// element ends on each side, 4Δx/3 at mid nodes), as on every other
+    /// BEM edge: the force a node receives is the BEM's own resultant of its
+    /// traction, so the force across the interface balances exactly (the
+    /// default; validation/cantilever_coupled.md).
+    #[default]
+    Consistent,
+    /// Eq. 27 of the paper taken literally: `t_bc Δx = −b_pc V_c`, each
+    /// interface node carrying Δx (Δx/2 at the interface's ends). A uniform
+    /// traction then meets equal PD nodal forces, but the elements integrate
+    /// the traction differently, so a non-uniform one (the cantilever's
+    /// parabolic shear) is not transmitted in full: the clamp of the paper's
+    /// two-subdomain cantilever carries 899 N of the 1000 N load.
+    Dx,
+}
+
+/// `[coupling]`.
+#[derive(Debug, Clone, Default, Serialize, Deserialize)]
+#[serde(deny_unknown_fields)]
+pub struct CouplingSettings {
+    /// `"consistent"` (default) or `"dx"` (Eq. 27 literally).
+    #[serde(default)]
+    pub traction_weight: TractionWeight,
+}
+
 /// `[solver]`.
 #[derive(Debug, Clone, Default, Serialize, Deserialize)]
 #[serde(deny_unknown_fields)]
@@ -610,14 +642,15 @@ impl Case {
                     return Err(InputError::new(format!("region[{i}]"), format!("overlaps region[{j}]")));
                 }
                 if a.touches(&b) {
-                    let both_pd = matches!(
-                        (&self.regions[i], &self.regions[j]),
-                        (RegionSpec::Pd(_), RegionSpec::Pd(_))
-                    );
-                    let why = if both_pd {
-                        "two PD regions must be one region (PD-PD interfaces are not supported)"
-                    } else {
-                        "BEM interfaces (BEM-PD coupling, BEM-BEM subregions) are not supported yet"
+                    let why = match (&self.regions[i], &self.regions[j]) {
+                        (RegionSpec::Pd(_), RegionSpec::Pd(_)) => {
+                            "two PD regions must be one region (PD-PD interfaces are not supported)"
+                        }
+                        (RegionSpec::Bem(_), RegionSpec::Bem(_)) => {
+                            "BEM-BEM interfaces (BEM subregions) are not supported; make them one BEM region"
+                        }
+                        // BEM-PD interfaces: checked against the lattice and mesh by the model
+                        _ => continue,
                     };
                     return Err(InputError::new(
                         format!("region[{i}]"),
@@ -723,6 +756,38 @@ fn check_segment(key: &str, seg: [[f64; 2]; 2], body: &[Rect]) -> Result<(), Inp
             key,
             format!("{seg:?} does not lie on an edge of the body's boundary"),
         ));
+    }
+    // An interface between two regions is inside the body: a segment that
+    // runs along one (over a positive length) is not on the boundary.
+    for (i, a) in body.iter().enumerate() {
+        for (j, b) in body.iter().enumerate().skip(i + 1) {
+            let Some((shared, _)) = a.shared_edge(b) else { continue };
+            let axis = if (shared.a.x - shared.b.x).abs() > (shared.a.y - shared.b.y).abs() {
+                0
+            } else {
+                1
+            };
+            let tol = 1e-9 * a.diameter().max(b.diameter());
+            let collinear = [s.a, s.b].iter().all(|p| {
+                let (along_a, along_p) = if axis == 0 {
+                    (shared.a.y, p.y)
+                } else {
+                    (shared.a.x, p.x)
+                };
+                (along_a - along_p).abs() <= tol
+            });
+            let (lo, hi) = if axis == 0 {
+                (shared.a.x.min(shared.b.x), shared.a.x.max(shared.b.x))
+            } else {
+                (shared.a.y.min(shared.b.y), shared.a.y.max(shared.b.y))
+            };
+            if collinear && s.clip_along(axis, lo + tol, hi - tol).is_some() {
+                return Err(InputError::new(
+                    key,
+                    format!("{seg:?} runs along the interface of region[{i}] and region[{j}], inside the body"),
+                ));
+            }
+        }
     }
     Ok(())
 }

@@ -124,6 +124,10 @@ pub struct ModesArgs {
     /// How many frequencies.
     #[arg(long, default_value_t = 6)]
     pub count: usize,
+    /// Also compute the whole spectrum of M⁻¹K (dense, up to 3000 DOFs):
+    /// complex and negative eigenvalues, growth rates (spectrum.json).
+    #[arg(long)]
+    pub spectrum: bool,
     /// Linear solver backend.
     #[arg(long, value_enum)]
     pub backend: Option<Backend>,
@@ -290,6 +294,13 @@ pub fn execute(cli: Cli, stop: &AtomicBool) -> Result<Outcome, Error> {
             let out = default_out(&a.common.out, &prep.case.name);
             std::fs::create_dir_all(&out).map_err(|e| Error::io(&out, e))?;
             write_json(&out.join("modes.json"), &modes)?;
+            let spectrum = if a.spectrum {
+                let sp = crate::analysis::spectrum(&prep.system)?;
+                write_json(&out.join("spectrum.json"), &sp)?;
+                Some(sp)
+            } else {
+                None
+            };
             if !a.common.quiet {
                 if modes.omega_imag.iter().any(|w| w.abs() > 1e-9 * modes.omega[0].abs()) {
                     println!("warning: complex eigenvalues (see omega_imag in modes.json)");
@@ -302,6 +313,24 @@ pub fn execute(cli: Cli, stop: &AtomicBool) -> Result<Outcome, Error> {
                         w / std::f64::consts::TAU,
                         std::f64::consts::TAU / w
                     );
+                }
+                if let Some(sp) = &spectrum {
+                    println!(
+                        "spectrum: {} eigenvalues, {} complex, {} with negative real part; max |omega^2| = {:.4e} (explicit limit 2/omega_max = {:.4e} s if all were real)",
+                        sp.n,
+                        sp.n_complex,
+                        sp.n_negative_real,
+                        sp.max_abs,
+                        2.0 / sp.max_abs.sqrt()
+                    );
+                    if sp.max_growth_rate > 0.0 {
+                        println!(
+                            "spectrum: fastest growing mode: rate {:.4e} 1/s at |omega| = {:.4e} rad/s (grows e-fold in {:.4e} s)",
+                            sp.max_growth_rate,
+                            sp.fastest_growing_omega,
+                            1.0 / sp.max_growth_rate
+                        );
+                    }
                 }
                 println!("results in {}", out.display());
             }

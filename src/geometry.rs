@@ -82,6 +82,18 @@ impl Rect {
         (w.abs() <= tol && h > tol) || (h.abs() <= tol && w > tol)
     }
 
+    /// The piece of edge this rectangle shares with `o` (positive length),
+    /// as a segment and the side of `self` it lies on.
+    pub fn shared_edge(&self, o: &Rect) -> Option<(Segment, Side)> {
+        if !self.touches(o) {
+            return None;
+        }
+        let (x0, x1) = (self.min.x.max(o.min.x), self.max.x.min(o.max.x));
+        let (y0, y1) = (self.min.y.max(o.min.y), self.max.y.min(o.max.y));
+        let seg = Segment::new(Point::new(x0, y0), Point::new(x1, y1));
+        self.edge_containing(&seg).map(|side| (seg, side))
+    }
+
     /// Bounding box of both.
     pub fn union(&self, o: &Rect) -> Rect {
         Rect {
@@ -179,6 +191,11 @@ mod tests {
         assert_eq!(b.edge_containing(&s), Some(Side::Left));
         let inner = Segment::new(Point::new(1.0, 0.2), Point::new(1.0, 0.8));
         assert_eq!(a.edge_containing(&inner), None);
+        let (shared, side) = a.shared_edge(&b).unwrap();
+        assert_eq!(side, Side::Right);
+        assert_eq!((shared.a, shared.b), (Point::new(2.0, 0.0), Point::new(2.0, 1.0)));
+        assert_eq!(b.shared_edge(&a).unwrap().1, Side::Left);
+        assert!(a.shared_edge(&c).is_none());
         let (s0, s1) = s.clip_along(1, 0.0, 0.5).unwrap();
         assert!(s0 == 0.0 && (s1 - 0.3).abs() < 1e-15);
     }

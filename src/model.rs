@@ -64,7 +64,7 @@ pub struct LoadVector {
 }
 
 /// One region's summary for reports.
-#[derive(Debug, Clone)]
+#[derive(Debug, Clone, Default)]
 pub struct RegionInfo {
     /// Display name.
     pub name: String,
@@ -72,7 +72,8 @@ pub struct RegionInfo {
     pub spacing: f64,
     /// Horizon δ, m.
     pub horizon: f64,
-    /// Real nodes of the region.
+    /// Real nodes the region created (a BEM region's interface nodes are
+    /// the PD region's).
     pub nodes: std::ops::Range<usize>,
 }
 
@@ -122,17 +123,39 @@ pub struct SlotLoad {
     pub time: usize,
 }
 
-/// A BEM region of the model: its mesh, kernel constants and loads. Its
-/// nodes are the model nodes `first_node..first_node + n_b + n_i` (boundary
-/// nodes, then internal nodes).
+/// An edge of a BEM region that is an interface with a PD region
+/// (SPEC §1.3): its boundary nodes are the PD region's edge nodes.
+#[derive(Debug, Clone, PartialEq)]
+pub struct InterfaceEdge {
+    /// Mesh edge (0 bottom, 1 right, 2 top, 3 left).
+    pub edge: usize,
+    /// The PD region on the other side (index in the case's regions).
+    pub pd_region: usize,
+    /// Its lattice spacing Δx, m.
+    pub spacing: f64,
+}
+
+/// A BEM region of the model: its mesh, kernel constants, loads and
+/// interfaces. Its application points (boundary nodes, then internal
+/// nodes) are the model nodes `nodes[k]`; on an interface these are PD
+/// nodes.
 #[derive(Debug, Clone)]
 pub struct BemRegionModel {
     /// Index in the case's regions.
     pub region: usize,
     /// Boundary elements, traction slots and internal nodes.
     pub mesh: RectangleMesh,
-    /// Global index of the mesh's boundary node 0.
-    pub first_node: usize,
+    /// Model node of each application point.
+    pub nodes: Vec<usize>,
+    /// Smallest edge spacing, m (the weight of the internal rows).
+    pub spacing: f64,
+    /// Edges coupled to PD regions.
+    pub interfaces: Vec<InterfaceEdge>,
+    /// Per boundary node: the interface length it carries (Eq. 27's Δx,
+    /// half of it at the ends of an interface), m; 0 off interfaces.
+    pub interface_weight: Vec<f64>,
+    /// How interface rows are weighted.
+    pub traction_weight: crate::case::TractionWeight,
     /// Kernel constants (plane stress uses ν̄).
     pub kelvin: Kelvin,
     /// Density ρ, kg/m³.
@@ -156,10 +179,21 @@ impl Model {
     /// Builds the model of a validated case.
     pub fn build(case: &Case) -> Result<Self, InputError> {
         let mut b = Builder::default();
+        let n = case.regions.len();
+        b.regions = vec![RegionInfo::default(); n];
+        b.lattices = vec![None; n];
+        b.bem = vec![None; n];
+        b.bem_corner_dirichlet = vec![Default::default(); n];
+        b.fictitious = vec![Vec::new(); n];
+        // PD regions first: the interface nodes of a BEM region are theirs.
         for (r, region) in case.regions.iter().enumerate() {
-            match region {
-                RegionSpec::Pd(pd) => b.add_pd_region(r, pd),
-                RegionSpec::Bem(bem) => b.add_bem_region(r, bem, case),
+            if let RegionSpec::Pd(pd) = region {
+                b.add_pd_region(r, pd);
+            }
+        }
+        for (r, region) in case.regions.iter().enumerate() {
+            if let RegionSpec::Bem(bem) = region {
+                b.add_bem_region(r, bem, case)?;
             }
         }
         let n_real = b.nodes.len();
@@ -257,13 +291,15 @@ impl Model {
         self.mass[..self.n_real].iter().sum::<f64>() + bem
     }
 
-    /// Number of PD nodes, BEM boundary nodes and BEM internal nodes.
+    /// Number of PD nodes, BEM boundary nodes and BEM internal nodes
+    /// (interface nodes count as PD and as BEM boundary nodes).
     pub fn node_kinds(&self) -> (usize, usize, usize) {
         let (nb, ni) = self
             .bem
             .iter()
             .fold((0, 0), |(b, i), r| (b + r.mesh.nodes.len(), i + r.mesh.internal.len()));
-        (self.n_real - nb - ni, nb, ni)
+        let own: usize = self.bem.iter().map(|r| self.regions[r.region].nodes.len()).sum();
+        (self.n_real - own, nb, ni)
     }
 }
 
@@ -299,24 +335,21 @@ impl Builder {
             self.volume.push(v);
             self.region_of.push(r as i32);
         }
-        self.regions.push(RegionInfo {
+        self.regions[r] = RegionInfo {
             name: pd.name.clone().unwrap_or_else(|| format!("region[{r}]")),
             spacing: pd.spacing,
             horizon: lat.horizon,
             nodes: start..self.nodes.len(),
-        });
+        };
         self.min_spacing = if self.min_spacing == 0.0 {
             pd.spacing
         } else {
             self.min_spacing.min(pd.spacing)
         };
-        self.lattices.push(Some(lat));
-        self.bem.push(None);
-        self.bem_corner_dirichlet.push(Default::default());
-        self.fictitious.push(Vec::new());
+        self.lattices[r] = Some(lat);
     }
 
-    fn add_bem_region(&mut self, r: usize, spec: &crate::case::BemRegionSpec, case: &Case) {
+    fn add_bem_region(&mut self, r: usize, spec: &crate::case::BemRegionSpec, case: &Case) -> Result<(), InputError> {
         let mesh = RectangleMesh::new(
             spec.min,
             spec.max,
@@ -324,11 +357,21 @@ impl Builder {
             (spec.internal[0], spec.internal[1]),
         )
         .expect("validated BEM mesh");
+        let n_app = mesh.nodes.len() + mesh.internal.len();
+        let mut nodes = vec![usize::MAX; n_app];
+        let mut interface_weight = vec![0.0; mesh.nodes.len()];
+        let interfaces = self.bem_interfaces(r, spec, case)?;
+        for itf in &interfaces {
+            self.share_interface_nodes(r, &mesh, itf, &mut nodes, &mut interface_weight)?;
+        }
         let first = self.nodes.len();
-        for p in mesh.nodes.iter().chain(&mesh.internal) {
-            self.nodes.push(Point::new(p[0], p[1]));
-            self.volume.push(0.0);
-            self.region_of.push(r as i32);
+        for (k, p) in mesh.nodes.iter().chain(&mesh.internal).enumerate() {
+            if nodes[k] == usize::MAX {
+                nodes[k] = self.nodes.len();
+                self.nodes.push(Point::new(p[0], p[1]));
+                self.volume.push(0.0);
+                self.region_of.push(r as i32);
+            }
         }
         let m = &case.material;
         let g = m.shear_modulus();
@@ -337,31 +380,159 @@ impl Builder {
             crate::case::Plane::Strain => Kelvin::plane_strain(g, m.poisson, spec.reference_length()),
         };
         let spacing = spec.edge_spacings().into_iter().fold(f64::INFINITY, f64::min);
-        self.regions.push(RegionInfo {
+        self.regions[r] = RegionInfo {
             name: spec.name.clone().unwrap_or_else(|| format!("region[{r}]")),
             spacing,
             horizon: 0.0,
             nodes: first..self.nodes.len(),
-        });
+        };
         self.min_spacing = if self.min_spacing == 0.0 {
             spacing
         } else {
             self.min_spacing.min(spacing)
         };
         let split = SlotSplit::new(&mesh, [0, 1, 2, 3]).expect("default split");
-        self.lattices.push(None);
-        self.bem.push(Some(BemRegionModel {
+        self.bem[r] = Some(BemRegionModel {
             region: r,
             mesh,
-            first_node: first,
+            nodes,
+            spacing,
+            interfaces,
+            interface_weight,
+            traction_weight: case.coupling.traction_weight,
             kelvin,
             density: m.density,
             support: spec.support(),
             split,
             slot_loads: Vec::new(),
-        }));
-        self.bem_corner_dirichlet.push(Default::default());
-        self.fictitious.push(Vec::new());
+        });
+        Ok(())
+    }
+
+    /// The edges of BEM region `r` shared with PD regions, checked against
+    /// SPEC §1.3: the whole BEM edge lies on the PD region's edge, that edge
+    /// carries a node row, and the BEM node spacing along the interface and
+    /// along the edge parallel to it equals the lattice spacing Δx.
+    fn bem_interfaces(
+        &self,
+        r: usize,
+        spec: &crate::case::BemRegionSpec,
+        case: &Case,
+    ) -> Result<Vec<InterfaceEdge>, InputError> {
+        let rect = Rect::new(spec.min, spec.max);
+        let names = ["bottom", "right", "top", "left"];
+        let sub = if spec.edge_spacing.is_some() {
+            "edge_spacing"
+        } else {
+            "spacing"
+        };
+        let mut out = Vec::new();
+        for (p, other) in case.regions.iter().enumerate() {
+            let RegionSpec::Pd(pd) = other else { continue };
+            let Some((seg, side)) = rect.shared_edge(&other.rect()) else {
+                continue;
+            };
+            let edge = side_index(side);
+            let (axis, _) = side_axis(side);
+            let along = 1 - axis;
+            let edge_len = spec.max[along] - spec.min[along];
+            if (seg.length() - edge_len).abs() > 1e-9 * edge_len {
+                return Err(InputError::new(
+                    format!("region[{r}]"),
+                    format!(
+                        "its {} edge meets PD region[{p}] over only part of its length: an interface must cover the whole BEM edge",
+                        names[edge]
+                    ),
+                ));
+            }
+            let pd_side = opposite(side);
+            if !pd.nodes_on_edges.contains(&pd_side) {
+                return Err(InputError::new(
+                    format!("region[{p}].nodes_on_edges"),
+                    format!(
+                        "must list \"{}\": that edge meets BEM region[{r}], whose interface nodes are PD nodes on the edge",
+                        names[side_index(pd_side)]
+                    ),
+                ));
+            }
+            let spacings = spec.edge_spacings();
+            for e in [edge, (edge + 2) % 4] {
+                if (spacings[e] - pd.spacing).abs() > 1e-9 * pd.spacing {
+                    let role = if e == edge {
+                        "an interface with PD region"
+                    } else {
+                        "parallel to its interface with PD region"
+                    };
+                    return Err(InputError::new(
+                        format!("region[{r}].{sub}"),
+                        format!(
+                            "the {} edge ({role}[{p}]) has node spacing {} m; it must equal that region's Δx = {} m (SPEC §1.3)",
+                            names[e], spacings[e], pd.spacing
+                        ),
+                    ));
+                }
+            }
+            out.push(InterfaceEdge {
+                edge,
+                pd_region: p,
+                spacing: pd.spacing,
+            });
+        }
+        Ok(out)
+    }
+
+    /// Maps the boundary nodes of interface edge `itf` of BEM region `r` to
+    /// the PD nodes at the same points, and sets their interface weights.
+    fn share_interface_nodes(
+        &self,
+        r: usize,
+        mesh: &RectangleMesh,
+        itf: &InterfaceEdge,
+        nodes: &mut [usize],
+        weight: &mut [f64],
+    ) -> Result<(), InputError> {
+        let lat = self.lattices[itf.pd_region].as_ref().expect("PD region");
+        let start = self.regions[itf.pd_region].nodes.start;
+        let tol = 1e-6 * itf.spacing;
+        let index = |coords: &[f64], v: f64| coords.iter().position(|&c| (c - v).abs() <= tol);
+        let on_edge: Vec<usize> = {
+            let mut v: Vec<usize> = mesh
+                .traction_slots
+                .iter()
+                .filter(|&&(e, _)| e == itf.edge)
+                .map(|&(_, n)| n)
+                .collect();
+            v.dedup();
+            v
+        };
+        let (a, b) = (mesh.nodes[on_edge[0]], mesh.nodes[*on_edge.last().unwrap()]);
+        let len = (b[0] - a[0]).hypot(b[1] - a[1]);
+        for &k in &on_edge {
+            let p = mesh.nodes[k];
+            let (Some(ix), Some(iy)) = (index(&lat.x.coords, p[0]), index(&lat.y.coords, p[1])) else {
+                return Err(InputError::new(
+                    format!("region[{r}]"),
+                    format!(
+                        "its interface node ({}, {}) is not a node of PD region[{}]: the lattice and the BEM nodes do not line up",
+                        p[0], p[1], itf.pd_region
+                    ),
+                ));
+            };
+            let id = start + ix + lat.x.coords.len() * iy;
+            if nodes[k] != usize::MAX && nodes[k] != id {
+                return Err(InputError::new(
+                    format!("region[{r}]"),
+                    format!("its node ({}, {}) lies on two interfaces", p[0], p[1]),
+                ));
+            }
+            nodes[k] = id;
+            // Eq. 27: t_bc · Δx = −b_pc V_c — the node carries Δx of the
+            // interface, half of it at the interface's ends.
+            let s = (p[0] - a[0]).hypot(p[1] - a[1]);
+            let h = 0.5 * itf.spacing;
+            weight[k] = s.min(h) + (len - s).min(h);
+        }
+        Ok(())
     }
 
     /// Prescribes the BEM boundary nodes on the segment of `bc`.
@@ -389,8 +560,7 @@ impl Builder {
                 self.bem_corner_dirichlet[r][c].push((edge, k));
             }
         }
-        let first = bem.first_node;
-        let global: Vec<usize> = targets.iter().map(|&n| first + n).collect();
+        let global: Vec<usize> = targets.iter().map(|&n| bem.nodes[n]).collect();
         self.prescribe(k, bc, &global)
     }
 
@@ -404,11 +574,30 @@ impl Builder {
             let mut primary = [0, 1, 2, 3];
             for (c, list) in self.bem_corner_dirichlet[r].iter().enumerate() {
                 let mut edges: Vec<usize> = list.iter().map(|&(e, _)| e).collect();
+                // an interface edge's traction is unknown too
+                let at_corner = [(c + 3) % 4, c];
+                let interface: Vec<usize> = bem
+                    .interfaces
+                    .iter()
+                    .map(|i| i.edge)
+                    .filter(|e| at_corner.contains(e))
+                    .collect();
+                edges.extend(&interface);
                 edges.sort_unstable();
                 edges.dedup();
                 match edges.as_slice() {
                     [] => {}
                     [e] => primary[c] = *e,
+                    _ if !interface.is_empty() => {
+                        let p = bem.mesh.nodes[bem.mesh.corners[c]];
+                        return Err(InputError::new(
+                            format!("region[{r}]"),
+                            format!(
+                                "the corner ({}, {}) joins an interface edge and another interface or prescribed edge: two unknown tractions meet there (unsupported corner)",
+                                p[0], p[1]
+                            ),
+                        ));
+                    }
                     _ => {
                         let p = bem.mesh.nodes[bem.mesh.corners[c]];
                         let k = list.iter().map(|&(_, k)| k).max().unwrap_or(0);
@@ -707,7 +896,7 @@ impl Builder {
             let value = [mean[0] * phi, mean[1] * phi];
             let primary = bem.split.primary[node] == q;
             for (c, &v) in value.iter().enumerate() {
-                if v != 0.0 && primary && dofs.free_of[2 * (bem.first_node + node) + c] == PRESCRIBED {
+                if v != 0.0 && primary && dofs.free_of[2 * bem.nodes[node] + c] == PRESCRIBED {
                     return Err(InputError::new(
                         format!("load[{k}].segment"),
                         format!(
@@ -760,16 +949,11 @@ fn bem_probe(bem: &[BemRegionModel], name: &str, at: [f64; 2]) -> Option<Probe> 
     let pts = crate::bem::inertia::application_points(&r.mesh);
     let h = r.mesh.elements.iter().map(|e| e.length()).fold(f64::INFINITY, f64::min);
     if let Some(k) = pts.iter().position(|p| (p[0] - at[0]).hypot(p[1] - at[1]) <= 1e-9 * h) {
-        return Some(Probe::with_weights(name, at.into(), vec![r.first_node + k], vec![1.0]));
+        return Some(Probe::with_weights(name, at.into(), vec![r.nodes[k]], vec![1.0]));
     }
     let e = crate::bem::inertia::interpolation_map(&pts, r.support)?;
     let w = crate::bem::inertia::interpolation_weights(&pts, &e, r.support, at);
-    Some(Probe::with_weights(
-        name,
-        at.into(),
-        (0..pts.len()).map(|k| r.first_node + k).collect(),
-        w,
-    ))
+    Some(Probe::with_weights(name, at.into(), r.nodes.clone(), w))
 }
 
 /// Mesh edge index of a side: 0 bottom, 1 right, 2 top, 3 left.
@@ -790,6 +974,16 @@ fn on_segment(seg: &Segment, p: [f64; 2], tol: f64) -> bool {
     let along = (p[0] - a.x) * t[0] + (p[1] - a.y) * t[1];
     let off = ((p[0] - a.x) * t[1] - (p[1] - a.y) * t[0]).abs();
     off <= tol && along >= -tol && along <= len + tol
+}
+
+/// The side across an edge.
+fn opposite(side: Side) -> Side {
+    match side {
+        Side::Left => Side::Right,
+        Side::Right => Side::Left,
+        Side::Bottom => Side::Top,
+        Side::Top => Side::Bottom,
+    }
 }
 
 /// (normal axis, is the high edge) of a side.

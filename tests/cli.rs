@@ -314,6 +314,12 @@ fn bem_mutated(from: &str, to: &str) -> String {
     mutated_case(BEM_SHORT, from, to)
 }
 
+const COUPLED_SHORT: &str = "cases/cantilever/two_sub_transient_short.toml";
+
+fn coupled_mutated(from: &str, to: &str) -> String {
+    mutated_case(COUPLED_SHORT, from, to)
+}
+
 #[test]
 fn bem_bad_input_is_refused_with_the_key() {
     let cases: &[(&str, String, &str)] = &[
@@ -333,12 +339,54 @@ fn bem_bad_input_is_refused_with_the_key() {
             "bc[1]: the corner (0, -6)",
         ),
         (
-            "bem-touches-pd",
+            "bem-touches-bem",
             bem_mutated(
                 "[[bc]]",
-                "[[region]]\nkind = \"pd\"\nmin = [48.0, -6.0]\nmax = [60.0, 6.0]\nspacing = 1.0\n\n[[bc]]",
+                "[[region]]\nkind = \"bem\"\nmin = [48.0, -6.0]\nmax = [60.0, 6.0]\nspacing = 3.0\n\n[[bc]]",
             ),
-            "region[1]: touches region[0]",
+            "region[1]: touches region[0]: BEM-BEM",
+        ),
+        // BEM-PD interfaces (SPEC §1.3), on the two-subdomain cantilever
+        (
+            "interface-without-pd-edge-nodes",
+            // a PD region of 8.5 cells with its left row cell-centred
+            coupled_mutated(
+                "nodes_on_edges = [\"left\", \"right\", \"bottom\", \"top\"]",
+                "nodes_on_edges = [\"right\", \"bottom\", \"top\"]",
+            )
+            .replace("max = [48.0, 6.0]", "max = [49.5, 6.0]")
+            .replace("[[48.0, -6.0], [48.0, 6.0]]", "[[49.5, -6.0], [49.5, 6.0]]"),
+            "region[1].nodes_on_edges: must list \"left\"",
+        ),
+        (
+            "interface-spacing",
+            coupled_mutated(
+                "edge_spacing = [2.0, 3.0, 2.0, 3.0]",
+                "edge_spacing = [2.0, 1.5, 2.0, 3.0]",
+            ),
+            "region[0].edge_spacing: the right edge (an interface",
+        ),
+        (
+            "parallel-edge-spacing",
+            coupled_mutated(
+                "edge_spacing = [2.0, 3.0, 2.0, 3.0]",
+                "edge_spacing = [2.0, 3.0, 2.0, 1.5]",
+            ),
+            "region[0].edge_spacing: the left edge (parallel",
+        ),
+        (
+            "interface-covers-part-of-the-bem-edge",
+            coupled_mutated("min = [24.0, -6.0]", "min = [24.0, -3.0]")
+                .replace("[[48.0, -6.0], [48.0, 6.0]]", "[[48.0, -3.0], [48.0, 6.0]]"),
+            "region[0]: its right edge meets PD region[1] over only part",
+        ),
+        (
+            "load-on-the-interface",
+            coupled_mutated(
+                "segment = [[48.0, -6.0], [48.0, 6.0]]",
+                "segment = [[24.0, -6.0], [24.0, 6.0]]",
+            ),
+            "load[0].segment: [[24.0, -6.0], [24.0, 6.0]] runs along the interface",
         ),
     ];
     for (name, text, key) in cases {
@@ -446,7 +494,11 @@ fn regress_passes_on_the_stored_histories() {
     let o = bempd(&["regress", "--quiet", "--out", out.to_str().unwrap()]);
     let text = String::from_utf8_lossy(&o.stdout);
     assert!(o.status.success(), "{text}{}", String::from_utf8_lossy(&o.stderr));
-    assert_eq!(text.lines().filter(|l| l.starts_with("ok ")).count(), 4, "{text}");
+    // every [[case]] of tests/reference/manifest.toml
+    let manifest =
+        std::fs::read_to_string(Path::new(env!("CARGO_MANIFEST_DIR")).join("tests/reference/manifest.toml")).unwrap();
+    let n_cases = manifest.lines().filter(|l| l.trim() == "[[case]]").count();
+    assert_eq!(text.lines().filter(|l| l.starts_with("ok ")).count(), n_cases, "{text}");
     std::fs::remove_dir_all(&out).ok();
 }
 
@@ -510,4 +562,101 @@ fn static_reports_the_clamp_reaction() {
         );
         std::fs::remove_dir_all(&out).unwrap();
     }
+}
+
+#[test]
+fn coupled_static_against_timoshenko_and_pd_only() {
+    let out = scratch("coupled-static");
+    // Collocation case Δx = 1: BEM on 0-24 m, PD on 24-48 m.
+    bempd_ok(&[
+        "static",
+        "cases/cantilever/collocation_dx1.toml",
+        "--out",
+        out.to_str().unwrap(),
+        "--quiet",
+    ]);
+    let s = read_json(&out.join("static.json"));
+    let (a, b) = (
+        s["probes"][0]["uy"].as_f64().unwrap(),
+        s["probes"][1]["uy"].as_f64().unwrap(),
+    );
+    // The PD-only plate of the same Δx = 1 (δ = 3 m on a 12 m plate).
+    let pd_case = scratch("coupled-static-pd").join("pd_dx1.toml");
+    std::fs::create_dir_all(pd_case.parent().unwrap()).unwrap();
+    let pd_text = mutated_case(
+        "cases/cantilever/pd_only_transient.toml",
+        "spacing = 0.4",
+        "spacing = 1.0",
+    );
+    std::fs::write(&pd_case, pd_text).unwrap();
+    let pd_out = pd_case.parent().unwrap().join("out");
+    bempd_ok(&[
+        "static",
+        pd_case.to_str().unwrap(),
+        "--out",
+        pd_out.to_str().unwrap(),
+        "--quiet",
+    ]);
+    let pd_a = read_json(&pd_out.join("static.json"))["probes"][0]["uy"]
+        .as_f64()
+        .unwrap();
+    // Timoshenko (SPEC §5, reference::timoshenko): uy(48, 0) = −8.900e-3 m,
+    // uy(24, 0) = −2.850e-3 m. B lies on the interface with the BEM half
+    // between it and the clamp: within 1 % (measured −0.07 %; the BEM-only
+    // plate is −0.08 % at A). A adds the PD half, softer than the continuum
+    // within δ of its free edges: it must lie between Timoshenko and the
+    // PD-only plate of the same Δx (measured −9.42e-3 m, PD-only −9.80e-3 m).
+    assert!((b / -2.850e-3 - 1.0).abs() < 0.01, "B: {b}");
+    assert!(a < -8.9e-3 && a > pd_a, "A: {a}, PD-only {pd_a}");
+    // The clamp carries the load: the consistent interface weights transmit
+    // the force in full, the BEM's own equilibrium error remains (measured
+    // 994.8 N, −0.5 %).
+    let ry = s["reactions"][0]["force"][1].as_f64().unwrap();
+    assert!((ry / 1000.0 - 1.0).abs() < 0.01, "reaction {ry}");
+    std::fs::remove_dir_all(&out).unwrap();
+    std::fs::remove_dir_all(pd_case.parent().unwrap()).unwrap();
+}
+
+#[test]
+fn coupled_spectrum_and_compare_report_growing_modes() {
+    let out = scratch("coupled-modes");
+    bempd_ok(&[
+        "modes",
+        COUPLED_SHORT,
+        "--count",
+        "2",
+        "--spectrum",
+        "--out",
+        out.to_str().unwrap(),
+        "--quiet",
+    ]);
+    let m = read_json(&out.join("modes.json"));
+    let sp = read_json(&out.join("spectrum.json"));
+    let lam = sp["eigenvalues"].as_array().unwrap();
+    assert_eq!(lam.len(), sp["n"].as_u64().unwrap() as usize);
+    // Two independent methods, dense Schur of M⁻¹K and subspace iteration on
+    // K⁻¹M, agree on ω1 to their convergence (1e-12 subspace, round-off).
+    let w1_dense = lam[0][0].as_f64().unwrap().hypot(lam[0][1].as_f64().unwrap()).sqrt();
+    let w1 = m["omega"][0].as_f64().unwrap();
+    assert!((w1_dense / w1 - 1.0).abs() < 1e-8, "{w1_dense} vs {w1}");
+    // The finding validation/cantilever_coupled.md explains: complex pairs,
+    // i.e. modes that grow (measured 28 of 152, fastest e-fold 2.9 ms).
+    assert!(sp["n_complex"].as_u64().unwrap() > 0);
+    assert!(sp["max_growth_rate"].as_f64().unwrap() > 0.0);
+    // ...which the explicit schemes cannot damp: compare reports them as
+    // diverged and still completes the implicit ones.
+    bempd_ok(&[
+        "compare",
+        COUPLED_SHORT,
+        "--integrators",
+        "cdm,newmark-modified",
+        "--out",
+        out.to_str().unwrap(),
+        "--quiet",
+    ]);
+    let csv = std::fs::read_to_string(out.join("compare.csv")).unwrap();
+    let rows: Vec<&str> = csv.lines().collect();
+    assert!(rows[1].starts_with("cdm,diverged at step"), "{}", rows[1]);
+    assert!(rows[2].starts_with("newmark-modified,completed"), "{}", rows[2]);
+    std::fs::remove_dir_all(&out).unwrap();
 }

@@ -1,0 +1,238 @@
+//! BEM–PD coupling (SPEC §1.3, issue 3/5) through the public API: the
+//! ghost-force patch test, static bars compared with their BEM-only and
+//! PD-only twins at the interface, and global momentum.
+//!
+//! The bar is 24 m × 6 m: BEM on 0 ≤ x ≤ 12, PD on 12 ≤ x ≤ 24 (Δx = 0.25,
+//! m = 3, so δ = 0.75 m is an eighth of the height), ν = 1/3 (the value
+//! bond-based PD implies in plane stress, so that BEM and PD describe the
+//! same material).
+
+#![allow(non_snake_case)]
+
+use bempd::analysis::static_solve;
+use bempd::assembly::System;
+use bempd::case::{Backend, Case};
+use bempd::model::Model;
+
+/// Young's modulus, Pa.
+const E: f64 = 1.0e9;
+/// Lattice spacing, m.
+const DX: f64 = 0.25;
+/// Horizon δ = 3Δx, m.
+const DELTA: f64 = 3.0 * DX;
+
+/// Which discretization of the bar.
+#[derive(Clone, Copy, Debug)]
+enum Bar {
+    Coupled,
+    BemOnly,
+    PdOnly,
+}
+
+fn regions(bar: Bar) -> String {
+    let pd = |x0: f64| {
+        format!(
+            "[[region]]\nkind = \"pd\"\nmin = [{x0}, 0.0]\nmax = [24.0, 6.0]\nspacing = {DX}\n\
+             nodes_on_edges = [\"left\", \"right\", \"bottom\", \"top\"]\n"
+        )
+    };
+    // BEM node spacing Δx on the interface and the edge parallel to it
+    // (SPEC §1.3), 1 m elsewhere.
+    let bem = |x1: f64, nx: usize, h: f64| {
+        format!(
+            "[[region]]\nkind = \"bem\"\nmin = [0.0, 0.0]\nmax = [{x1}, 6.0]\nspacing = 1.0\n\
+             edge_spacing = [1.0, {h}, 1.0, {h}]\ninternal = [{nx}, 2]\n"
+        )
+    };
+    match bar {
+        Bar::Coupled => bem(12.0, 5, DX) + &pd(12.0),
+        Bar::BemOnly => bem(24.0, 11, 1.0),
+        Bar::PdOnly => pd(0.0),
+    }
+}
+
+/// The bar's case: `extra` adds BCs and loads.
+fn case(bar: Bar, extra: &str, coupling: &str) -> Case {
+    let text = format!(
+        "name = \"coupling_test\"\n[material]\nyoung = {E:e}\npoisson = 0.3333333333333333\ndensity = 2.0\n\
+         plane = \"stress\"\n\n{}\n{extra}\n[time]\ndt = 1e-3\nt_end = 1e-2\n{coupling}\n",
+        regions(bar)
+    );
+    Case::from_toml_str(&text).unwrap_or_else(|e| panic!("{e}\n{text}"))
+}
+
+fn build(bar: Bar, extra: &str, coupling: &str) -> (Model, System) {
+    let c = case(bar, extra, coupling);
+    let model = Model::build(&c).unwrap_or_else(|e| panic!("{bar:?}: {e}"));
+    let sys = System::assemble(&model).unwrap();
+    (model, sys)
+}
+
+const DX_WEIGHTS: &str = "[coupling]\ntraction_weight = \"dx\"\n";
+const CONSISTENT: &str = "";
+
+/// `K u` over all DOFs of a model without prescribed DOFs.
+fn residual(model: &Model, sys: &System, u: &[f64]) -> Vec<f64> {
+    assert!(model.dofs.prescribed.is_empty());
+    let mut r = vec![0.0; u.len()];
+    for (col, vec) in sys.K.outer_iterator().enumerate() {
+        for (row, &v) in vec.iter() {
+            r[model.dofs.global_of[row]] += v * u[model.dofs.global_of[col]];
+        }
+    }
+    r
+}
+
+/// Ghost-force patch test: the uniform uniaxial stress field `u_x = ε x`,
+/// `u_y = −ν ε y` applied to every node of a free bar. Inside a continuum
+/// discretization `K u` vanishes; at loaded edges it is the edge traction.
+/// Returns, relative to the nodal force σ Δx of that stress and over the
+/// rows farther than δ from the top and bottom edges (PD's own surface
+/// effect is there in every model): the largest |K u| on the interface
+/// line x = 12, on the PD nodes within δ of it, on the PD nodes farther
+/// away, and on the BEM internal rows.
+fn ghost_forces(bar: Bar, coupling: &str) -> [f64; 4] {
+    let (model, sys) = build(bar, "", coupling);
+    let (eps, nu) = (1e-3, 1.0 / 3.0);
+    let u: Vec<f64> = model.nodes.iter().flat_map(|p| [eps * p.x, -nu * eps * p.y]).collect();
+    let r = residual(&model, &sys, &u);
+    let f = E * eps * DX;
+    let inside = |k: usize| model.nodes[k].y > DELTA + 1e-9 && model.nodes[k].y < 6.0 - DELTA - 1e-9;
+    let norm = |k: usize| r[2 * k].hypot(r[2 * k + 1]) / f;
+    let max_over = |pick: &dyn Fn(usize) -> bool| {
+        (0..model.n_real)
+            .filter(|&k| inside(k) && pick(k))
+            .map(norm)
+            .fold(0.0, f64::max)
+    };
+    let x = |k: usize| model.nodes[k].x;
+    let is_bem_internal = |k: usize| model.bem.iter().any(|b| b.nodes[b.mesh.nodes.len()..].contains(&k));
+    let is_pd = |k: usize| !model.bem.iter().any(|b| b.nodes.contains(&k));
+    [
+        max_over(&|k| (x(k) - 12.0).abs() < 1e-9),
+        max_over(&|k| is_pd(k) && x(k) > 12.0 + 1e-9 && x(k) < 12.0 + DELTA + 1e-9),
+        // away from the interface and from the loaded end x = 24
+        max_over(&|k| is_pd(k) && x(k) > 12.0 + DELTA + 1e-9 && x(k) < 24.0 - DELTA - 1e-9),
+        max_over(&|k| is_bem_internal(k)),
+    ]
+}
+
+#[test]
+fn ghost_forces_stay_within_a_horizon_of_the_interface() {
+    // PD only: the nodes on and near x = 12 have full neighbourhoods, so
+    // K u vanishes there to round-off (measured 2e-14 σΔx).
+    let pd = ghost_forces(Bar::PdOnly, DX_WEIGHTS);
+    eprintln!("PD only: x = 12 {:.2e}, near {:.2e}, far {:.2e}", pd[0], pd[1], pd[2]);
+    assert!(pd.iter().all(|&g| g < 1e-9), "{pd:?}");
+    for (w, name) in [(DX_WEIGHTS, "dx"), (CONSISTENT, "consistent")] {
+        let g = ghost_forces(Bar::Coupled, w);
+        eprintln!(
+            "coupled ({name}): interface {:.3e}, PD within δ {:.3e}, PD beyond δ {:.2e}, BEM internal {:.2e} (× σΔx)",
+            g[0], g[1], g[2], g[3]
+        );
+        // Measured (validation/cantilever_coupled.md): interface 0.62 (dx)
+        // and 0.95 (consistent) σΔx; PD nodes within δ 0.51 σΔx — the bonds
+        // they lack into the BEM side, as at a PD free surface. The paper's
+        // "no ghost forces" holds only beyond δ: there the PD nodes have
+        // full neighbourhoods (exact zero, round-off 1e-9 allows for the
+        // 1e-13 relative sums of ~30 bonds), and the BEM internal rows are
+        // exact for a linear field (patch test, round-off of the dense
+        // condensation ~1e-11).
+        assert!(g[2] < 1e-9, "{name}: PD nodes beyond δ: {}", g[2]);
+        assert!(g[3] < 1e-8, "{name}: BEM internal rows: {}", g[3]);
+        assert!(
+            g[0] > 0.1 && g[1] > 0.1,
+            "{name}: the measured ghost forces vanished: {g:?}"
+        );
+    }
+}
+
+/// Displacements at the interface line x = 12, y = 0, 1, …, 6, of the bar
+/// clamped at x = 0 under the load `load`.
+fn interface_profile(bar: Bar, load: &str, coupling: &str) -> Vec<[f64; 2]> {
+    let probes: String = (0..=6)
+        .map(|y| format!("[[probe]]\nname = \"y{y}\"\nat = [12.0, {y}.0]\n"))
+        .collect();
+    let extra = format!("[[bc]]\nsegment = [[0.0, 0.0], [0.0, 6.0]]\n\n{load}\n{probes}");
+    let (model, sys) = build(bar, &extra, coupling);
+    let s = static_solve(&model, &sys, Backend::Faer).unwrap();
+    model.probes.iter().map(|p| p.displacement(&s.u_all)).collect()
+}
+
+const TENSION: &str = "[[load]]\nsegment = [[24.0, 0.0], [24.0, 6.0]]\ntraction = [1.0e6, 0.0]\n";
+const SHEAR: &str =
+    "[[load]]\nsegment = [[24.0, 0.0], [24.0, 6.0]]\ntotal_force = [0.0, -1.0e5]\ndistribution = \"parabolic\"\n";
+
+#[test]
+fn static_bars_match_their_single_method_twins_at_the_interface() {
+    for (load, c, name) in [(TENSION, 0, "tension ux"), (SHEAR, 1, "shear uy")] {
+        let bem = interface_profile(Bar::BemOnly, load, DX_WEIGHTS);
+        let pd = interface_profile(Bar::PdOnly, load, DX_WEIGHTS);
+        let scale = bem.iter().map(|u| u[c].abs()).fold(0.0, f64::max);
+        let diff = |a: &[[f64; 2]], b: &[[f64; 2]]| {
+            a.iter().zip(b).map(|(x, y)| (x[c] - y[c]).abs()).fold(0.0, f64::max) / scale
+        };
+        eprintln!("{name}: PD-only vs BEM-only {:.3e}", diff(&pd, &bem));
+        eprintln!("  BEM-only {:?}", bem.iter().map(|u| u[c]).collect::<Vec<_>>());
+        eprintln!("  PD-only  {:?}", pd.iter().map(|u| u[c]).collect::<Vec<_>>());
+        for (w, wn) in [(DX_WEIGHTS, "dx"), (CONSISTENT, "consistent")] {
+            let cpl = interface_profile(Bar::Coupled, load, w);
+            let (d_bem, d_pd) = (diff(&cpl, &bem), diff(&cpl, &pd));
+            eprintln!("  coupled ({wn}) {:?}", cpl.iter().map(|u| u[c]).collect::<Vec<_>>());
+            eprintln!("  coupled ({wn}): vs BEM-only {d_bem:.3e}, vs PD-only {d_pd:.3e}");
+            // The material left of x = 12 is BEM in the coupled bar as in
+            // the BEM-only one, and the clamp is there, so the interface
+            // displacement follows the BEM-only bar's; what differs is how
+            // the PD half (softer within δ of its top and bottom edges:
+            // PD-only is 2 % softer in tension, 12 % in shear here) spreads
+            // the traction over the interface. Measured 1.1-1.3 %; 2 %
+            // bounds it, and the coupled bar must be closer to BEM-only
+            // than PD-only is.
+            assert!(d_bem < 0.02, "{name} ({wn}): {d_bem}");
+            assert!(d_bem < diff(&pd, &bem), "{name} ({wn})");
+            // at mid-height, between its two twins
+            let (lo, hi) = (bem[3][c].min(pd[3][c]), bem[3][c].max(pd[3][c]));
+            assert!(
+                cpl[3][c] >= lo && cpl[3][c] <= hi,
+                "{name} ({wn}): {} not in [{lo}, {hi}]",
+                cpl[3][c]
+            );
+        }
+    }
+}
+
+/// `Σ_rows (M a)` for a rigid acceleration `a`, per component, against the
+/// total mass × a, on the free bar (no Dirichlet DOFs).
+fn momentum_error(coupling: &str) -> [f64; 2] {
+    let (model, sys) = build(Bar::Coupled, "", coupling);
+    let mut out = [0.0; 2];
+    for (c, o) in out.iter_mut().enumerate() {
+        let a: Vec<f64> = (0..model.n_dofs())
+            .map(|d| if d % 2 == c { 1.0 } else { 0.0 })
+            .collect();
+        let mut total = 0.0;
+        for (col, vec) in sys.M.outer_iterator().enumerate() {
+            for (row, &v) in vec.iter() {
+                if model.dofs.global_of[row] % 2 == c {
+                    total += v * a[model.dofs.global_of[col]];
+                }
+            }
+        }
+        *o = total / model.total_mass() - 1.0;
+    }
+    out
+}
+
+#[test]
+fn rigid_acceleration_carries_the_total_mass() {
+    for (w, name) in [(DX_WEIGHTS, "dx"), (CONSISTENT, "consistent")] {
+        let e = momentum_error(w);
+        eprintln!("momentum ({name}): {e:?}");
+        // The PD nodal masses are exact; the BEM region's condensed inertia
+        // conserves momentum to O(h²) (bem::condense: ~1e-4 at these
+        // spacings), and the interface rows add the difference between
+        // their weights and the elements' integral. Measured: dx (1.0e-4,
+        // 2.9e-4), consistent (6e-6, 1.0e-4); 1e-3 is an order above.
+        assert!(e.iter().all(|x| x.abs() < 1e-3), "{name}: {e:?}");
+    }
+}
