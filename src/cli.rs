@@ -84,6 +84,9 @@ pub struct CompareArgs {
     /// Comma-separated integrators (default: all seven).
     #[arg(long, value_delimiter = ',', value_enum)]
     pub integrators: Option<Vec<Method>>,
+    /// Time step in s, overriding `time.dt`.
+    #[arg(long)]
+    pub dt: Option<f64>,
     /// End time in s, overriding `time.t_end`.
     #[arg(long = "t-end")]
     pub t_end: Option<f64>,
@@ -212,6 +215,7 @@ pub fn execute(cli: Cli, stop: &AtomicBool) -> Result<Outcome, Error> {
         }
         Command::Compare(a) => {
             check_dt("--t-end", a.t_end)?;
+            check_dt("--dt", a.dt)?;
             let prep = Prepared::from_file(&a.case)?;
             let out = default_out(&a.common.out, &prep.case.name);
             let methods = a.integrators.unwrap_or_else(|| Method::ALL.to_vec());
@@ -219,6 +223,7 @@ pub fn execute(cli: Cli, stop: &AtomicBool) -> Result<Outcome, Error> {
                 &prep,
                 &CompareOptions {
                     methods,
+                    dt: a.dt,
                     t_end: a.t_end,
                     backend: a.backend,
                     out: out.clone(),

@@ -28,6 +28,9 @@ use crate::simulation::{mass_solver, stable_step};
 pub struct CompareOptions<'a> {
     /// Integrators, the first is the reference for the differences.
     pub methods: Vec<Method>,
+    /// Time step override, s (explicit schemes still drop to 0.9 of their
+    /// stable step when it is larger).
+    pub dt: Option<f64>,
     /// End time override, s.
     pub t_end: Option<f64>,
     /// Backend override.
@@ -54,9 +57,9 @@ struct Row {
 /// `compare.csv`, with the overlay plot `compare.png`).
 pub fn compare(prep: &Prepared, opts: &CompareOptions) -> Result<String, Error> {
     let mut rows = Vec::new();
-    let case_dt = prep.case.time.dt;
+    let case_dt = opts.dt.unwrap_or(prep.case.time.dt);
     for &method in &opts.methods {
-        let mut settings = prep.settings(Some(method), None, opts.t_end, opts.backend);
+        let mut settings = prep.settings(Some(method), Some(case_dt), opts.t_end, opts.backend);
         if method.is_explicit() {
             let mut mass = mass_solver(&prep.system, settings.backend, prep.system.kind())?;
             let st = stable_step(&prep.system, &mut mass)?;
