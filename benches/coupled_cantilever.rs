@@ -45,7 +45,8 @@ fn main() {
         if method.is_explicit() {
             let mut mass = mass_solver(&prep.system, settings.backend, prep.system.kind()).expect("mass");
             let st = stable_step(&prep.system, &mut mass).expect("stable step");
-            settings.time.dt = settings.time.dt.min(0.9 * st.dt());
+            let limit = st.dt_damped(bempd::integrate::Damping::of(&settings.time));
+            settings.time.dt = settings.time.dt.min(0.9 * limit);
         }
         let dt = settings.time.dt;
         let t_fact = Instant::now();

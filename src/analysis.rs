@@ -260,6 +260,12 @@ pub struct Spectrum {
     pub max_growth_rate: f64,
     /// `√|λ|` of the mode with that growth rate, rad/s.
     pub fastest_growing_omega: f64,
+    /// The smallest stiffness-proportional Rayleigh damping β (s) under
+    /// which every mode decays: a mode `e^{st}` of `s² + βλ s + λ = 0` has
+    /// `Re s ≈ |Im √λ| − β Re λ / 2`, so `β > 2 |Im √λ| / Re λ` for all λ
+    /// (0 when the spectrum is real and positive; infinite when some
+    /// `Re λ ≤ 0`, which no β fixes).
+    pub min_stiffness_damping: f64,
     /// All eigenvalues `[Re λ, Im λ]`, by increasing |λ|.
     pub eigenvalues: Vec<[f64; 2]>,
 }
@@ -295,12 +301,15 @@ pub fn spectrum(sys: &System) -> Result<Spectrum, Error> {
     let mut lam: Vec<nalgebra::Complex<f64>> = schur.complex_eigenvalues().iter().copied().collect();
     lam.sort_by(|a, b| a.norm().total_cmp(&b.norm()));
     let max_abs = lam.last().map_or(0.0, |l| l.norm());
-    let (mut max_growth_rate, mut fastest_growing_omega) = (0.0_f64, 0.0);
+    let (mut max_growth_rate, mut fastest_growing_omega, mut min_beta) = (0.0_f64, 0.0, 0.0_f64);
     for l in &lam {
         let g = l.sqrt().im.abs();
         if g > max_growth_rate {
             max_growth_rate = g;
             fastest_growing_omega = l.norm().sqrt();
+        }
+        if g > 1e-9 * l.norm().sqrt() {
+            min_beta = min_beta.max(if l.re > 0.0 { 2.0 * g / l.re } else { f64::INFINITY });
         }
     }
     Ok(Spectrum {
@@ -310,6 +319,7 @@ pub fn spectrum(sys: &System) -> Result<Spectrum, Error> {
         max_abs,
         max_growth_rate,
         fastest_growing_omega,
+        min_stiffness_damping: min_beta,
         eigenvalues: lam.iter().map(|l| [l.re, l.im]).collect(),
     })
 }

@@ -354,6 +354,14 @@ pub struct TimeSettings {
     /// Run an explicit scheme even above its stable step estimate.
     #[serde(default)]
     pub force: bool,
+    /// Rayleigh damping `C = α M + β K`: α in 1/s (default 0).
+    #[serde(default)]
+    pub rayleigh_alpha: f64,
+    /// Rayleigh damping β in s (default 0). The damping ratio of a mode of
+    /// frequency ω is `α/(2ω) + βω/2`; a small β damps the top of the
+    /// spectrum and hardly touches the low modes.
+    #[serde(default)]
+    pub rayleigh_beta: f64,
 }
 
 fn default_theta() -> f64 {
@@ -696,6 +704,14 @@ impl Case {
                     t.wilson_theta
                 ),
             ));
+        }
+        for (key, v) in [
+            ("time.rayleigh_alpha", t.rayleigh_alpha),
+            ("time.rayleigh_beta", t.rayleigh_beta),
+        ] {
+            if !(v.is_finite() && v >= 0.0) {
+                return Err(InputError::new(key, format!("must be >= 0, got {v}")));
+            }
         }
         if !(0.0..=1.0).contains(&t.rho_inf) {
             return Err(InputError::new(

@@ -335,6 +335,11 @@ pub fn execute(cli: Cli, stop: &AtomicBool) -> Result<Outcome, Error> {
                             sp.fastest_growing_omega,
                             1.0 / sp.max_growth_rate
                         );
+                        println!(
+                            "spectrum: every mode decays with time.rayleigh_beta > {:.3e} s (damping ratio {:.2e} at omega[1])",
+                            sp.min_stiffness_damping,
+                            0.5 * sp.min_stiffness_damping * modes.omega[0]
+                        );
                     }
                 }
                 println!("results in {}", out.display());

@@ -63,8 +63,9 @@ pub fn compare(prep: &Prepared, opts: &CompareOptions) -> Result<String, Error> 
         if method.is_explicit() {
             let mut mass = mass_solver(&prep.system, settings.backend, prep.system.kind())?;
             let st = stable_step(&prep.system, &mut mass)?;
-            if case_dt > st.dt() {
-                settings.time.dt = 0.9 * st.dt();
+            let limit = st.dt_damped(crate::integrate::Damping::of(&settings.time));
+            if case_dt > limit {
+                settings.time.dt = 0.9 * limit;
             }
         }
         let dt = settings.time.dt;

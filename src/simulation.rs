@@ -10,7 +10,7 @@ use std::time::Instant;
 use crate::assembly::System;
 use crate::case::{Backend, TimeSettings};
 use crate::error::{Error, InputError};
-use crate::integrate::{self, Integrator, MassSolver, Method, State, StepCx, Workspace};
+use crate::integrate::{self, Damping, Integrator, MassSolver, Method, State, StepCx, Workspace};
 use crate::linsolve::{mul_into, new_solver, LinearSolver, MatrixKind, SolverStats};
 use crate::model::Model;
 
@@ -31,6 +31,20 @@ impl StableStep {
     /// value, reduced by 1 % for the iteration's convergence from below.
     pub fn dt(&self) -> f64 {
         0.99 * self.dt_power
+    }
+
+    /// The same with Rayleigh damping: `Ω_crit(ξ)/ω_max`
+    /// ([`integrate::explicit_stability_limit`]) with the damping ratio ξ of
+    /// the top mode, reduced by the same 1 %. (Stiffness-proportional
+    /// damping is largest there; a mass-proportional α alone barely moves
+    /// the limit of the top mode.)
+    pub fn dt_damped(&self, d: Damping) -> f64 {
+        if d.is_zero() {
+            return self.dt();
+        }
+        let w = self.omega_max;
+        let xi = 0.5 * (d.alpha / w + d.beta * w);
+        0.99 * integrate::explicit_stability_limit(xi) / w
     }
 }
 
@@ -105,6 +119,9 @@ pub struct Energy {
     pub strain: f64,
     /// ∫ Fᵀ du (trapezoidal in time)
     pub external_work: f64,
+    /// Energy dissipated by the Rayleigh damping, ∫ vᵀ C v dt (the step's
+    /// mean velocity, step by step).
+    pub damping: f64,
 }
 
 /// A run's settings after CLI overrides.
@@ -145,6 +162,12 @@ pub struct Simulation<'a> {
     divergence_limit: f64,
     /// Every prescribed displacement is zero at all times (no `K_fp u_p` term).
     homogeneous_dirichlet: bool,
+    /// Rayleigh damping of the run.
+    damping: Damping,
+    /// ∫ vᵀ C v dt so far (midpoint velocity per step), J.
+    damping_work: f64,
+    /// v_n during a step with damping.
+    v_prev: Vec<f64>,
 }
 
 impl<'a> Simulation<'a> {
@@ -158,15 +181,16 @@ impl<'a> Simulation<'a> {
         let kind = sys.kind();
         let mut mass = mass_solver(sys, settings.backend, kind)?;
         let integrator = integrate::build(settings.method, &settings.time, n);
+        let damping = Damping::of(&settings.time);
         let mut stable = None;
         if settings.method.is_explicit() {
             let st = stable_step(sys, &mut mass)?;
-            if dt > st.dt() && !settings.time.force {
+            if dt > st.dt_damped(damping) && !settings.time.force {
                 return Err(InputError::new(
                     "time.dt",
                     format!(
                         "{dt:e} s exceeds the stable step {:.4e} s of {} (2/ω_max, ω_max = {:.4e} rad/s); use a smaller dt or --force",
-                        st.dt(),
+                        st.dt_damped(damping),
                         settings.method,
                         st.omega_max
                     ),
@@ -209,10 +233,23 @@ impl<'a> Simulation<'a> {
             settings,
             divergence_limit: 10.0 * body_diameter(model),
             homogeneous_dirichlet: model.homogeneous_dirichlet(),
+            damping,
+            damping_work: 0.0,
+            v_prev: if damping.is_zero() { Vec::new() } else { vec![0.0; n] },
         };
         sim.load_at(0.0, true);
         let (s, f) = (&mut sim.state, &sim.f_n);
-        integrate::acceleration_into(&mut sim.mass, &sim.sys.K, sim.sys.symmetric, f, &s.u, &mut s.a)?;
+        integrate::damped_acceleration_into(
+            &mut sim.mass,
+            &sim.sys.K,
+            sim.sys.symmetric,
+            sim.damping,
+            f,
+            &s.u,
+            &s.v,
+            &mut sim.ws.tmp,
+            &mut s.a,
+        )?;
         sim.factor_s = t0.elapsed().as_secs_f64();
         Ok(sim)
     }
@@ -241,8 +278,11 @@ impl<'a> Simulation<'a> {
     pub fn advance(&mut self) -> Result<(), Error> {
         let t_next = self.time_of(self.step + 1);
         self.load_at(t_next, false);
-        // u_n for the work increment
+        // u_n for the work increment, v_n for the damping's
         self.ws.tmp2.copy_from_slice(&self.state.u);
+        if !self.damping.is_zero() {
+            self.v_prev.copy_from_slice(&self.state.v);
+        }
         {
             let mut cx = StepCx {
                 M: &self.sys.M,
@@ -251,6 +291,7 @@ impl<'a> Simulation<'a> {
                 kstar: self.kstar.as_deref_mut(),
                 mass: &mut self.mass,
                 dt: self.settings.time.dt,
+                damping: self.damping,
                 f_n: &self.f_n,
                 f_np1: &self.f_np1,
                 ws: &mut self.ws,
@@ -263,6 +304,9 @@ impl<'a> Simulation<'a> {
             dw += 0.5 * (self.f_n[i] + self.f_np1[i]) * (self.state.u[i] - self.ws.tmp2[i]);
         }
         self.external_work += dw;
+        if !self.damping.is_zero() {
+            self.damping_work += self.settings.time.dt * self.damping_power_mid();
+        }
         std::mem::swap(&mut self.f_n, &mut self.f_np1);
         self.step += 1;
         self.check_divergence()
@@ -311,6 +355,27 @@ impl<'a> Simulation<'a> {
         Ok(())
     }
 
+    /// `v̄ᵀ C v̄` with the step's mean velocity `v̄ = (v_n + v_{n+1})/2`
+    /// (uses `ws.tmp` and `ws.damp`). With it the average-acceleration
+    /// scheme's energy identity `ΔE = ΔW − Δt v̄ᵀ C v̄` is exact.
+    fn damping_power_mid(&mut self) -> f64 {
+        let Damping { alpha, beta } = self.damping;
+        for ((m, a), b) in self.ws.damp.iter_mut().zip(&self.v_prev).zip(&self.state.v) {
+            *m = 0.5 * (a + b);
+        }
+        let v = &self.ws.damp;
+        let mut p = 0.0;
+        if alpha != 0.0 {
+            mul_into(&self.sys.M, self.sys.symmetric, v, &mut self.ws.tmp);
+            p += alpha * dot(&self.ws.tmp, v);
+        }
+        if beta != 0.0 {
+            mul_into(&self.sys.K, self.sys.symmetric, v, &mut self.ws.tmp);
+            p += beta * dot(&self.ws.tmp, v);
+        }
+        p
+    }
+
     /// Energies now.
     pub fn energy(&mut self) -> Energy {
         let s = &self.state;
@@ -322,6 +387,7 @@ impl<'a> Simulation<'a> {
             kinetic,
             strain,
             external_work: self.external_work,
+            damping: self.damping_work,
         }
     }
 

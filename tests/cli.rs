@@ -643,20 +643,40 @@ fn coupled_spectrum_and_compare_report_growing_modes() {
     // i.e. modes that grow (measured 28 of 152, fastest e-fold 2.9 ms).
     assert!(sp["n_complex"].as_u64().unwrap() > 0);
     assert!(sp["max_growth_rate"].as_f64().unwrap() > 0.0);
-    // ...which the explicit schemes cannot damp: compare reports them as
-    // diverged and still completes the implicit ones.
-    bempd_ok(&[
-        "compare",
-        COUPLED_SHORT,
-        "--integrators",
-        "cdm,newmark-modified",
-        "--out",
-        out.to_str().unwrap(),
-        "--quiet",
-    ]);
-    let csv = std::fs::read_to_string(out.join("compare.csv")).unwrap();
-    let rows: Vec<&str> = csv.lines().collect();
-    assert!(rows[1].starts_with("cdm,diverged at step"), "{}", rows[1]);
-    assert!(rows[2].starts_with("newmark-modified,completed"), "{}", rows[2]);
+    // The case damps them with β = 1e-4 s, above the smallest β that makes
+    // every mode decay (measured 6.9e-5 s): cdm then completes. Without the
+    // damping it cannot damp them at any step and compare reports it as
+    // diverged, while newmark-modified's numerical damping is not enough at
+    // the paper's Δt either.
+    let beta_min = sp["min_stiffness_damping"].as_f64().unwrap();
+    assert!(beta_min > 0.0 && beta_min < 1e-4, "{beta_min}");
+    let undamped = out.join("undamped.toml");
+    std::fs::write(
+        &undamped,
+        coupled_mutated("rayleigh_beta = 1.0e-4", "rayleigh_beta = 0.0"),
+    )
+    .unwrap();
+    for (case, want) in [
+        (COUPLED_SHORT, ["cdm,completed", "newmark-modified,completed"]),
+        (
+            undamped.to_str().unwrap(),
+            ["cdm,diverged at step", "newmark-modified,diverged at step"],
+        ),
+    ] {
+        let cmp = out.join("cmp");
+        bempd_ok(&[
+            "compare",
+            case,
+            "--integrators",
+            "cdm,newmark-modified",
+            "--out",
+            cmp.to_str().unwrap(),
+            "--quiet",
+        ]);
+        let csv = std::fs::read_to_string(cmp.join("compare.csv")).unwrap();
+        let rows: Vec<&str> = csv.lines().collect();
+        assert!(rows[1].starts_with(want[0]), "{case}: {}", rows[1]);
+        assert!(rows[2].starts_with(want[1]), "{case}: {}", rows[2]);
+    }
     std::fs::remove_dir_all(&out).unwrap();
 }

@@ -55,3 +55,30 @@ fn average_acceleration_conserves_energy_and_dissipative_schemes_do_not() {
         );
     }
 }
+
+#[test]
+fn rayleigh_damping_dissipates_what_the_balance_misses() {
+    // With C = αM + βK the average-acceleration identity becomes
+    // ΔE = ΔW − Δt v̄ᵀ C v̄ (v̄ the step's mean velocity), which the
+    // simulation accumulates as `damping`: exact again, to round-off.
+    let mut prep = prepared();
+    prep.case.time.rayleigh_alpha = 0.5;
+    prep.case.time.rayleigh_beta = 1e-3;
+    let settings = prep.settings(Some(Method::Newmark), None, Some(0.3), None);
+    let mut sim = Simulation::new(&prep.model, &prep.system, settings).unwrap();
+    let (mut worst, mut peak_work): (f64, f64) = (0.0, 0.0);
+    while sim.step < sim.n_steps {
+        sim.advance().unwrap();
+        let e = sim.energy();
+        peak_work = peak_work.max(e.external_work.abs());
+        worst = worst.max((e.kinetic + e.strain + e.damping - e.external_work).abs());
+    }
+    let e = sim.energy();
+    // the damping takes a visible share (measured below), and the rest adds up
+    println!(
+        "damped: W = {:e}, dissipated {:e}, balance error {worst:e}",
+        e.external_work, e.damping
+    );
+    assert!(e.damping > 1e-3 * e.external_work, "{e:?}");
+    assert!(worst < 1e-9 * peak_work, "energy error {worst:e} vs work {peak_work:e}");
+}

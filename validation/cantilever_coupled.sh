@@ -63,13 +63,24 @@ for c in two_sub_transient three_sub_transient collocation_dx3 collocation_dx1.5
   "$B" static cases/cantilever/$c.toml --out "$R/static_$c" | grep -v "^results"
 done
 
-echo "== integrators"
+echo "== integrators (the shipped cases: paper's dt = 2e-4 s, rayleigh_beta = 1e-4 s)"
 for c in two_sub_transient two_sub_harmonic three_sub_transient three_sub_harmonic; do
   echo "-- $c"
   "$B" compare cases/cantilever/$c.toml --out "$R/compare_$c" --quiet || true
   cat "$R/compare_$c/compare.csv"
   cp "$R/compare_$c/compare.png" "$F/compare_$c.png"
 done
-echo "== the paper's dt = 2e-4 s on the two-subdomain case"
-"$B" compare cases/cantilever/two_sub_transient.toml --dt 2e-4 --out "$R/compare_two_sub_dt2e-4" --quiet || true
-cut -d, -f1-6 "$R/compare_two_sub_dt2e-4/compare.csv"
+echo "== integrators without the damping (rayleigh_beta = 0), dt = 2e-4 and 5e-4 s"
+for c in two_sub_transient three_sub_transient; do
+  sed 's/^rayleigh_beta = 1.0e-4/rayleigh_beta = 0.0/' cases/cantilever/$c.toml > "$R/cases/${c}_undamped.toml"
+  for dt in 2e-4 5e-4; do
+    echo "-- $c undamped, dt = $dt"
+    "$B" compare "$R/cases/${c}_undamped.toml" --dt $dt --out "$R/compare_${c}_undamped_$dt" --quiet || true
+    cut -d, -f1-9 "$R/compare_${c}_undamped_$dt/compare.csv"
+  done
+done
+echo "-- two_sub_transient undamped vs damped (newmark-modified, dt = 5e-4 s)"
+"$B" run "$R/cases/two_sub_transient_undamped.toml" --dt 5e-4 --out "$R/two_sub_undamped_5e-4" --quiet
+"$B" run cases/cantilever/two_sub_transient.toml --dt 5e-4 --out "$R/two_sub_damped_5e-4" --quiet
+"$O" "$F/two_sub_damping_effect_A.png" A.uy \
+  "undamped=$R/two_sub_undamped_5e-4/history.csv" "damped=$R/two_sub_damped_5e-4/history.csv"

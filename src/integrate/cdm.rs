@@ -3,7 +3,7 @@
 //! The velocity reported at `t_{n+1}` is the central difference
 //! `(u_{n+2} − u_n)/(2Δt) = (u_{n+1} − u_n)/Δt + Δt/2 a_{n+1}`.
 
-use super::{acceleration_into, Integrator, State, StepCx};
+use super::{Integrator, State, StepCx};
 use crate::error::Error;
 
 /// Central difference with its previous displacement.
@@ -41,7 +41,16 @@ impl Integrator for CentralDifference {
             self.prev[i] = s.u[i];
             s.u[i] = u_new;
         }
-        acceleration_into(cx.mass, cx.K, cx.symmetric, cx.f_np1, &s.u, &mut s.a)?;
+        if !cx.damping.is_zero() {
+            // the damping force with the predicted velocity
+            // v_{n+1/2} + Δt/2 a_n, v_{n+1/2} = (u_{n+1} − u_n)/Δt: explicit,
+            // second order, and equal to Verlet's
+            for i in 0..s.u.len() {
+                cx.ws.damp[i] = (s.u[i] - self.prev[i]) / h + 0.5 * h * s.a[i];
+            }
+        }
+        let f = cx.f_np1;
+        cx.acceleration(f, &s.u, &mut s.a)?;
         for i in 0..s.u.len() {
             s.v[i] = (s.u[i] - self.prev[i]) / h + 0.5 * h * s.a[i];
         }

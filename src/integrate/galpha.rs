@@ -5,7 +5,7 @@
 //! ρ∞ at infinite frequency (ρ∞ = 1: no damping, the trapezoidal rule).
 //! `K* = (1 − α_m)/(βΔt²) M + (1 − α_f) K`.
 
-use super::{mul_acc, Integrator, State, StepCx};
+use super::{mul_acc, Damping, Integrator, State, StepCx};
 use crate::error::Error;
 
 /// Generalized-α.
@@ -14,11 +14,12 @@ pub struct GeneralizedAlpha {
     af: f64,
     gamma: f64,
     beta: f64,
+    damping: Damping,
 }
 
 impl GeneralizedAlpha {
     /// The scheme with spectral radius ρ∞ ∈ [0, 1].
-    pub fn new(rho_inf: f64) -> Self {
+    pub fn new(rho_inf: f64, damping: Damping) -> Self {
         let am = (2.0 * rho_inf - 1.0) / (rho_inf + 1.0);
         let af = rho_inf / (rho_inf + 1.0);
         Self {
@@ -26,13 +27,18 @@ impl GeneralizedAlpha {
             af,
             gamma: 0.5 - am + af,
             beta: 0.25 * (1.0 - am + af).powi(2),
+            damping,
         }
     }
 }
 
 impl Integrator for GeneralizedAlpha {
     fn effective_matrix(&self, dt: f64) -> Option<(f64, f64)> {
-        Some(((1.0 - self.am) / (self.beta * dt * dt), 1.0 - self.af))
+        let (am, af, g, b) = (self.am, self.af, self.gamma, self.beta);
+        Some(
+            self.damping
+                .combine((1.0 - am) / (b * dt * dt), (1.0 - af) * g / (b * dt), 1.0 - af),
+        )
     }
 
     fn step(&mut self, cx: &mut StepCx<'_>, s: &mut State) -> Result<(), Error> {
@@ -46,6 +52,15 @@ impl Integrator for GeneralizedAlpha {
         }
         // effective_rhs: F_{n+1−α_f} + M tmp − α_f K u_n
         cx.mass_times_tmp();
+        if !self.damping.is_zero() {
+            // C [(1 − α_f)(γ/(βΔt) ũ − ṽ) − α_f v_n], ũ, ṽ the Newmark predictors
+            for i in 0..s.u.len() {
+                let pred_u = s.u[i] + h * s.v[i] + h * h * (0.5 - b) * s.a[i];
+                let pred_v = s.v[i] + h * (1.0 - g) * s.a[i];
+                cx.ws.damp[i] = (1.0 - af) * (g / (b * h) * pred_u - pred_v) - af * s.v[i];
+            }
+            cx.add_damping();
+        }
         mul_acc(cx.K, cx.symmetric, -af, &s.u, &mut cx.ws.rhs);
         for i in 0..s.u.len() {
             cx.ws.rhs[i] += (1.0 - af) * cx.f_np1[i] + af * cx.f_n[i];

@@ -1,15 +1,19 @@
 //! Houbolt's method (Eqs. 34–35) with the corrected effective matrix
 //! `K* = 2M/Δt² + K` (the paper prints `2M/Δt²`, a typo):
-//! `K* u_{n+1} = F_{n+1} + M(5u_n − 4u_{n−1} + u_{n−2})/Δt²`.
+//! `K* u_{n+1} = F_{n+1} + M(5u_n − 4u_{n−1} + u_{n−2})/Δt²`; with Rayleigh
+//! damping C, `K* += 11C/(6Δt)` and `F* += C(18u_n − 9u_{n−1} + 2u_{n−2})/(6Δt)`.
 //!
 //! Starting procedure: the first two steps are taken with the Newmark scheme
 //! γ = 1/2, β = 1/2. It is second-order accurate and unconditionally stable,
 //! and its `K* = M/(βΔt²) + K = 2M/Δt² + K` is exactly Houbolt's, so a
 //! linear Houbolt run still factors once (average acceleration, β = 1/4,
-//! would need a second factorization for two steps).
+//! would need a second factorization for two steps). With damping the
+//! starter takes γ = 11/12, so that its `γ/(βΔt) C` matches Houbolt's
+//! `11C/(6Δt)` and the factorization is still shared; the starter is then
+//! first-order, for two steps, which keeps the run's second order.
 
 use super::newmark::newmark_step;
-use super::{Integrator, State, StepCx};
+use super::{Damping, Integrator, State, StepCx};
 use crate::error::Error;
 
 /// Houbolt with its two-step starter.
@@ -19,29 +23,32 @@ pub struct Houbolt {
     /// u_{n−2}
     prev2: Vec<f64>,
     steps: usize,
+    damping: Damping,
 }
 
 impl Houbolt {
     /// Houbolt for n DOFs.
-    pub fn new(n: usize) -> Self {
+    pub fn new(n: usize, damping: Damping) -> Self {
         Self {
             prev: vec![0.0; n],
             prev2: vec![0.0; n],
             steps: 0,
+            damping,
         }
     }
 }
 
 impl Integrator for Houbolt {
     fn effective_matrix(&self, dt: f64) -> Option<(f64, f64)> {
-        Some((2.0 / (dt * dt), 1.0))
+        Some(self.damping.combine(2.0 / (dt * dt), 11.0 / (6.0 * dt), 1.0))
     }
 
     fn step(&mut self, cx: &mut StepCx<'_>, s: &mut State) -> Result<(), Error> {
         if self.steps < 2 {
             self.prev2.copy_from_slice(&self.prev);
             self.prev.copy_from_slice(&s.u);
-            newmark_step(0.5, 0.5, cx, s)?;
+            let gamma = if self.damping.is_zero() { 0.5 } else { 11.0 / 12.0 };
+            newmark_step(gamma, 0.5, cx, s)?;
             self.steps += 1;
             return Ok(());
         }
@@ -51,6 +58,12 @@ impl Integrator for Houbolt {
             cx.ws.tmp[i] = (5.0 * s.u[i] - 4.0 * self.prev[i] + self.prev2[i]) / h2;
         }
         cx.mass_times_tmp();
+        if !self.damping.is_zero() {
+            for i in 0..s.u.len() {
+                cx.ws.damp[i] = (18.0 * s.u[i] - 9.0 * self.prev[i] + 2.0 * self.prev2[i]) / (6.0 * cx.dt);
+            }
+            cx.add_damping();
+        }
         for (r, f) in cx.ws.rhs.iter_mut().zip(cx.f_np1) {
             *r += f;
         }

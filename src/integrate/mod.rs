@@ -119,6 +119,35 @@ impl MassSolver {
     }
 }
 
+/// Rayleigh damping `C = α M + β K`.
+#[derive(Debug, Clone, Copy, Default, PartialEq)]
+pub struct Damping {
+    /// α, 1/s.
+    pub alpha: f64,
+    /// β, s.
+    pub beta: f64,
+}
+
+impl Damping {
+    /// The case's damping.
+    pub fn of(t: &TimeSettings) -> Self {
+        Self {
+            alpha: t.rayleigh_alpha,
+            beta: t.rayleigh_beta,
+        }
+    }
+
+    /// True when C = 0.
+    pub fn is_zero(&self) -> bool {
+        self.alpha == 0.0 && self.beta == 0.0
+    }
+
+    /// `(c_M, c_K)` of `a M + b C + c K` as a combination of M and K.
+    pub fn combine(&self, a: f64, b: f64, c: f64) -> (f64, f64) {
+        (a + b * self.alpha, c + b * self.beta)
+    }
+}
+
 /// Displacement, velocity and acceleration on the free DOFs at time `t`.
 #[derive(Debug, Clone)]
 pub struct State {
@@ -148,6 +177,8 @@ pub struct StepCx<'a> {
     pub mass: &'a mut MassSolver,
     /// Time step Δt, s.
     pub dt: f64,
+    /// Rayleigh damping.
+    pub damping: Damping,
     /// F(t_n).
     pub f_n: &'a [f64],
     /// F(t_{n+1}).
@@ -169,6 +200,40 @@ impl StepCx<'_> {
         }
     }
 
+    /// `ws.rhs += C ws.damp` (nothing when C = 0).
+    fn add_damping(&mut self) {
+        let Damping { alpha, beta } = self.damping;
+        if alpha != 0.0 {
+            match &*self.mass {
+                MassSolver::Diagonal(inv) => {
+                    for ((r, x), mi) in self.ws.rhs.iter_mut().zip(&self.ws.damp).zip(inv) {
+                        *r += alpha * x / mi;
+                    }
+                }
+                MassSolver::Factored(_) => mul_acc(self.M, self.symmetric, alpha, &self.ws.damp, &mut self.ws.rhs),
+            }
+        }
+        if beta != 0.0 {
+            mul_acc(self.K, self.symmetric, beta, &self.ws.damp, &mut self.ws.rhs);
+        }
+    }
+
+    /// `a ← M⁻¹ (f − K u − C v)` with `v = ws.damp`, for the explicit
+    /// schemes (uses `ws.tmp`; `ws.damp` is not read when C = 0).
+    fn acceleration(&mut self, f: &[f64], u: &[f64], a: &mut [f64]) -> Result<(), Error> {
+        damped_acceleration_into(
+            self.mass,
+            self.K,
+            self.symmetric,
+            self.damping,
+            f,
+            u,
+            &self.ws.damp,
+            &mut self.ws.tmp,
+            a,
+        )
+    }
+
     /// `ws.rhs ← K*⁻¹ ws.rhs`.
     fn solve_rhs(&mut self) -> Result<(), Error> {
         self.kstar
@@ -186,6 +251,8 @@ pub struct Workspace {
     pub tmp: Vec<f64>,
     /// Temporary.
     pub tmp2: Vec<f64>,
+    /// The vector C multiplies (damping terms).
+    pub damp: Vec<f64>,
 }
 
 impl Workspace {
@@ -195,6 +262,7 @@ impl Workspace {
             rhs: vec![0.0; n],
             tmp: vec![0.0; n],
             tmp2: vec![0.0; n],
+            damp: vec![0.0; n],
         }
     }
 }
@@ -220,16 +288,20 @@ pub fn newmark_parameters(method: Method, t: &TimeSettings) -> (f64, f64) {
 
 /// The factory.
 pub(crate) fn build(method: Method, t: &TimeSettings, n: usize) -> Box<dyn Integrator> {
+    let damping = Damping::of(t);
     match method {
         Method::Cdm => Box::new(cdm::CentralDifference::new(n)),
         Method::Verlet => Box::new(verlet::VelocityVerlet),
-        Method::Houbolt => Box::new(houbolt::Houbolt::new(n)),
+        Method::Houbolt => Box::new(houbolt::Houbolt::new(n, damping)),
         Method::Newmark | Method::NewmarkModified => {
             let (gamma, beta) = newmark_parameters(method, t);
-            Box::new(newmark::Newmark { gamma, beta })
+            Box::new(newmark::Newmark { gamma, beta, damping })
         }
-        Method::Wilson => Box::new(wilson::WilsonTheta { theta: t.wilson_theta }),
-        Method::GeneralizedAlpha => Box::new(galpha::GeneralizedAlpha::new(t.rho_inf)),
+        Method::Wilson => Box::new(wilson::WilsonTheta {
+            theta: t.wilson_theta,
+            damping,
+        }),
+        Method::GeneralizedAlpha => Box::new(galpha::GeneralizedAlpha::new(t.rho_inf, damping)),
     }
 }
 
@@ -245,6 +317,66 @@ pub(crate) fn acceleration_into(
     a.copy_from_slice(f);
     mul_acc(K, symmetric, -1.0, u, a);
     M_solver.solve_in_place(a)
+}
+
+/// The largest `Ω = ωΔt` at which the explicit schemes (central difference
+/// and Verlet, identical here) are stable for a mode of damping ratio ξ.
+/// They take the damping force with the predicted velocity
+/// `v_{n+1/2} + Δt/2 a_n`, which keeps them second order; one step maps
+/// `(u, v, a)` by
+/// `u' = u + Δt v + Δt²/2 a`, `a' = −ω² u' − 2ξω (v + Δt a)`,
+/// `v' = v + Δt/2 (a + a')`, and the limit is where the spectral radius of
+/// that 3×3 map reaches 1 (bisection; 2 at ξ = 0, 1.354 at ξ = 0.2).
+pub fn explicit_stability_limit(xi: f64) -> f64 {
+    let radius = |om: f64| {
+        // ω = 1, Δt = Ω
+        let h = om;
+        let u = [1.0, h, 0.5 * h * h];
+        let a = [-u[0], -u[1] - 2.0 * xi, -u[2] - 2.0 * xi * h];
+        let v = [0.5 * h * a[0], 1.0 + 0.5 * h * a[1], 0.5 * h + 0.5 * h * a[2]];
+        let m = nalgebra::Matrix3::new(u[0], u[1], u[2], v[0], v[1], v[2], a[0], a[1], a[2]);
+        m.complex_eigenvalues().iter().map(|z| z.norm()).fold(0.0, f64::max)
+    };
+    let (mut lo, mut hi) = (0.0, 2.0);
+    for _ in 0..60 {
+        let mid = 0.5 * (lo + hi);
+        if radius(mid) <= 1.0 + 1e-12 {
+            lo = mid;
+        } else {
+            hi = mid;
+        }
+    }
+    lo
+}
+
+/// `a ← M⁻¹ (f − K u − C v)`; `tmp` is scratch.
+#[allow(clippy::too_many_arguments)]
+pub(crate) fn damped_acceleration_into(
+    M_solver: &mut MassSolver,
+    K: &CsMat<f64>,
+    symmetric: bool,
+    damping: Damping,
+    f: &[f64],
+    u: &[f64],
+    v: &[f64],
+    tmp: &mut [f64],
+    a: &mut [f64],
+) -> Result<(), Error> {
+    let Damping { alpha, beta } = damping;
+    if beta == 0.0 {
+        acceleration_into(M_solver, K, symmetric, f, u, a)?;
+    } else {
+        for ((t, ui), vi) in tmp.iter_mut().zip(u).zip(v) {
+            *t = ui + beta * vi;
+        }
+        acceleration_into(M_solver, K, symmetric, f, tmp, a)?;
+    }
+    if alpha != 0.0 {
+        for (ai, vi) in a.iter_mut().zip(v) {
+            *ai -= alpha * vi;
+        }
+    }
+    Ok(())
 }
 
 #[cfg(test)]

@@ -1,8 +1,10 @@
 //! Newmark's method (Eqs. 36–37, parameters γ = the paper's δ and β = the
-//! paper's α). `K* = M/(βΔt²) + K`,
-//! `F* = F_{n+1} + M[u_n/(βΔt²) + v_n/(βΔt) + (1/(2β) − 1) a_n]`.
+//! paper's α). `K* = M/(βΔt²) + γ/(βΔt) C + K`,
+//! `F* = F_{n+1} + M[u_n/(βΔt²) + v_n/(βΔt) + (1/(2β) − 1) a_n]
+//!      + C[γ/(βΔt) u_n + (γ/β − 1) v_n + Δt(γ/(2β) − 1) a_n]`
+//! (Bathe, *Finite Element Procedures*, Table 9.3), C the Rayleigh damping.
 
-use super::{Integrator, State, StepCx};
+use super::{Damping, Integrator, State, StepCx};
 use crate::error::Error;
 
 /// Newmark with parameters (γ, β).
@@ -11,11 +13,14 @@ pub struct Newmark {
     pub gamma: f64,
     /// β (the paper's α).
     pub beta: f64,
+    /// Rayleigh damping.
+    pub damping: Damping,
 }
 
 impl Integrator for Newmark {
     fn effective_matrix(&self, dt: f64) -> Option<(f64, f64)> {
-        Some((1.0 / (self.beta * dt * dt), 1.0))
+        let b = self.beta;
+        Some(self.damping.combine(1.0 / (b * dt * dt), self.gamma / (b * dt), 1.0))
     }
 
     fn step(&mut self, cx: &mut StepCx<'_>, s: &mut State) -> Result<(), Error> {
@@ -31,8 +36,15 @@ pub(crate) fn newmark_step(gamma: f64, beta: f64, cx: &mut StepCx<'_>, s: &mut S
     for i in 0..s.u.len() {
         cx.ws.tmp[i] = c0 * s.u[i] + c1 * s.v[i] + c2 * s.a[i];
     }
-    // effective_rhs: F_{n+1} + M tmp
+    // effective_rhs: F_{n+1} + M tmp + C damp
     cx.mass_times_tmp();
+    if !cx.damping.is_zero() {
+        let (d0, d1, d2) = (gamma / (beta * h), gamma / beta - 1.0, h * (0.5 * gamma / beta - 1.0));
+        for i in 0..s.u.len() {
+            cx.ws.damp[i] = d0 * s.u[i] + d1 * s.v[i] + d2 * s.a[i];
+        }
+        cx.add_damping();
+    }
     for (r, f) in cx.ws.rhs.iter_mut().zip(cx.f_np1) {
         *r += f;
     }

@@ -20,6 +20,8 @@ pub(super) fn settings(method: Method, dt: f64) -> TimeSettings {
         wilson_theta: 1.4,
         rho_inf: 0.8,
         force: false,
+        rayleigh_alpha: 0.0,
+        rayleigh_beta: 0.0,
     }
 }
 
@@ -74,7 +76,19 @@ pub(super) fn run_oscillator(
         a: vec![0.0; n],
     };
     let f0 = f(0.0);
-    acceleration_into(&mut mass, &K, true, &f0, &s.u, &mut s.a).unwrap();
+    let mut scratch = vec![0.0; n];
+    damped_acceleration_into(
+        &mut mass,
+        &K,
+        true,
+        Damping::of(t),
+        &f0,
+        &s.u,
+        &s.v,
+        &mut scratch,
+        &mut s.a,
+    )
+    .unwrap();
     let mut ws = Workspace::new(n);
     let mut out = vec![s.clone()];
     for step in 0..n_steps {
@@ -86,6 +100,7 @@ pub(super) fn run_oscillator(
             kstar: kstar.as_deref_mut(),
             mass: &mut mass,
             dt,
+            damping: Damping::of(t),
             f_n: &f_n,
             f_np1: &f_np1,
             ws: &mut ws,
@@ -414,6 +429,89 @@ fn observed_order_of_accuracy() {
                 );
             }
         }
+    }
+}
+
+#[test]
+fn rayleigh_damping_keeps_every_scheme_convergent_to_the_damped_solution() {
+    // ü + c u̇ + u = 0 with C = αM + βK, α = 0.05 /s, β = 0.02 s: ξ = (α + β)/2
+    // = 0.035 at ω = 1. Exact free vibration from u0 = 1, v0 = 0.5:
+    // u = e^{−ξt}(u0 cos ω_d t + (v0 + ξ u0)/ω_d sin ω_d t), ω_d = √(1 − ξ²).
+    let (alpha, beta, u0, v0) = (0.05, 0.02, 1.0, 0.5);
+    let xi: f64 = 0.5 * (alpha + beta);
+    let wd = (1.0 - xi * xi).sqrt();
+    let exact = |t: f64| (-xi * t).exp() * (u0 * (wd * t).cos() + (v0 + xi * u0) / wd * (wd * t).sin());
+    let errors = |method: Method, damped: bool, exact: &dyn Fn(f64) -> f64| {
+        let (dt0, n0) = (0.05, 512);
+        let mut e = [0.0; 3];
+        for (level, err) in e.iter_mut().enumerate() {
+            let refine = 1 << level;
+            let mut t = settings(method, dt0 / refine as f64);
+            if damped {
+                t.rayleigh_alpha = alpha;
+                t.rayleigh_beta = beta;
+            }
+            let hist = run_oscillator(&t, &[vec![1.0]], &[vec![1.0]], |_| vec![0.0], &[u0], &[v0], n0 * refine);
+            *err = (0..=n0)
+                .map(|i| (hist[i * refine].u[0] - exact(i as f64 * dt0)).abs())
+                .fold(0.0, f64::max);
+        }
+        e
+    };
+    for method in Method::ALL {
+        let e = errors(method, true, &exact);
+        let undamped = errors(method, false, &|t: f64| u0 * t.cos() + v0 * t.sin());
+        // The same orders as without damping (observed_order_of_accuracy):
+        // 2 for all but newmark-modified (1). Houbolt's damped starter (two
+        // steps of Newmark γ = 11/12) is first order but only for two steps,
+        // an O(Δt²) contribution; the explicit schemes take the damping force
+        // with the predicted velocity v_{n+1/2} + Δt/2 a_n, second order. The
+        // ±5 % band of the undamped test holds (measured 3.95-4.02, 1.95-1.97).
+        let expected = if method == Method::NewmarkModified { 2.0 } else { 4.0 };
+        let ratios = [e[0] / e[1], e[1] / e[2]];
+        println!(
+            "{method:18} damped errors {:.3e} {:.3e} {:.3e}  ratios {:.3} {:.3}  (undamped {:.3e})",
+            e[0], e[1], e[2], ratios[0], ratios[1], undamped[2]
+        );
+        for ratio in ratios {
+            assert!(
+                (ratio / expected - 1.0).abs() < 0.05,
+                "{method}: damped error ratio {ratio:.3}, expected {expected} ({e:?})"
+            );
+        }
+        // Damping adds no error source of its own: the error stays at the
+        // scheme's undamped level (the decay makes it smaller, not larger;
+        // 1.5 allows for the different solution it follows).
+        assert!(
+            e[2] < 1.5 * undamped[2],
+            "{method}: damped {:e} vs undamped {:e}",
+            e[2],
+            undamped[2]
+        );
+    }
+}
+
+#[test]
+fn damped_explicit_limit_is_where_the_free_vibration_starts_to_grow() {
+    // 2 at ξ = 0 (the central difference's limit); with damping, runs of the
+    // real scheme at 0.99 and 1.02 of the computed limit stay bounded and
+    // grow (over 20 000 steps from u = 1: a radius 1 + ε grows by e^{2e4 ε}).
+    assert!((explicit_stability_limit(0.0) - 2.0).abs() < 1e-9);
+    for xi in [0.05, 0.2, 0.5] {
+        let lim = explicit_stability_limit(xi);
+        let peak = |om: f64| {
+            let mut t = settings(Method::Verlet, om);
+            t.rayleigh_beta = 2.0 * xi; // ω = 1: ξ = β/2
+            t.force = true;
+            run_oscillator(&t, &[vec![1.0]], &[vec![1.0]], |_| vec![0.0], &[1.0], &[0.0], 20_000)
+                .iter()
+                .map(|s| s.u[0].abs())
+                .fold(0.0, f64::max)
+        };
+        let (below, above) = (peak(0.99 * lim), peak(1.02 * lim));
+        println!("ξ = {xi}: Ω_crit = {lim:.4}, peak |u| {below:.3e} below, {above:.3e} above");
+        assert!(below <= 1.0 + 1e-9, "ξ = {xi}: grows below the limit: {below}");
+        assert!(above > 1e3, "ξ = {xi}: does not grow above the limit: {above}");
     }
 }
 

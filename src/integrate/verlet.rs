@@ -2,7 +2,7 @@
 //! of it): `u_{n+1} = u_n + Δt v_n + Δt²/2 a_n`, `M a_{n+1} = F_{n+1} − K u_{n+1}`,
 //! `v_{n+1} = v_n + Δt/2 (a_n + a_{n+1})`.
 
-use super::{acceleration_into, Integrator, State, StepCx};
+use super::{Integrator, State, StepCx};
 use crate::error::Error;
 
 /// Velocity Verlet.
@@ -19,7 +19,14 @@ impl Integrator for VelocityVerlet {
             s.u[i] += h * s.v[i] + 0.5 * h * h * s.a[i];
             s.v[i] += 0.5 * h * s.a[i];
         }
-        acceleration_into(cx.mass, cx.K, cx.symmetric, cx.f_np1, &s.u, &mut s.a)?;
+        if !cx.damping.is_zero() {
+            // the damping force with the predicted velocity v_{n+1/2} + Δt/2 a_n
+            for i in 0..s.u.len() {
+                cx.ws.damp[i] = s.v[i] + 0.5 * h * s.a[i];
+            }
+        }
+        let f = cx.f_np1;
+        cx.acceleration(f, &s.u, &mut s.a)?;
         for i in 0..s.u.len() {
             s.v[i] += 0.5 * h * s.a[i];
         }

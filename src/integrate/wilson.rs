@@ -2,19 +2,21 @@
 //! extrapolated there, `F_{n+θ} = F_n + θ(F_{n+1} − F_n)`, then interpolate
 //! the acceleration back to `t + Δt`. `K* = 6M/(θΔt)² + K`.
 
-use super::{Integrator, State, StepCx};
+use super::{Damping, Integrator, State, StepCx};
 use crate::error::Error;
 
 /// Wilson-θ.
 pub struct WilsonTheta {
     /// θ ≥ 1.37 for unconditional stability; 1.4 by default.
     pub theta: f64,
+    /// Rayleigh damping.
+    pub damping: Damping,
 }
 
 impl Integrator for WilsonTheta {
     fn effective_matrix(&self, dt: f64) -> Option<(f64, f64)> {
         let tau = self.theta * dt;
-        Some((6.0 / (tau * tau), 1.0))
+        Some(self.damping.combine(6.0 / (tau * tau), 3.0 / tau, 1.0))
     }
 
     fn step(&mut self, cx: &mut StepCx<'_>, s: &mut State) -> Result<(), Error> {
@@ -27,6 +29,13 @@ impl Integrator for WilsonTheta {
         }
         // effective_rhs: F_{n+θ} + M tmp
         cx.mass_times_tmp();
+        if !self.damping.is_zero() {
+            // C (3/τ u + 2 v + τ/2 a)
+            for i in 0..s.u.len() {
+                cx.ws.damp[i] = 3.0 / tau * s.u[i] + 2.0 * s.v[i] + 0.5 * tau * s.a[i];
+            }
+            cx.add_damping();
+        }
         for i in 0..s.u.len() {
             cx.ws.rhs[i] += cx.f_n[i] + th * (cx.f_np1[i] - cx.f_n[i]);
         }
