@@ -106,6 +106,21 @@ pub fn spline_rbf(r: f64, d: f64) -> f64 {
     1.0 - 6.0 * s2 + 8.0 * s2 * s - 3.0 * s2 * s2
 }
 
+/// [`spline_rbf`] from `s² = (R/d)²`: `1 − 6s² + 8s³ − 3s⁴` for `s² < 1`, else 0.
+///
+/// Along a ray `R²` is a polynomial in ρ, so the ray quadrature passes `s²` and only the odd power
+/// needs a square root (a `hypot` per point cost more than the rest of the point's work).
+fn spline_rbf_squared(s2: f64) -> f64 {
+    // a select rather than an early return, so that loops over points stay branch-free
+    let s = s2.sqrt();
+    let phi = 1.0 - 6.0 * s2 + 8.0 * s2 * s - 3.0 * s2 * s2;
+    if s2 < 1.0 {
+        phi
+    } else {
+        0.0
+    }
+}
+
 /// `∫_0^r ρⁿ ln ρ dρ = r^{n+1}/(n+1) (ln r − 1/(n+1))` and `∫_0^r ρⁿ dρ = r^{n+1}/(n+1)`, `n ≥ 1`.
 fn power_moments(r: f64, n: i32) -> RayIntegrals {
     let m = f64::from(n + 1);
@@ -217,17 +232,29 @@ enum Grading {
 /// integrals of the SPEC test cases with 8 points: 7e-9 to 1.0e-6.
 #[derive(Clone, Debug)]
 pub struct RayQuadrature {
+    /// Gauss–Legendre nodes `t` on [0, 1].
     nodes: Vec<f64>,
-    weights: Vec<f64>,
+    /// `ρ = a + L t`, `dρ/dt = L`.
+    #[cfg(test)]
+    plain: GradedTable,
+    /// `ρ = a + L t²`, `dρ/dt = 2Lt`.
+    toward_start: GradedTable,
+    /// `ρ = b − L(1 − t)²`, `dρ/dt = 2L(1 − t)`.
+    toward_end: GradedTable,
 }
 
 impl RayQuadrature {
     /// An `n_gauss`-point rule per ray piece (`n_gauss ≥ 1`; 8 is a good default).
     pub fn new(n_gauss: usize) -> RayQuadrature {
         let (xi, w) = gauss_legendre(n_gauss);
+        let nodes: Vec<f64> = xi.iter().map(|&t| 0.5 * (1.0 + t)).collect();
+        let weights: Vec<f64> = w.iter().map(|&wi| 0.5 * wi).collect();
         RayQuadrature {
-            nodes: xi.iter().map(|&t| 0.5 * (1.0 + t)).collect(),
-            weights: w.iter().map(|&wi| 0.5 * wi).collect(),
+            #[cfg(test)]
+            plain: GradedTable::new(&nodes, &weights, |t, w| (t, w)),
+            toward_start: GradedTable::new(&nodes, &weights, |t, w| (t * t, 2.0 * t * w)),
+            toward_end: GradedTable::new(&nodes, &weights, |t, w| ((1.0 - t) * (1.0 - t), 2.0 * (1.0 - t) * w)),
+            nodes,
         }
     }
 
@@ -261,6 +288,15 @@ impl RayQuadrature {
     }
 
     /// One piece `[a, b]` of the clipped ray with the given placement of the points.
+    ///
+    /// This is the innermost loop of the inertia matrix (5·10⁸ points for 377 nodes, the 0.75 m
+    /// cantilever), so the per-point work is kept small: `R²` is a polynomial in ρ and only the odd
+    /// power of `φ` needs `R` itself ([`spline_rbf_squared`]); the node-dependent factors of the
+    /// maps are tabulated ([`GradedTable`]); the points are taken in blocks of [`BLOCK`], first
+    /// all `ρ φ dρ` of the block (branch-free, so the compiler vectorizes it), then the
+    /// logarithms (a library call, which would otherwise spill the registers of every point);
+    /// and on a piece from the source point `ln ρ = ln L + ln u²` takes `ln u²` from the table.
+    /// The sums run over the points in their order, as a plain loop would.
     #[allow(clippy::too_many_arguments)]
     fn rbf_piece(
         &self,
@@ -273,20 +309,79 @@ impl RayQuadrature {
         grading: Grading,
     ) -> RayIntegrals {
         let len = b - a;
+        let p = [x[0] - x_a[0], x[1] - x_a[1]];
+        let inv_d2 = 1.0 / (d * d);
+        // ρ φ(|x + ρe − y_A|) times the Jacobian-weight `jw` of the point
+        let g = |rho: f64, jw: f64| {
+            let y = [p[0] + rho * e[0], p[1] + rho * e[1]];
+            rho * spline_rbf_squared((y[0] * y[0] + y[1] * y[1]) * inv_d2) * jw
+        };
+        let (table, start, sign) = match grading {
+            #[cfg(test)]
+            Grading::Plain => (&self.plain, a, 1.0),
+            Grading::TowardStart => (&self.toward_start, a, 1.0),
+            Grading::TowardEnd => (&self.toward_end, b, -1.0),
+        };
+        let from_source = a == 0.0 && grading == Grading::TowardStart;
         let mut acc = RayIntegrals::ZERO;
-        for (&t, &w) in self.nodes.iter().zip(&self.weights) {
-            let (rho, jac) = match grading {
-                #[cfg(test)]
-                Grading::Plain => (a + len * t, len),
-                Grading::TowardStart => (a + len * t * t, 2.0 * len * t),
-                Grading::TowardEnd => (b - len * (1.0 - t) * (1.0 - t), 2.0 * len * (1.0 - t)),
-            };
-            let y = [x[0] + rho * e[0] - x_a[0], x[1] + rho * e[1] - x_a[1]];
-            let g = rho * spline_rbf(y[0].hypot(y[1]), d) * jac * w;
-            acc.rho += g;
-            acc.rho_ln_rho += g * rho.ln();
+        // Σ g ln u² on a piece from the source point
+        let mut g_ln_u = 0.0;
+        for ((s, jw), ln_s) in table.s.iter().zip(&table.jw).zip(&table.ln_s) {
+            let (mut rho, mut gk) = ([0.0; BLOCK], [0.0; BLOCK]);
+            for k in 0..BLOCK {
+                rho[k] = start + sign * len * s[k];
+                gk[k] = g(rho[k], len * jw[k]);
+            }
+            if from_source {
+                for k in 0..BLOCK {
+                    acc.rho += gk[k];
+                    g_ln_u += gk[k] * ln_s[k];
+                }
+            } else {
+                for k in 0..BLOCK {
+                    acc.rho += gk[k];
+                    acc.rho_ln_rho += gk[k] * rho[k].ln();
+                }
+            }
+        }
+        if from_source {
+            // ρ = L u², so ln ρ = ln L + ln u²: one logarithm for the piece
+            acc.rho_ln_rho = len.ln() * acc.rho + g_ln_u;
         }
         acc
+    }
+}
+
+/// Points per block of [`GradedTable`].
+const BLOCK: usize = 8;
+
+/// The Gauss points of one [`Grading`] as `ρ = start ± L s`, in blocks of [`BLOCK`]: `s`, the
+/// Jacobian-weight `jw` (`|dρ/du| w / L`) and `ln s`. The last block is padded with points of
+/// weight 0 (and `s = 1/2`, so that ρ stays inside the piece and its logarithm finite), which add
+/// exact zeros to the sums.
+#[derive(Clone, Debug)]
+struct GradedTable {
+    s: Vec<[f64; BLOCK]>,
+    jw: Vec<[f64; BLOCK]>,
+    ln_s: Vec<[f64; BLOCK]>,
+}
+
+impl GradedTable {
+    /// From the nodes `t` and weights `w` on [0, 1] and the map `t ↦ (s, jw)`.
+    fn new(nodes: &[f64], weights: &[f64], map: impl Fn(f64, f64) -> (f64, f64)) -> GradedTable {
+        let n_blocks = nodes.len().div_ceil(BLOCK);
+        let mut table = GradedTable {
+            s: vec![[0.5; BLOCK]; n_blocks],
+            jw: vec![[0.0; BLOCK]; n_blocks],
+            ln_s: vec![[0.5f64.ln(); BLOCK]; n_blocks],
+        };
+        for (i, (&t, &w)) in nodes.iter().zip(weights).enumerate() {
+            let (s, jw) = map(t, w);
+            table.s[i / BLOCK][i % BLOCK] = s;
+            table.jw[i / BLOCK][i % BLOCK] = jw;
+            table.ln_s[i / BLOCK][i % BLOCK] = s.ln();
+        }
+        table
     }
 }
 
@@ -330,13 +425,37 @@ pub fn ray_rbf(x: [f64; 2], e: [f64; 2], r: f64, x_a: [f64; 2], d: f64, n_gauss:
 /// `nu` the Poisson ratio (pass `ν̄ = ν/(1 + ν)` for plane stress). No reference length: see the
 /// module documentation for adding `ln ℓ`.
 pub fn kelvin_radial(rays: RayIntegrals, e: [f64; 2], shear_modulus: f64, nu: f64) -> [f64; 3] {
-    let c = 1.0 / (8.0 * PI * shear_modulus * (1.0 - nu));
-    let diag = -(3.0 - 4.0 * nu) * rays.rho_ln_rho;
-    [
-        c * (diag + e[0] * e[0] * rays.rho),
-        c * e[0] * e[1] * rays.rho,
-        c * (diag + e[1] * e[1] * rays.rho),
-    ]
+    KelvinRadial::new(shear_modulus, nu).eval(rays, e)
+}
+
+/// [`kelvin_radial`] with the constants of the kernel computed once, for loops over many rays
+/// (the division in `C` would otherwise be paid per ray and column). Same arithmetic.
+#[derive(Clone, Copy, Debug)]
+pub struct KelvinRadial {
+    /// `C = 1/(8πG(1 − ν))`.
+    c: f64,
+    /// `−(3 − 4ν)`.
+    log_factor: f64,
+}
+
+impl KelvinRadial {
+    /// For the shear modulus `G` (Pa) and Poisson ratio `ν` (ν̄ for plane stress).
+    pub fn new(shear_modulus: f64, nu: f64) -> KelvinRadial {
+        KelvinRadial {
+            c: 1.0 / (8.0 * PI * shear_modulus * (1.0 - nu)),
+            log_factor: -(3.0 - 4.0 * nu),
+        }
+    }
+
+    /// `[P11, P12, P22]` as [`kelvin_radial`].
+    pub fn eval(&self, rays: RayIntegrals, e: [f64; 2]) -> [f64; 3] {
+        let (c, diag) = (self.c, self.log_factor * rays.rho_ln_rho);
+        [
+            c * (diag + e[0] * e[0] * rays.rho),
+            c * e[0] * e[1] * rays.rho,
+            c * (diag + e[1] * e[1] * rays.rho),
+        ]
+    }
 }
 
 /// The weight `w` of a domain integral `∫_Ω U*_ij w dΩ` (one column of Eq. 19).
