@@ -26,7 +26,7 @@ use rayon::prelude::*;
 use super::kernels::Kelvin;
 use super::mesh::RectangleMesh;
 use super::quadrature::for_each_point_on_pieces;
-use super::rim::{kelvin_radial, ray_polynomial, spline_rbf, Column, RayIntegrals, RayQuadrature};
+use super::rim::{ray_polynomial, spline_rbf, Column, KelvinRadial, RayIntegrals, RayQuadrature};
 
 /// Gauss points per boundary piece.
 const N_GAUSS: usize = 10;
@@ -85,6 +85,7 @@ pub fn inertia_matrix(mesh: &RectangleMesh, k: &Kelvin, rho: f64, support: f64) 
     let n = pts.len();
     let E = interpolation_map(&pts, support)?;
     let ray = RayQuadrature::new(N_RAY);
+    let kelvin = KelvinRadial::new(k.shear_modulus, k.nu);
     let c_ln = k.c_u() * (3.0 - 4.0 * k.nu) * k.ref_length.ln();
     // Q[col] = [Q11, Q12, Q22] of one source for the columns: n RBFs, then
     // 1, y1, y2. Sources are independent: computed in parallel, each with
@@ -115,7 +116,7 @@ pub fn inertia_matrix(mesh: &RectangleMesh, k: &Kelvin, rho: f64, support: f64) 
                     return;
                 }
                 let mut add = |col: usize, rays: RayIntegrals| {
-                    let mut p = kelvin_radial(rays, e, k.shear_modulus, k.nu);
+                    let mut p = kelvin.eval(rays, e);
                     p[0] += c_ln * rays.rho;
                     p[2] += c_ln * rays.rho;
                     for c in 0..3 {
@@ -137,19 +138,21 @@ pub fn inertia_matrix(mesh: &RectangleMesh, k: &Kelvin, rho: f64, support: f64) 
         Q
     };
     let rows: Vec<Vec<[f64; 3]>> = (0..n).into_par_iter().map(source_row).collect();
-    let mut M = DMatrix::<f64>::zeros(2 * n, 2 * n);
-    for (s, Q) in rows.iter().enumerate() {
-        // M_B[2s+i, 2B+j] = ρ Σ_col Q_ij(col) E[col, B]
-        for b in 0..n {
-            let mut m = [0.0; 3];
-            for (col, q) in Q.iter().enumerate() {
-                let e = E[(col, b)];
-                if e != 0.0 {
-                    for c in 0..3 {
-                        m[c] += q[c] * e;
-                    }
-                }
+    // M_B[2s+i, 2B+j] = ρ Σ_col Q_ij(s, col) E[col, B]: one dense product (3N × (N+3)) · E with
+    // the rows 3s, 3s+1, 3s+2 holding Q11, Q12, Q22 of source s.
+    let mut Q = DMatrix::<f64>::zeros(3 * n, n + 3);
+    for (s, row) in rows.iter().enumerate() {
+        for (col, q) in row.iter().enumerate() {
+            for c in 0..3 {
+                Q[(3 * s + c, col)] = q[c];
             }
+        }
+    }
+    let QE = Q * E;
+    let mut M = DMatrix::<f64>::zeros(2 * n, 2 * n);
+    for s in 0..n {
+        for b in 0..n {
+            let m = [QE[(3 * s, b)], QE[(3 * s + 1, b)], QE[(3 * s + 2, b)]];
             M[(2 * s, 2 * b)] = rho * m[0];
             M[(2 * s, 2 * b + 1)] = rho * m[1];
             M[(2 * s + 1, 2 * b)] = rho * m[1];
@@ -168,6 +171,8 @@ fn distance_to_triangle(p: [f64; 2], a: [f64; 2], b: [f64; 2], c: [f64; 2]) -> f
     if !(has_neg && has_pos) {
         return 0.0;
     }
+    // squared distances to the sides, one square root at the end (this runs for every
+    // (source, element, RBF) triple)
     let seg = |u: [f64; 2], v: [f64; 2]| {
         let (dx, dy) = (v[0] - u[0], v[1] - u[1]);
         let l2 = dx * dx + dy * dy;
@@ -176,9 +181,10 @@ fn distance_to_triangle(p: [f64; 2], a: [f64; 2], b: [f64; 2], c: [f64; 2]) -> f
         } else {
             0.0
         };
-        (p[0] - u[0] - t * dx).hypot(p[1] - u[1] - t * dy)
+        let (ex, ey) = (p[0] - u[0] - t * dx, p[1] - u[1] - t * dy);
+        ex * ex + ey * ey
     };
-    seg(a, b).min(seg(b, c)).min(seg(c, a))
+    seg(a, b).min(seg(b, c)).min(seg(c, a)).sqrt()
 }
 
 #[cfg(test)]
