@@ -106,14 +106,16 @@ pub fn spline_rbf(r: f64, d: f64) -> f64 {
     1.0 - 6.0 * s2 + 8.0 * s2 * s - 3.0 * s2 * s2
 }
 
-/// [`spline_rbf`] from `s² = (R/d)²`: `1 − 6s² + 8s³ − 3s⁴` for `s² < 1`, else 0.
+/// [`spline_rbf`] from `s² = (R/d)²`: `1 − 6s² + 8s³ − 3s⁴ = (1 − s)³(1 + 3s)` for `s² < 1`, else 0.
 ///
 /// Along a ray `R²` is a polynomial in ρ, so the ray quadrature passes `s²` and only the odd power
 /// needs a square root (a `hypot` per point cost more than the rest of the point's work).
 fn spline_rbf_squared(s2: f64) -> f64 {
-    // a select rather than an early return, so that loops over points stay branch-free
+    // a select rather than an early return, so that loops over points stay branch-free; the
+    // factored form (1 − s)³(1 + 3s) takes fewer operations and does not cancel near s = 1
     let s = s2.sqrt();
-    let phi = 1.0 - 6.0 * s2 + 8.0 * s2 * s - 3.0 * s2 * s2;
+    let q = 1.0 - s;
+    let phi = q * q * q * (1.0 + 3.0 * s);
     if s2 < 1.0 {
         phi
     } else {
@@ -272,6 +274,7 @@ impl RayQuadrature {
         let Some((lo, split, hi)) = support_chord(x, e, r, x_a, d) else {
             return RayIntegrals::ZERO;
         };
+        let ray = ScaledRay::new(x, e, x_a, d);
         let mut total = RayIntegrals::ZERO;
         if split > lo {
             let grading = if lo == 0.0 {
@@ -279,24 +282,16 @@ impl RayQuadrature {
             } else {
                 Grading::TowardEnd
             };
-            total = total + self.rbf_piece(x, e, x_a, d, lo, split, grading);
+            total = total + self.scaled_piece(&ray, lo, split, grading);
         }
         if hi > split {
-            total = total + self.rbf_piece(x, e, x_a, d, split, hi, Grading::TowardStart);
+            total = total + self.scaled_piece(&ray, split, hi, Grading::TowardStart);
         }
         total
     }
 
     /// One piece `[a, b]` of the clipped ray with the given placement of the points.
-    ///
-    /// This is the innermost loop of the inertia matrix (5·10⁸ points for 377 nodes, the 0.75 m
-    /// cantilever), so the per-point work is kept small: `R²` is a polynomial in ρ and only the odd
-    /// power of `φ` needs `R` itself ([`spline_rbf_squared`]); the node-dependent factors of the
-    /// maps are tabulated ([`GradedTable`]); the points are taken in blocks of [`BLOCK`], first
-    /// all `ρ φ dρ` of the block (branch-free, so the compiler vectorizes it), then the
-    /// logarithms (a library call, which would otherwise spill the registers of every point);
-    /// and on a piece from the source point `ln ρ = ln L + ln u²` takes `ln u²` from the table.
-    /// The sums run over the points in their order, as a plain loop would.
+    #[cfg(test)]
     #[allow(clippy::too_many_arguments)]
     fn rbf_piece(
         &self,
@@ -308,13 +303,27 @@ impl RayQuadrature {
         b: f64,
         grading: Grading,
     ) -> RayIntegrals {
+        self.scaled_piece(&ScaledRay::new(x, e, x_a, d), a, b, grading)
+    }
+
+    /// One piece `[a, b]` of the ray with the given placement of the points.
+    ///
+    /// This is the innermost loop of the inertia matrix (5·10⁸ points for 377 nodes, the 0.75 m
+    /// cantilever), so the per-point work is kept small: `R²` is a polynomial in ρ and only the odd
+    /// power of `φ` needs `R` itself ([`spline_rbf_squared`]); the node-dependent factors of the
+    /// maps are tabulated ([`GradedTable`]); the points are taken in blocks of [`BLOCK`], first
+    /// all `ρ φ dρ` of the block (branch-free, so the compiler vectorizes it), then the
+    /// logarithms (a library call, which would otherwise spill the registers of every point);
+    /// and on a piece from the source point `ln ρ = ln L + ln u²` takes `ln u²` from the table.
+    /// The sums run over the points in their order, as a plain loop would.
+    fn scaled_piece(&self, ray: &ScaledRay, a: f64, b: f64, grading: Grading) -> RayIntegrals {
         let len = b - a;
-        let p = [x[0] - x_a[0], x[1] - x_a[1]];
-        let inv_d2 = 1.0 / (d * d);
-        // ρ φ(|x + ρe − y_A|) times the Jacobian-weight `jw` of the point
+        let (p, e_d) = (ray.p, ray.e_d);
+        // ρ φ(|x + ρe − y_A|) times the Jacobian-weight `jw` of the point (the factor L of the
+        // Jacobian is applied to the sums)
         let g = |rho: f64, jw: f64| {
-            let y = [p[0] + rho * e[0], p[1] + rho * e[1]];
-            rho * spline_rbf_squared((y[0] * y[0] + y[1] * y[1]) * inv_d2) * jw
+            let y = [p[0] + rho * e_d[0], p[1] + rho * e_d[1]];
+            rho * spline_rbf_squared(y[0] * y[0] + y[1] * y[1]) * jw
         };
         let (table, start, sign) = match grading {
             #[cfg(test)]
@@ -322,6 +331,7 @@ impl RayQuadrature {
             Grading::TowardStart => (&self.toward_start, a, 1.0),
             Grading::TowardEnd => (&self.toward_end, b, -1.0),
         };
+        let step = sign * len;
         let from_source = a == 0.0 && grading == Grading::TowardStart;
         let mut acc = RayIntegrals::ZERO;
         // Σ g ln u² on a piece from the source point
@@ -329,8 +339,8 @@ impl RayQuadrature {
         for ((s, jw), ln_s) in table.s.iter().zip(&table.jw).zip(&table.ln_s) {
             let (mut rho, mut gk) = ([0.0; BLOCK], [0.0; BLOCK]);
             for k in 0..BLOCK {
-                rho[k] = start + sign * len * s[k];
-                gk[k] = g(rho[k], len * jw[k]);
+                rho[k] = start + step * s[k];
+                gk[k] = g(rho[k], jw[k]);
             }
             if from_source {
                 for k in 0..BLOCK {
@@ -348,7 +358,27 @@ impl RayQuadrature {
             // ρ = L u², so ln ρ = ln L + ln u²: one logarithm for the piece
             acc.rho_ln_rho = len.ln() * acc.rho + g_ln_u;
         }
-        acc
+        RayIntegrals {
+            rho_ln_rho: len * acc.rho_ln_rho,
+            rho: len * acc.rho,
+        }
+    }
+}
+
+/// A ray `x + ρe` seen from an RBF centre `y_A` in units of the support `d`:
+/// `(x + ρe − y_A)/d = p + ρ e_d`.
+struct ScaledRay {
+    p: [f64; 2],
+    e_d: [f64; 2],
+}
+
+impl ScaledRay {
+    fn new(x: [f64; 2], e: [f64; 2], x_a: [f64; 2], d: f64) -> ScaledRay {
+        let inv_d = 1.0 / d;
+        ScaledRay {
+            p: [(x[0] - x_a[0]) * inv_d, (x[1] - x_a[1]) * inv_d],
+            e_d: [e[0] * inv_d, e[1] * inv_d],
+        }
     }
 }
 
