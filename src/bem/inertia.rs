@@ -80,6 +80,19 @@ pub fn interpolation_weights(points: &[[f64; 2]], E: &DMatrix<f64>, support: f64
 
 /// The inertia matrix `M_B` (2N × 2N over the application points, rows the
 /// same points as sources) for density `rho` (kg/m³) and RBF support `d` (m).
+///
+/// Cost: for each of the N sources, each ray to a boundary Gauss point (10 per
+/// graded piece, about 10 per element when the element is far) is integrated
+/// against each candidate RBF, those whose support meets the triangle (x, a, b)
+/// of the element; almost all of them meet the ray itself (97 % for the 0.75 m
+/// cantilever). A hit costs 1–2 ray pieces of `N_RAY` points. So the work is
+/// `N × (rays per source) × (candidates per ray) × ~1.8 N_RAY` point
+/// evaluations, plus `N × elements × N` triangle tests and the `3N × (N+3) × N`
+/// product with E. With the support a fixed multiple of the spacing h, rays per
+/// source and candidates per ray both grow like 1/h, so the first term grows
+/// like h⁻⁴ (N² in the node count): 0.75 m has 377 nodes, 2.6·10⁵ rays,
+/// 3.5·10⁷ hits and 5·10⁸ points, 12 times the 1.5 m case. The triangle filter
+/// (1.1·10⁷ tests) and the product (1.6·10⁸ multiply-adds) are minor terms.
 pub fn inertia_matrix(mesh: &RectangleMesh, k: &Kelvin, rho: f64, support: f64) -> Option<DMatrix<f64>> {
     let pts = application_points(mesh);
     let n = pts.len();
