@@ -381,6 +381,21 @@ fn bem_bad_input_is_refused_with_the_key() {
             "region[0]: its right edge meets PD region[1] over only part",
         ),
         (
+            // a taller PD region whose rows sit half a spacing off the BEM nodes
+            "interface-nodes-off-the-lattice",
+            coupled_mutated("min = [24.0, -6.0]", "min = [24.0, -7.5]")
+                .replace("max = [48.0, 6.0]", "max = [48.0, 7.5]"),
+            "region[0]: its interface node (24, -6) is not a node of PD region[1]",
+        ),
+        (
+            "clamp-meets-an-interface-at-a-corner",
+            coupled_mutated(
+                "segment = [[0.0, -6.0], [0.0, 6.0]]",
+                "segment = [[0.0, -6.0], [24.0, -6.0]]",
+            ),
+            "region[0]: the corner (24, -6) joins an interface edge and another interface or prescribed edge",
+        ),
+        (
             "load-on-the-interface",
             coupled_mutated(
                 "segment = [[48.0, -6.0], [48.0, 6.0]]",
