@@ -153,6 +153,25 @@ mod tests {
         }
     }
 
+    /// `∫_Γ t dΓ` of slot tractions interpolated by the element shape
+    /// functions (4-point Gauss: exact for the quadratic traction × linear
+    /// Jacobian of straight elements).
+    fn boundary_resultant(mesh: &RectangleMesh, slot_t: &[[f64; 2]]) -> [f64; 2] {
+        let (x, w) = gauss_legendre_cached(4);
+        let mut resultant = [0.0; 2];
+        for el in &mesh.elements {
+            for (&xi, &wi) in x.iter().zip(w) {
+                let nf = shape(xi);
+                for kk in 0..3 {
+                    for comp in 0..2 {
+                        resultant[comp] += nf[kk] * slot_t[el.traction[kk]][comp] * wi * el.jacobian();
+                    }
+                }
+            }
+        }
+        resultant
+    }
+
     /// Relative error of the boundary resultant of `t_p = M̄_b a` against
     /// mass × a, per component, on `[0,4]×[0,2]` with spacing h.
     fn momentum_error(h: f64) -> [f64; 2] {
@@ -171,18 +190,7 @@ mod tests {
         for (node, &q) in split.primary.iter().enumerate() {
             slot_t[q] = [t[2 * node], t[2 * node + 1]];
         }
-        let (x, w) = gauss_legendre_cached(4);
-        let mut resultant = [0.0; 2];
-        for el in &mesh.elements {
-            for (&xi, &wi) in x.iter().zip(w) {
-                let nf = shape(xi);
-                for kk in 0..3 {
-                    for comp in 0..2 {
-                        resultant[comp] += nf[kk] * slot_t[el.traction[kk]][comp] * wi * el.jacobian();
-                    }
-                }
-            }
-        }
+        let resultant = boundary_resultant(&mesh, &slot_t);
         let mass = rho * 8.0;
         [resultant[0] / (mass * a[0]) - 1.0, resultant[1] / (mass * a[1]) - 1.0]
     }
@@ -247,18 +255,7 @@ mod tests {
             slot_t[q] = traction(q);
         }
         let internal = r.rows(2 * nb, r.len() - 2 * nb).amax() / scale;
-        let (x, w) = gauss_legendre_cached(4);
-        let mut resultant = [0.0; 2];
-        for el in &mesh.elements {
-            for (&xi, &wi) in x.iter().zip(w) {
-                let nf = shape(xi);
-                for kk in 0..3 {
-                    for comp in 0..2 {
-                        resultant[comp] += nf[kk] * slot_t[el.traction[kk]][comp] * wi * el.jacobian();
-                    }
-                }
-            }
-        }
+        let resultant = boundary_resultant(&mesh, &slot_t);
         let mass = rho * 8.0;
         (
             t_err,
