@@ -7,6 +7,7 @@
 //! for a backend that is not built in is an [`Error::Input`], never a panic.
 
 mod faer;
+pub mod lowrank;
 
 use std::time::Instant;
 
@@ -39,8 +40,12 @@ pub struct SolverStats {
     pub analyze_s: f64,
     /// Time in numeric factorization, s.
     pub factor_s: f64,
-    /// Time in solves, s.
+    /// Time in solves, s (with low-rank corrections: the solves with the
+    /// factors only).
     pub solve_s: f64,
+    /// Time in low-rank corrections (new columns, capacitance matrices, the
+    /// corrections of each solve), s.
+    pub update_s: f64,
     /// Stored entries of the factors.
     pub factor_nnz: usize,
 }
@@ -55,6 +60,7 @@ impl SolverStats {
         self.analyze_s += o.analyze_s;
         self.factor_s += o.factor_s;
         self.solve_s += o.solve_s;
+        self.update_s += o.update_s;
         self.factor_nnz = self.factor_nnz.max(o.factor_nnz);
     }
 }

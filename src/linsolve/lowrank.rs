@@ -1,0 +1,330 @@
+//! Low-rank corrections of a factored matrix (SPEC §2): when bonds break,
+//! `K*` changes by `−Σ_b d_b w_b w_bᵀ` (one rank-one term per bond). Instead
+//! of refactoring, [`LowRankSolver`] keeps the factors of the matrix `A` it
+//! last factored and solves with `A − U D Uᵀ` by the Woodbury identity
+//!
+//! `(A − U D Uᵀ)⁻¹ b = y + Z S⁻¹ Uᵀ y`, `y = A⁻¹ b`, `Z = A⁻¹ U`,
+//! `S = D⁻¹ − Uᵀ Z` (the capacitance matrix, k × k, dense LU).
+//!
+//! Adding a term costs one solve with A (its column of Z); each later solve
+//! costs one solve with A plus `O(k)` for `Uᵀ y` (the update vectors are
+//! sparse), `O(k²)` for the capacitance solve and `O(nk)` for `Z c`. It works
+//! with any backend's factors, LU or Cholesky. When the time spent on
+//! corrections since the last factorization exceeds that factorization's
+//! own time (the rent-or-buy rule: never more than twice the better of
+//! "always correct" and "refactor at once"), or the rank reaches a cap, the
+//! owner refactors ([`LowRankSolver::wants_refactor`]).
+
+#![allow(non_snake_case)]
+
+use std::time::Instant;
+
+use nalgebra::DMatrix;
+use sprs::CsMat;
+
+use super::{LinearSolver, SolverStats};
+use crate::error::Error;
+
+/// A factored matrix with accumulated rank-one changes.
+pub struct LowRankSolver {
+    base: Box<dyn LinearSolver>,
+    n: usize,
+    /// Update vectors `u_k` (sparse: index, value).
+    u: Vec<Vec<(usize, f64)>>,
+    /// Their coefficients `d_k` (the change is `−d_k u_k u_kᵀ`).
+    d: Vec<f64>,
+    /// `Z = A⁻¹ U`, column-major, n × k.
+    z: Vec<f64>,
+    /// LU of the capacitance matrix, rebuilt when terms were added.
+    capacitance: Option<nalgebra::LU<f64, nalgebra::Dyn, nalgebra::Dyn>>,
+    /// Scratch of length k.
+    small: nalgebra::DVector<f64>,
+    /// Time of the last factorization, s.
+    last_factor_s: f64,
+    /// Time spent on corrections since then, s.
+    overhead_s: f64,
+    /// Largest rank before a refactor is asked for.
+    max_rank: usize,
+    stats: SolverStats,
+}
+
+impl LowRankSolver {
+    /// Wraps an (unfactored) backend solver for n × n matrices; `max_rank`
+    /// caps the rank (memory: n × max_rank values).
+    pub fn new(base: Box<dyn LinearSolver>, n: usize, max_rank: usize) -> Self {
+        Self {
+            base,
+            n,
+            u: Vec::new(),
+            d: Vec::new(),
+            z: Vec::new(),
+            capacitance: None,
+            small: nalgebra::DVector::zeros(0),
+            last_factor_s: 0.0,
+            overhead_s: 0.0,
+            max_rank: max_rank.max(1),
+            stats: SolverStats::default(),
+        }
+    }
+
+    /// Current rank of the correction.
+    pub fn rank(&self) -> usize {
+        self.d.len()
+    }
+
+    /// Adds the change `−d u uᵀ` (u sparse, entries (index, value)).
+    pub fn add_rank_one(&mut self, u: &[(usize, f64)], d: f64) -> Result<(), Error> {
+        let t0 = Instant::now();
+        let mut col = vec![0.0; self.n];
+        for &(i, v) in u {
+            col[i] += v;
+        }
+        self.base.solve_in_place(&mut col)?;
+        self.z.extend_from_slice(&col);
+        self.u.push(u.to_vec());
+        self.d.push(d);
+        self.capacitance = None;
+        self.stats.low_rank_updates += 1;
+        let dt = t0.elapsed().as_secs_f64();
+        self.overhead_s += dt;
+        self.stats.update_s += dt;
+        self.sync();
+        Ok(())
+    }
+
+    /// True when the owner should refactor the changed matrix: the
+    /// corrections have cost more than a factorization, or the rank cap is
+    /// reached.
+    pub fn wants_refactor(&self) -> bool {
+        self.rank() >= self.max_rank || (self.rank() > 0 && self.overhead_s > self.last_factor_s)
+    }
+
+    fn build_capacitance(&mut self) -> Result<(), Error> {
+        let k = self.rank();
+        // S = D⁻¹ − Uᵀ Z
+        let mut S = DMatrix::<f64>::zeros(k, k);
+        for (r, ur) in self.u.iter().enumerate() {
+            for c in 0..k {
+                let zc = &self.z[c * self.n..(c + 1) * self.n];
+                S[(r, c)] = -ur.iter().map(|&(i, v)| v * zc[i]).sum::<f64>();
+            }
+            S[(r, r)] += 1.0 / self.d[r];
+        }
+        let lu = S.lu();
+        if !lu.is_invertible() {
+            return Err(Error::Solver(
+                "low-rank update: the capacitance matrix is singular (the changed matrix is singular)".into(),
+            ));
+        }
+        self.capacitance = Some(lu);
+        self.small = nalgebra::DVector::zeros(k);
+        Ok(())
+    }
+}
+
+impl LinearSolver for LowRankSolver {
+    fn name(&self) -> &'static str {
+        self.base.name()
+    }
+
+    fn analyze(&mut self, a: &CsMat<f64>) -> Result<(), Error> {
+        self.base.analyze(a)?;
+        self.sync();
+        Ok(())
+    }
+
+    /// Factors `a` afresh and drops the accumulated corrections.
+    fn factorize(&mut self, a: &CsMat<f64>) -> Result<(), Error> {
+        let before = self.base.stats().factor_s + self.base.stats().analyze_s;
+        self.base.factorize(a)?;
+        self.last_factor_s = self.base.stats().factor_s + self.base.stats().analyze_s - before;
+        self.u.clear();
+        self.d.clear();
+        self.z.clear();
+        self.capacitance = None;
+        self.overhead_s = 0.0;
+        self.sync();
+        Ok(())
+    }
+
+    fn solve_in_place(&mut self, rhs: &mut [f64]) -> Result<(), Error> {
+        self.base.solve_in_place(rhs)?;
+        if self.d.is_empty() {
+            self.sync();
+            return Ok(());
+        }
+        let t0 = Instant::now();
+        if self.capacitance.is_none() {
+            self.build_capacitance()?;
+        }
+        // c = S⁻¹ Uᵀ y, then y += Z c
+        for (rk, uk) in self.small.iter_mut().zip(&self.u) {
+            *rk = uk.iter().map(|&(i, v)| v * rhs[i]).sum::<f64>();
+        }
+        self.capacitance
+            .as_ref()
+            .expect("built above")
+            .solve_mut(&mut self.small);
+        for (k, ck) in self.small.iter().enumerate() {
+            let zk = &self.z[k * self.n..(k + 1) * self.n];
+            for (x, z) in rhs.iter_mut().zip(zk) {
+                *x += ck * z;
+            }
+        }
+        let dt = t0.elapsed().as_secs_f64();
+        self.overhead_s += dt;
+        self.stats.update_s += dt;
+        self.sync();
+        Ok(())
+    }
+
+    fn stats(&self) -> &SolverStats {
+        &self.stats
+    }
+}
+
+impl LowRankSolver {
+    /// Copies the base solver's counters into `stats`, keeping this layer's.
+    fn sync(&mut self) {
+        let (updates, update_s) = (self.stats.low_rank_updates, self.stats.update_s);
+        self.stats = self.base.stats().clone();
+        self.stats.low_rank_updates = updates;
+        self.stats.update_s = update_s;
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use crate::case::Backend;
+    use crate::linsolve::{new_solver, MatrixKind};
+
+    /// A PD-like test system on a 15 × 10 grid of nodes (2 DOFs each):
+    /// `A = I + Σ_b k_b w_b w_bᵀ` over bonds to neighbours closer than 2.5,
+    /// `k_b = 1/|ξ|`, plus (for `skew ≠ 0`) an antisymmetric part that leaves
+    /// the symmetric part, hence invertibility, unchanged. Returns the
+    /// bonds' update vectors and coefficients too.
+    #[allow(clippy::type_complexity)]
+    fn system(skew: f64) -> (usize, Vec<(Vec<(usize, f64)>, f64)>, impl Fn(&[bool]) -> CsMat<f64>) {
+        let (nx, ny) = (15, 10);
+        let pts: Vec<[f64; 2]> = (0..ny)
+            .flat_map(|j| (0..nx).map(move |i| [i as f64, j as f64]))
+            .collect();
+        let mut bonds = Vec::new();
+        for a in 0..pts.len() {
+            for b in a + 1..pts.len() {
+                let d = [pts[b][0] - pts[a][0], pts[b][1] - pts[a][1]];
+                let r = d[0].hypot(d[1]);
+                if r < 2.5 {
+                    let e = [d[0] / r, d[1] / r];
+                    let w = vec![(2 * a, -e[0]), (2 * a + 1, -e[1]), (2 * b, e[0]), (2 * b + 1, e[1])];
+                    bonds.push((w, 1.0 / r));
+                }
+            }
+        }
+        let n = 2 * pts.len();
+        let all = bonds.clone();
+        let assemble = move |intact: &[bool]| {
+            let mut tri = sprs::TriMat::new((n, n));
+            for i in 0..n {
+                tri.add_triplet(i, i, 1.0);
+                if i + 1 < n {
+                    tri.add_triplet(i, i + 1, skew);
+                    tri.add_triplet(i + 1, i, -skew);
+                }
+            }
+            for ((w, k), &on) in all.iter().zip(intact) {
+                // every bond's entries stay in the pattern, broken ones as 0
+                let k = if on { *k } else { 0.0 };
+                for &(r, vr) in w {
+                    for &(c, vc) in w {
+                        tri.add_triplet(r, c, k * vr * vc);
+                    }
+                }
+            }
+            tri.to_csc()
+        };
+        (n, bonds, assemble)
+    }
+
+    fn rhs(n: usize) -> Vec<f64> {
+        (0..n).map(|i| (0.37 * i as f64).sin() + 0.1).collect()
+    }
+
+    fn fresh_solve(kind: MatrixKind, a: &CsMat<f64>, b: &[f64]) -> Vec<f64> {
+        let mut s = new_solver(Backend::Faer, kind).unwrap();
+        s.factorize(a).unwrap();
+        let mut x = b.to_vec();
+        s.solve_in_place(&mut x).unwrap();
+        x
+    }
+
+    fn rel_diff(a: &[f64], b: &[f64]) -> f64 {
+        let scale = b.iter().map(|v| v.abs()).fold(0.0, f64::max);
+        a.iter().zip(b).map(|(x, y)| (x - y).abs()).fold(0.0, f64::max) / scale
+    }
+
+    /// Which bonds to break: every `stride`-th, `count` of them.
+    fn broken(n_bonds: usize, count: usize) -> Vec<usize> {
+        let stride = n_bonds / count;
+        (0..count).map(|k| k * stride).collect()
+    }
+
+    #[test]
+    fn corrected_solve_equals_a_fresh_factorization() {
+        for (kind, skew) in [(MatrixKind::Spd, 0.0), (MatrixKind::General, 0.2)] {
+            let (n, bonds, assemble) = system(skew);
+            let b = rhs(n);
+            for count in [1, 10, 100] {
+                let mut intact = vec![true; bonds.len()];
+                let mut s = LowRankSolver::new(new_solver(Backend::Faer, kind).unwrap(), n, 1000);
+                s.factorize(&assemble(&intact)).unwrap();
+                for &k in &broken(bonds.len(), count) {
+                    s.add_rank_one(&bonds[k].0, bonds[k].1).unwrap();
+                    intact[k] = false;
+                }
+                let mut x = b.clone();
+                s.solve_in_place(&mut x).unwrap();
+                let want = fresh_solve(kind, &assemble(&intact), &b);
+                let d = rel_diff(&x, &want);
+                // Both are backward-stable solves of the same well-conditioned
+                // matrix (cond ~1e2): they agree to ~1e-14; the bound
+                // is 1e-10.
+                assert!(d < 1e-10, "{kind:?}, {count} bonds: {d:e}");
+                assert_eq!(s.rank(), count);
+                assert_eq!(s.stats().low_rank_updates, count);
+                assert_eq!(s.stats().factorizations, 1);
+            }
+        }
+    }
+
+    #[test]
+    fn refactoring_at_the_rank_cap_keeps_the_solution() {
+        for (kind, skew) in [(MatrixKind::Spd, 0.0), (MatrixKind::General, 0.2)] {
+            let (n, bonds, assemble) = system(skew);
+            let b = rhs(n);
+            let mut intact = vec![true; bonds.len()];
+            let mut s = LowRankSolver::new(new_solver(Backend::Faer, kind).unwrap(), n, 8);
+            s.factorize(&assemble(&intact)).unwrap();
+            let mut refactors = 0;
+            for &k in &broken(bonds.len(), 20) {
+                s.add_rank_one(&bonds[k].0, bonds[k].1).unwrap();
+                intact[k] = false;
+                // the owner's loop: refactor the changed matrix when asked
+                if s.rank() >= 8 {
+                    assert!(s.wants_refactor());
+                    s.factorize(&assemble(&intact)).unwrap();
+                    refactors += 1;
+                }
+                let mut x = b.clone();
+                s.solve_in_place(&mut x).unwrap();
+                let d = rel_diff(&x, &fresh_solve(kind, &assemble(&intact), &b));
+                assert!(d < 1e-10, "{kind:?} after bond {k}: {d:e}");
+            }
+            // 20 breaks with a cap of 8: refactors after the 8th and 16th
+            assert_eq!(refactors, 2);
+            assert_eq!(s.stats().factorizations, 3);
+            assert_eq!(s.rank(), 4);
+        }
+    }
+}
