@@ -118,6 +118,8 @@ pub struct System {
     /// Positions in the value arrays of each bond's 4×4 block entries
     /// (`NONE` where a DOF is prescribed), order `[ix, iy, jx, jy]²`.
     pub bond_slots: Vec<[u32; 16]>,
+    /// Each bond's entries in `K_fp` and in `K_p` (index ranges).
+    pub bond_prescribed: Vec<[std::ops::Range<u32>; 2]>,
     /// `K_fp`: coupling of free rows to prescribed DOFs, (free row,
     /// prescribed index, value), for non-zero prescribed motion.
     pub K_fp: Vec<(usize, usize, f64)>,
@@ -186,6 +188,7 @@ impl System {
         let nnz = indices.len();
         let mut k_vals = vec![0.0; nnz];
         let mut bond_slots = Vec::with_capacity(model.bonds.len());
+        let mut bond_prescribed = Vec::with_capacity(model.bonds.len());
         let mut K_fp = Vec::new();
         let (mut K_p, mut loads_p) = (Vec::new(), Vec::new());
         let prescribed_index: std::collections::HashMap<usize, usize> = model
@@ -204,6 +207,7 @@ impl System {
                 0.0
             };
             let mut slots = [NONE; 16];
+            let (fp0, p0) = (K_fp.len() as u32, K_p.len() as u32);
             for (a, &c) in d.iter().enumerate() {
                 for (r_, &r) in d.iter().enumerate() {
                     let v = kb * w[r_] * w[a];
@@ -222,6 +226,7 @@ impl System {
                 }
             }
             bond_slots.push(slots);
+            bond_prescribed.push([fp0..K_fp.len() as u32, p0..K_p.len() as u32]);
         }
         let mut m_vals = vec![0.0; nnz];
         let mut diag = vec![0.0; n];
@@ -300,6 +305,7 @@ impl System {
             symmetric: !has_bem,
             mass_diagonal: (!has_bem).then_some(diag),
             bond_slots,
+            bond_prescribed,
             K_fp,
             K_p,
             loads_p,
@@ -307,6 +313,46 @@ impl System {
             bem_matrices_s,
             bem_stages_s,
         })
+    }
+
+    /// Takes the stiffness of bond `b`, which has just broken, out of K and
+    /// out of its couplings to prescribed DOFs (`K_fp`, `K_p`).
+    pub fn break_bond(&mut self, model: &Model, b: usize) {
+        let (kb, w) = (model.bonds.stiffness[b], bond_w(model, b));
+        let slots = self.bond_slots[b];
+        let data = self.K.data_mut();
+        for a in 0..4 {
+            for r in 0..4 {
+                let s = slots[4 * a + r];
+                if s != NONE {
+                    data[s as usize] -= kb * w[r] * w[a];
+                }
+            }
+        }
+        let [fp, p] = self.bond_prescribed[b].clone();
+        for e in &mut self.K_fp[fp.start as usize..fp.end as usize] {
+            e.2 = 0.0;
+        }
+        for e in &mut self.K_p[p.start as usize..p.end as usize] {
+            e.2 = 0.0;
+        }
+    }
+
+    /// The free-DOF update vector `w_f` of bond `b` (its `[−e; e]` on the
+    /// free DOFs of its two nodes): the bond's stiffness in the free block
+    /// is `k_b w_f w_fᵀ`.
+    pub fn bond_update_vector(&self, model: &Model, b: usize) -> ([(usize, f64); 4], usize) {
+        let (d, w) = (bond_dofs(model, b), bond_w(model, b));
+        let mut out = [(0, 0.0); 4];
+        let mut n = 0;
+        for (g, v) in d.iter().zip(w) {
+            let f = model.dofs.free_of[*g];
+            if f != PRESCRIBED {
+                out[n] = (f, v);
+                n += 1;
+            }
+        }
+        (out, n)
     }
 
     /// The factorization M, K and their combinations need.

@@ -52,6 +52,9 @@ pub struct Case {
     /// BEM-PD coupling.
     #[serde(default)]
     pub coupling: CouplingSettings,
+    /// Bond breaking.
+    #[serde(default)]
+    pub fracture: FractureSettings,
 }
 
 /// Plane stress or plane strain.
@@ -460,12 +463,56 @@ pub struct CouplingSettings {
 }
 
 /// `[solver]`.
-#[derive(Debug, Clone, Default, Serialize, Deserialize)]
+#[derive(Debug, Clone, Serialize, Deserialize)]
 #[serde(deny_unknown_fields)]
 pub struct SolverSettings {
     /// Backend (default faer).
     #[serde(default)]
     pub backend: Backend,
+    /// When bonds break, correct the existing factorization of K* by
+    /// low-rank (Woodbury) updates (default true); false refactors K* at
+    /// every step with a break.
+    #[serde(default = "yes")]
+    pub low_rank: bool,
+    /// Largest rank of the accumulated correction before K* is refactored
+    /// (default: 1000, or fewer so that the n × rank correction columns
+    /// stay under 400 MB). Below it, K* is refactored when the corrections
+    /// have cost more time than one factorization.
+    #[serde(default)]
+    pub max_rank: Option<usize>,
+}
+
+impl Default for SolverSettings {
+    fn default() -> Self {
+        Self {
+            backend: Backend::default(),
+            low_rank: true,
+            max_rank: None,
+        }
+    }
+}
+
+/// A rectangle `{ min = [x, y], max = [x, y] }`, m.
+#[derive(Debug, Clone, Copy, Serialize, Deserialize)]
+#[serde(deny_unknown_fields)]
+pub struct RectSpec {
+    /// Lower-left corner, m.
+    pub min: [f64; 2],
+    /// Upper-right corner, m.
+    pub max: [f64; 2],
+}
+
+/// `[fracture]`: bond breaking in the PD regions (needs
+/// `material.fracture_energy`).
+#[derive(Debug, Clone, Default, Serialize, Deserialize)]
+#[serde(deny_unknown_fields)]
+pub struct FractureSettings {
+    /// Pre-cracks: segments `[[x0, y0], [x1, y1]]` (m) that no bond crosses.
+    #[serde(default)]
+    pub precracks: Vec<[[f64; 2]; 2]>,
+    /// No-fail zones: a bond with a node inside one never breaks.
+    #[serde(default)]
+    pub no_fail: Vec<RectSpec>,
 }
 
 impl Case {
@@ -493,6 +540,7 @@ impl Case {
         }
         self.validate_material()?;
         self.validate_regions()?;
+        self.validate_fracture()?;
         let body = self.regions.iter().map(RegionSpec::rect).collect::<Vec<_>>();
         for (i, bc) in self.bcs.iter().enumerate() {
             let key = format!("bc[{i}]");
@@ -670,6 +718,52 @@ impl Case {
         Ok(())
     }
 
+    fn validate_fracture(&self) -> Result<(), InputError> {
+        let f = &self.fracture;
+        if (!f.precracks.is_empty() || !f.no_fail.is_empty()) && self.material.fracture_energy.is_none() {
+            return Err(InputError::new(
+                "fracture",
+                "pre-cracks and no-fail zones need material.fracture_energy (bonds only break with it)",
+            ));
+        }
+        for (k, seg) in f.precracks.iter().enumerate() {
+            let key = format!("fracture.precracks[{k}]");
+            check_finite2(&format!("{key}[0]"), seg[0])?;
+            check_finite2(&format!("{key}[1]"), seg[1])?;
+            let s = Segment::new(seg[0].into(), seg[1].into());
+            if s.length() <= 0.0 {
+                return Err(InputError::new(key, "has zero length"));
+            }
+            for (r, region) in self.regions.iter().enumerate() {
+                if let RegionSpec::Bem(_) = region {
+                    let rect = region.rect();
+                    let tol = 1e-9 * rect.diameter();
+                    if segment_enters_rect(&s, &rect, tol) {
+                        return Err(InputError::new(
+                            key,
+                            format!("{seg:?} enters BEM region[{r}]: cracks must stay in PD regions"),
+                        ));
+                    }
+                }
+            }
+        }
+        for (k, z) in f.no_fail.iter().enumerate() {
+            let key = format!("fracture.no_fail[{k}]");
+            check_finite2(&format!("{key}.min"), z.min)?;
+            check_finite2(&format!("{key}.max"), z.max)?;
+            if z.max[0] <= z.min[0] || z.max[1] <= z.min[1] {
+                return Err(InputError::new(
+                    format!("{key}.max"),
+                    format!("must exceed min in every coordinate, got {:?} vs {:?}", z.max, z.min),
+                ));
+            }
+        }
+        if self.solver.max_rank == Some(0) {
+            return Err(InputError::new("solver.max_rank", "must be >= 1, got 0"));
+        }
+        Ok(())
+    }
+
     fn validate_time(&self) -> Result<(), InputError> {
         let t = &self.time;
         positive("time.dt", t.dt)?;
@@ -757,6 +851,35 @@ fn check_finite2(key: &str, v: [f64; 2]) -> Result<(), InputError> {
     } else {
         Err(InputError::new(key, format!("must be finite, got {v:?}")))
     }
+}
+
+/// True if the open segment passes through the interior of `rect` (shrunk
+/// by `tol`): a crack along a BEM region's edge does not enter it.
+fn segment_enters_rect(s: &Segment, rect: &Rect, tol: f64) -> bool {
+    // Liang–Barsky clipping against the shrunk rectangle
+    let (x0, y0, dx, dy) = (s.a.x, s.a.y, s.b.x - s.a.x, s.b.y - s.a.y);
+    let (mut t0, mut t1) = (0.0_f64, 1.0_f64);
+    let checks = [
+        (-dx, x0 - (rect.min.x + tol)),
+        (dx, (rect.max.x - tol) - x0),
+        (-dy, y0 - (rect.min.y + tol)),
+        (dy, (rect.max.y - tol) - y0),
+    ];
+    for (p, q) in checks {
+        if p == 0.0 {
+            if q < 0.0 {
+                return false;
+            }
+        } else {
+            let r = q / p;
+            if p < 0.0 {
+                t0 = t0.max(r);
+            } else {
+                t1 = t1.min(r);
+            }
+        }
+    }
+    t0 < t1
 }
 
 /// A BC or load segment must have length and lie on the body's boundary.

@@ -272,7 +272,8 @@ pub fn execute(cli: Cli, stop: &AtomicBool) -> Result<Outcome, Error> {
                 &serde_json::json!({ "probes": probes, "reactions": reactions }),
             )?;
             let zero = vec![0.0; sol.u_all.len()];
-            write_field_vtu(&out.join("static.vtu"), &prep.model, &sol.u_all, &zero)?;
+            let no_damage = vec![0.0; prep.model.n_real];
+            write_field_vtu(&out.join("static.vtu"), &prep.model, &sol.u_all, &zero, &no_damage)?;
             if !a.common.quiet {
                 for p in &probes {
                     println!(

@@ -754,11 +754,28 @@ impl Builder {
             let pts: Vec<[f64; 2]> = ids.iter().map(|&n| self.nodes[n as usize].to_array()).collect();
             let vol: Vec<f64> = ids.iter().map(|&n| self.volume[n as usize]).collect();
             let c0 = micro_modulus_c0(case.material.young, lat.horizon, case.material.plane);
-            // Bonds between two fictitious nodes join two fixed points: none.
+            let first = self.bonds.len();
+            let nodes = &self.nodes;
+            let cracks = &case.fracture.precracks;
+            // Bonds between two fictitious nodes join two fixed points: none;
+            // bonds across a pre-crack are never created.
             self.bonds
                 .add_lattice(&pts, &ids, &vol, lat.horizon, lat.x.spacing, c0, |a, b| {
-                    (a as usize) < n_fict || (b as usize) < n_fict
+                    let (p, q) = (nodes[a as usize].to_array(), nodes[b as usize].to_array());
+                    ((a as usize) < n_fict || (b as usize) < n_fict)
+                        && !cracks.iter().any(|c| crate::pd::fracture::crosses(p, q, c[0], c[1]))
                 });
+            if let Some(g0) = case.material.fracture_energy {
+                let s0 = crate::material::critical_stretch(g0, case.material.young, lat.horizon);
+                let zones: Vec<Rect> = case.fracture.no_fail.iter().map(|z| Rect::new(z.min, z.max)).collect();
+                for b in first..self.bonds.len() {
+                    let (i, j) = (self.bonds.i[b] as usize, self.bonds.j[b] as usize);
+                    let in_zone = |n: usize| zones.iter().any(|z| z.contains(self.nodes[n], 0.0));
+                    if !in_zone(i) && !in_zone(j) {
+                        self.bonds.critical_stretch[b] = s0;
+                    }
+                }
+            }
         }
     }
 

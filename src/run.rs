@@ -89,6 +89,8 @@ impl Prepared {
             method: time.integrator,
             time,
             backend: backend.unwrap_or(self.case.solver.backend),
+            low_rank: self.case.solver.low_rank,
+            max_rank: self.case.solver.max_rank,
         }
     }
 
@@ -140,6 +142,11 @@ pub fn run(prep: &Prepared, settings: RunSettings, opts: &RunOptions) -> Result<
         std::fs::create_dir_all(d).map_err(|e| Error::io(d, e))?;
     }
     let mut history = History::for_probes(model.probes.iter().map(|p| p.name.as_str()));
+    // a fracture run also records the number of broken bonds
+    let fracture = model.bonds.critical_stretch.iter().any(|s| s.is_finite());
+    if fracture {
+        history.columns.push("broken_bonds".into());
+    }
     let mut u_all = vec![0.0; model.n_dofs()];
     let (mut u_field, mut v_field) = (vec![0.0; model.n_dofs()], vec![0.0; model.n_dofs()]);
     let mut row = vec![0.0; history.columns.len()];
@@ -151,12 +158,15 @@ pub fn run(prep: &Prepared, settings: RunSettings, opts: &RunOptions) -> Result<
             row[2 * k] = d[0];
             row[2 * k + 1] = d[1];
         }
+        if fracture {
+            row[2 * model.probes.len()] = sim.broken_bonds() as f64;
+        }
         hist.push(sim.state.t, &row);
     };
     let mut write_field = |sim: &Simulation<'_>, pvd: &mut Vec<(f64, String)>| -> Result<(), Error> {
         let name = format!("field_{:06}.vtu", sim.step);
         field_vectors(model, sim, &mut u_field, &mut v_field);
-        write_field_vtu(&fields_dir.join(&name), model, &u_field, &v_field)?;
+        write_field_vtu(&fields_dir.join(&name), model, &u_field, &v_field, &sim.damage())?;
         pvd.push((sim.state.t, format!("fields/{name}")));
         Ok(())
     };
@@ -239,12 +249,14 @@ pub fn run(prep: &Prepared, settings: RunSettings, opts: &RunOptions) -> Result<
         dofs: prep.system.n(),
         bonds: BondCounts {
             initial: model.bonds.len(),
-            broken: 0,
+            broken: sim.broken_bonds(),
         },
         solver: SolverSummary {
             backend: sim.backend_name().to_string(),
             factorizations: stats.factorizations,
             low_rank_updates: stats.low_rank_updates,
+            low_rank_s: stats.update_s,
+            break_refactors: sim.break_refactors(),
             symbolic_analyses: stats.symbolic_analyses,
             solves: stats.solves,
             factor_nnz: stats.factor_nnz,
@@ -266,7 +278,10 @@ pub fn run(prep: &Prepared, settings: RunSettings, opts: &RunOptions) -> Result<
         probes,
         energy,
         stable_step: sim.stable,
-        crack: CrackSummary::default(),
+        crack: CrackSummary {
+            first_break_time: sim.first_break_time(),
+            ..Default::default()
+        },
     };
     if prep.case.output.plots {
         plot_history(&opts.out.join("plots"), &prep.case.name, method.name(), &history)?;
@@ -294,10 +309,9 @@ fn field_vectors(model: &Model, sim: &Simulation<'_>, u_all: &mut [f64], v_all: 
 }
 
 /// Writes one VTU of the real nodes: displacement, velocity, damage, region.
-pub fn write_field_vtu(path: &Path, model: &Model, u_all: &[f64], v_all: &[f64]) -> Result<(), Error> {
+pub fn write_field_vtu(path: &Path, model: &Model, u_all: &[f64], v_all: &[f64], damage: &[f64]) -> Result<(), Error> {
     let n = model.n_real;
     let points: Vec<[f64; 2]> = model.nodes[..n].iter().map(|p| p.to_array()).collect();
-    let damage = vec![0.0; n];
     let region: Vec<i32> = model.region_of[..n].to_vec();
     write_vtu(
         path,
@@ -316,7 +330,7 @@ pub fn write_field_vtu(path: &Path, model: &Model, u_all: &[f64], v_all: &[f64])
             PointData {
                 name: "damage",
                 components: 1,
-                values: &damage,
+                values: damage,
             },
         ],
         &[IntData {

@@ -11,6 +11,7 @@ use crate::assembly::System;
 use crate::case::{Backend, TimeSettings};
 use crate::error::{Error, InputError};
 use crate::integrate::{self, Damping, Integrator, MassSolver, Method, State, StepCx, Workspace};
+use crate::linsolve::lowrank::LowRankSolver;
 use crate::linsolve::{mul_into, new_solver, LinearSolver, MatrixKind, SolverStats};
 use crate::model::Model;
 
@@ -122,6 +123,8 @@ pub struct Energy {
     /// Energy dissipated by the Rayleigh damping, ∫ vᵀ C v dt (the step's
     /// mean velocity, step by step).
     pub damping: f64,
+    /// Energy the broken bonds held when they broke, `½ k_b (w·u)²`.
+    pub broken_bonds: f64,
 }
 
 /// A run's settings after CLI overrides.
@@ -133,15 +136,47 @@ pub struct RunSettings {
     pub time: TimeSettings,
     /// Linear solver backend.
     pub backend: Backend,
+    /// Correct K* by low-rank updates when bonds break (else refactor).
+    pub low_rank: bool,
+    /// Rank cap of those corrections (None: the default of
+    /// [`default_max_rank`]).
+    pub max_rank: Option<usize>,
+}
+
+/// The default rank cap for n free DOFs: 1000, or fewer so that the n × rank
+/// correction columns stay under 400 MB.
+pub fn default_max_rank(n: usize) -> usize {
+    (50_000_000 / n.max(1)).clamp(1, 1000)
+}
+
+/// Bond breaking during a run.
+struct FractureState {
+    /// Intact flags (the model's are the initial state).
+    intact: Vec<bool>,
+    /// Bonds broken so far.
+    broken: usize,
+    /// Time of the first break, s.
+    first_break: Option<f64>,
+    /// Energy the broken bonds held when they broke, J.
+    broken_energy: f64,
+    /// Refactorizations of K* caused by breaks.
+    refactors: usize,
+    /// Displacement over all DOFs (scratch).
+    u_all: Vec<f64>,
+    /// Bonds broken in the last step (scratch).
+    new: Vec<usize>,
 }
 
 /// The time loop.
 pub struct Simulation<'a> {
     model: &'a Model,
-    sys: &'a System,
+    sys: std::borrow::Cow<'a, System>,
     settings: RunSettings,
     integrator: Box<dyn Integrator>,
-    kstar: Option<Box<dyn LinearSolver>>,
+    /// K* with its low-rank corrections, and its (c_M, c_K).
+    kstar: Option<LowRankSolver>,
+    kstar_coef: (f64, f64),
+    fracture: Option<FractureState>,
     mass: MassSolver,
     /// Current state.
     pub state: State,
@@ -199,13 +234,31 @@ impl<'a> Simulation<'a> {
             }
             stable = Some(st);
         }
+        let kstar_coef = integrator.effective_matrix(dt).unwrap_or((0.0, 0.0));
         let kstar = match integrator.effective_matrix(dt) {
             Some((cm, ck)) => {
-                let mut s = new_solver(settings.backend, kind)?;
+                let max_rank = settings.max_rank.unwrap_or_else(|| default_max_rank(n));
+                let mut s = LowRankSolver::new(new_solver(settings.backend, kind)?, n, max_rank);
                 s.factorize(&sys.combination(cm, ck))?;
                 Some(s)
             }
             None => None,
+        };
+        let breakable = model.bonds.critical_stretch.iter().any(|s| s.is_finite());
+        let fracture = breakable.then(|| FractureState {
+            intact: model.bonds.intact.clone(),
+            broken: 0,
+            first_break: None,
+            broken_energy: 0.0,
+            refactors: 0,
+            u_all: vec![0.0; model.n_dofs()],
+            new: Vec::new(),
+        });
+        // a run that breaks bonds changes K: it works on its own copy
+        let sys = if breakable {
+            std::borrow::Cow::Owned(sys.clone())
+        } else {
+            std::borrow::Cow::Borrowed(sys)
         };
         let u: Vec<f64> = model.dofs.global_of.iter().map(|&g| model.u0[g]).collect();
         let v: Vec<f64> = model.dofs.global_of.iter().map(|&g| model.v0[g]).collect();
@@ -214,6 +267,8 @@ impl<'a> Simulation<'a> {
             sys,
             integrator,
             kstar,
+            kstar_coef,
+            fracture,
             mass,
             state: State {
                 t: 0.0,
@@ -288,7 +343,7 @@ impl<'a> Simulation<'a> {
                 M: &self.sys.M,
                 K: &self.sys.K,
                 symmetric: self.sys.symmetric,
-                kstar: self.kstar.as_deref_mut(),
+                kstar: self.kstar.as_mut().map(|k| k as &mut (dyn LinearSolver + 'static)),
                 mass: &mut self.mass,
                 dt: self.settings.time.dt,
                 damping: self.damping,
@@ -309,7 +364,90 @@ impl<'a> Simulation<'a> {
         }
         std::mem::swap(&mut self.f_n, &mut self.f_np1);
         self.step += 1;
-        self.check_divergence()
+        self.check_divergence()?;
+        self.break_bonds()
+    }
+
+    /// Breaks the bonds whose stretch has reached s0 in the new state (SPEC
+    /// §1.1): their stiffness leaves K, and K* gets one rank-one correction
+    /// each (or is refactored, with `low_rank = false` or when the
+    /// corrections have become dearer than a factorization). The new
+    /// stiffness acts from the next step on: the state's acceleration is
+    /// re-evaluated with it (one mass solve per step with a break). Bonds
+    /// are checked once per step; a bond that reaches s0 only through the
+    /// redistribution of the broken ones' forces breaks at a later step.
+    fn break_bonds(&mut self) -> Result<(), Error> {
+        let Some(fr) = self.fracture.as_mut() else {
+            return Ok(());
+        };
+        let model = self.model;
+        model.expand_into(&self.state.u, self.state.t, &mut fr.u_all);
+        crate::pd::fracture::newly_broken(&model.bonds, &fr.intact, &fr.u_all, &mut fr.new);
+        if fr.new.is_empty() {
+            return Ok(());
+        }
+        fr.first_break.get_or_insert(self.state.t);
+        let sys = self.sys.to_mut();
+        let ck = self.kstar_coef.1;
+        for &b in &fr.new {
+            fr.intact[b] = false;
+            fr.broken += 1;
+            let d = model.bonds.stretch(b, &fr.u_all) * model.bonds.length[b];
+            fr.broken_energy += 0.5 * model.bonds.stiffness[b] * d * d;
+            sys.break_bond(model, b);
+            if let (Some(k), true) = (self.kstar.as_mut(), self.settings.low_rank) {
+                let (w, n) = sys.bond_update_vector(model, b);
+                if n > 0 {
+                    k.add_rank_one(&w[..n], ck * model.bonds.stiffness[b])?;
+                }
+            }
+        }
+        if let Some(k) = self.kstar.as_mut() {
+            if !self.settings.low_rank || k.wants_refactor() {
+                let (cm, ck) = self.kstar_coef;
+                k.factorize(&sys.combination(cm, ck))?;
+                fr.refactors += 1;
+            }
+        }
+        // A broken bond carries no force from now on: the acceleration of
+        // the current state is re-evaluated with the new K, so the next step
+        // starts from a consistent (u, v, a) (f_n holds the current load).
+        let s = &mut self.state;
+        integrate::damped_acceleration_into(
+            &mut self.mass,
+            &self.sys.K,
+            self.sys.symmetric,
+            self.damping,
+            &self.f_n,
+            &s.u,
+            &s.v,
+            &mut self.ws.tmp,
+            &mut s.a,
+        )
+    }
+
+    /// Bonds broken so far (0 without fracture).
+    pub fn broken_bonds(&self) -> usize {
+        self.fracture.as_ref().map_or(0, |f| f.broken)
+    }
+
+    /// Time of the first bond break, s.
+    pub fn first_break_time(&self) -> Option<f64> {
+        self.fracture.as_ref().and_then(|f| f.first_break)
+    }
+
+    /// Damage of the real nodes (zeros without fracture).
+    pub fn damage(&self) -> Vec<f64> {
+        let n = self.model.n_real;
+        match &self.fracture {
+            Some(f) => crate::pd::fracture::damage(&self.model.bonds, &f.intact, &self.model.volume, n),
+            None => vec![0.0; n],
+        }
+    }
+
+    /// K* refactorizations caused by bond breaks.
+    pub fn break_refactors(&self) -> usize {
+        self.fracture.as_ref().map_or(0, |f| f.refactors)
     }
 
     fn check_divergence(&self) -> Result<(), Error> {
@@ -388,6 +526,7 @@ impl<'a> Simulation<'a> {
             strain,
             external_work: self.external_work,
             damping: self.damping_work,
+            broken_bonds: self.fracture.as_ref().map_or(0.0, |f| f.broken_energy),
         }
     }
 

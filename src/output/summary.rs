@@ -37,8 +37,12 @@ pub struct SolverSummary {
     pub backend: String,
     /// Numeric factorizations.
     pub factorizations: usize,
-    /// Low-rank factor updates.
+    /// Low-rank factor updates (one per broken bond on the low-rank path).
     pub low_rank_updates: usize,
+    /// Time in low-rank corrections, s.
+    pub low_rank_s: f64,
+    /// Refactorizations of K* caused by bond breaks.
+    pub break_refactors: usize,
     /// Symbolic analyses.
     pub symbolic_analyses: usize,
     /// Solves.

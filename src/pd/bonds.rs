@@ -42,6 +42,12 @@ pub struct Bonds {
     pub stiffness: Vec<f64>,
     /// False once broken (irreversible).
     pub intact: Vec<bool>,
+    /// Volume correction factor v of the pair (for the damage weights
+    /// `v V_j`).
+    pub volume_factor: Vec<f64>,
+    /// Critical stretch s0 (Eq. 8); infinite for bonds that never break
+    /// (no fracture energy given, or a no-fail zone).
+    pub critical_stretch: Vec<f64>,
 }
 
 impl Bonds {
@@ -96,16 +102,16 @@ impl Bonds {
                 let q = points[b];
                 let xi = [q[0] - p[0], q[1] - p[1]];
                 let len = xi[0].hypot(xi[1]);
-                let k = c0 * huang_kernel(len, horizon) / len
-                    * volume_correction(len, horizon, spacing)
-                    * volume[a]
-                    * volume[b];
+                let v = volume_correction(len, horizon, spacing);
+                let k = c0 * huang_kernel(len, horizon) / len * v * volume[a] * volume[b];
                 self.i.push(ia);
                 self.j.push(ib);
                 self.e.push([xi[0] / len, xi[1] / len]);
                 self.length.push(len);
                 self.stiffness.push(k);
                 self.intact.push(true);
+                self.volume_factor.push(v);
+                self.critical_stretch.push(f64::INFINITY);
             }
         }
     }

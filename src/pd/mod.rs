@@ -2,6 +2,7 @@
 //! list with the linearized dyad stiffness, and the volume correction.
 
 pub mod bonds;
+pub mod fracture;
 pub mod lattice;
 
 pub use bonds::{volume_correction, Bonds};

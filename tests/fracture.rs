@@ -1,0 +1,177 @@
+//! Bond breaking during a run (issue 4/5): a PD glass bar under a step
+//! traction breaks; the low-rank path and refactoring at every break give
+//! the same history; bonds break exactly when their stretch reaches s0; the
+//! energy balance holds with the broken bonds' energy.
+//!
+//! The bar: 20 mm × 5 mm of Duran glass (E = 65 GPa, ρ = 2235 kg/m³,
+//! G0 = 204 J/m², plane stress), Δx = 0.5 mm, δ = 1.5 mm, clamped at x = 0,
+//! a traction of 90 MPa on x = 20 mm from t = 0; no-fail zones 2 mm wide at
+//! both ends (the usual practice next to loaded and clamped edges).
+
+use bempd::case::Case;
+use bempd::integrate::Method;
+use bempd::run::{run, Prepared, RunOptions};
+use bempd::simulation::Simulation;
+
+fn bar(extra: &str) -> Prepared {
+    let text = format!(
+        r#"name = "fracture_bar"
+[material]
+young = 65.0e9
+poisson = 0.3333333333333333
+density = 2235.0
+plane = "stress"
+fracture_energy = 204.0
+
+[[region]]
+kind = "pd"
+min = [0.0, 0.0]
+max = [0.02, 0.005]
+spacing = 0.0005
+
+[[bc]]
+segment = [[0.0, 0.0], [0.0, 0.005]]
+
+[[load]]
+segment = [[0.02, 0.0], [0.02, 0.005]]
+traction = [90.0e6, 0.0]
+
+[[probe]]
+name = "mid"
+at = [0.01, 0.0025]
+
+[fracture]
+no_fail = [{{ min = [0.0, 0.0], max = [0.002, 0.005] }}, {{ min = [0.018, 0.0], max = [0.02, 0.005] }}]
+
+[time]
+integrator = "newmark"
+dt = 2.0e-8
+t_end = 4.0e-6
+
+[output]
+field_every = 0
+plots = false
+{extra}
+"#
+    );
+    Prepared::new(Case::from_toml_str(&text).unwrap()).unwrap()
+}
+
+fn run_bar(prep: &Prepared, name: &str) -> bempd::run::RunReport {
+    let out = std::env::temp_dir().join(format!("bempd-fracture-{name}-{}", std::process::id()));
+    let settings = prep.settings(None, None, None, None);
+    let report = run(
+        prep,
+        settings,
+        &RunOptions {
+            out: out.clone(),
+            quiet: true,
+            stop: None,
+        },
+    )
+    .unwrap();
+    std::fs::remove_dir_all(&out).ok();
+    assert!(report.error.is_none(), "{name}: {:?}", report.error);
+    report
+}
+
+#[test]
+fn low_rank_updates_and_refactoring_give_the_same_run() {
+    let low = run_bar(&bar(""), "low-rank");
+    let refactor = run_bar(&bar("[solver]\nlow_rank = false"), "refactor");
+    let (sl, sr) = (&low.summary, &refactor.summary);
+    let broken = sl.bonds.broken;
+    println!(
+        "broken {broken}; low-rank: {} factorizations, {} updates, {} refactors; refactor path: {} factorizations",
+        sl.solver.factorizations, sl.solver.low_rank_updates, sl.solver.break_refactors, sr.solver.factorizations
+    );
+    assert!(broken > 20, "the bar must break: {broken}");
+    assert_eq!(sr.bonds.broken, broken);
+    // One rank-one correction per broken bond (every bond here joins two
+    // free nodes); the refactor path factors once plus once per step with
+    // a break, the low-rank path far less often.
+    assert_eq!(sl.solver.low_rank_updates, broken);
+    assert_eq!(sr.solver.low_rank_updates, 0);
+    assert_eq!(sr.solver.factorizations, 1 + sr.solver.break_refactors);
+    assert!(
+        sl.solver.factorizations < sr.solver.factorizations,
+        "{} vs {}",
+        sl.solver.factorizations,
+        sr.solver.factorizations
+    );
+    // Same equations, solved by Woodbury corrections or fresh factors: the
+    // histories agree to the solves' round-off (each ~1e-14 relative,
+    // accumulated over 200 steps and fed back through the breaking test),
+    // and every bond breaks at the same step, so the broken counts match
+    // row by row.
+    let (hl, hr) = (&low.history, &refactor.history);
+    assert_eq!(hl.t.len(), hr.t.len());
+    let ux = hl.column_index("mid.ux").unwrap();
+    let nb = hl.column_index("broken_bonds").unwrap();
+    let peak = hr.column(ux).iter().map(|v| v.abs()).fold(0.0, f64::max);
+    let diff = hl
+        .column(ux)
+        .iter()
+        .zip(hr.column(ux))
+        .map(|(a, b)| (a - b).abs())
+        .fold(0.0, f64::max);
+    assert!(diff <= 1e-10 * peak, "{diff:e} vs peak {peak:e}");
+    assert_eq!(hl.column(nb), hr.column(nb));
+}
+
+#[test]
+fn bonds_break_at_the_first_step_their_stretch_reaches_s0() {
+    let prep = bar("");
+    let model = &prep.model;
+    let settings = prep.settings(Some(Method::Newmark), None, None, None);
+    let mut sim = Simulation::new(model, &prep.system, settings).unwrap();
+    let mut u_all = vec![0.0; model.n_dofs()];
+    let mut intact = model.bonds.intact.clone();
+    let mut checked = 0;
+    while sim.step < sim.n_steps {
+        sim.advance().unwrap();
+        model.expand_into(&sim.state.u, sim.state.t, &mut u_all);
+        // the bonds that must break now: intact, breakable, s ≥ s0
+        let due: Vec<usize> = (0..model.bonds.len())
+            .filter(|&b| intact[b] && model.bonds.stretch(b, &u_all) >= model.bonds.critical_stretch[b])
+            .collect();
+        let before = intact.iter().filter(|&&x| !x).count();
+        assert_eq!(sim.broken_bonds(), before + due.len(), "step {}", sim.step);
+        for b in due {
+            intact[b] = false;
+            checked += 1;
+        }
+        // and none of the others has reached its s0
+        for (b, _) in intact.iter().enumerate().filter(|(_, &ok)| ok) {
+            assert!(model.bonds.stretch(b, &u_all) < model.bonds.critical_stretch[b]);
+        }
+    }
+    assert!(checked > 20, "{checked}");
+    // the no-fail zones kept their bonds
+    for (b, _) in intact.iter().enumerate().filter(|(_, &ok)| !ok) {
+        for n in [model.bonds.i[b] as usize, model.bonds.j[b] as usize] {
+            let x = model.nodes[n].x;
+            assert!(x > 0.002 && x < 0.018, "bond {b} broke in a no-fail zone");
+        }
+    }
+}
+
+#[test]
+fn energy_balance_with_broken_bonds() {
+    // Average acceleration conserves ½vᵀMv + ½uᵀKu against the external work
+    // while K is fixed; a break takes ½k_b(w·u)² out of the strain energy,
+    // which the run books as `broken_bonds`, and restarts from the same
+    // (u, v) with the acceleration of the new K. The identity
+    // W = KE + SE + broken then holds exactly, to round-off (measured
+    // 4e-15 of the work with 164 breaks); 1e-9 as for the unbroken bar
+    // (tests/energy.rs).
+    let report = run_bar(&bar(""), "energy");
+    let e = &report.summary.energy;
+    let balance = (e.kinetic + e.strain + e.broken_bonds) / e.external_work - 1.0;
+    println!(
+        "W = {:e}, KE {:e}, SE {:e}, broken {:e}: balance {balance:e}",
+        e.external_work, e.kinetic, e.strain, e.broken_bonds
+    );
+    assert!(e.broken_bonds > 0.0);
+    assert!(balance.abs() < 1e-9, "{balance:e}");
+}
