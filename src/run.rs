@@ -147,6 +147,7 @@ pub fn run(prep: &Prepared, settings: RunSettings, opts: &RunOptions) -> Result<
     if fracture {
         history.columns.push("broken_bonds".into());
     }
+    let mut tracker = crate::crack::CrackTracker::new(model, &prep.case.fracture.precracks, model.min_spacing);
     let mut u_all = vec![0.0; model.n_dofs()];
     let (mut u_field, mut v_field) = (vec![0.0; model.n_dofs()], vec![0.0; model.n_dofs()]);
     let mut row = vec![0.0; history.columns.len()];
@@ -160,6 +161,10 @@ pub fn run(prep: &Prepared, settings: RunSettings, opts: &RunOptions) -> Result<
         }
         if fracture {
             row[2 * model.probes.len()] = sim.broken_bonds() as f64;
+            // the crack tip at every recorded step once bonds break
+            if sim.broken_bonds() > 0 {
+                tracker.sample(model, sim.state.t, &sim.damage(), sim.broken_bonds());
+            }
         }
         hist.push(sim.state.t, &row);
     };
@@ -278,11 +283,16 @@ pub fn run(prep: &Prepared, settings: RunSettings, opts: &RunOptions) -> Result<
         probes,
         energy,
         stable_step: sim.stable,
-        crack: CrackSummary {
-            first_break_time: sim.first_break_time(),
-            ..Default::default()
+        crack: if fracture {
+            tracker.summary(model, &sim.damage(), sim.first_break_time())
+        } else {
+            CrackSummary::default()
         },
     };
+    if fracture {
+        let p = opts.out.join("crack.csv");
+        crate::crack::write_csv(&p, &tracker).map_err(|e| Error::io(&p, e))?;
+    }
     if prep.case.output.plots {
         plot_history(&opts.out.join("plots"), &prep.case.name, method.name(), &history)?;
     }

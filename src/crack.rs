@@ -1,0 +1,189 @@
+//! Crack metrics (SPEC §4): the crack path is the set of nodes with damage
+//! φ ≥ 0.35; its tip is the path node farthest from the notch tip (the
+//! interior end of the first pre-crack, else the first broken bond); the
+//! tip's distance over time gives the tip speed; a branch is where a
+//! vertical lattice line ahead of the notch tip crosses two separate runs of
+//! path nodes.
+
+use crate::model::Model;
+use crate::output::summary::CrackSummary;
+
+/// Damage from which a node belongs to the crack path.
+pub const PATH_DAMAGE: f64 = 0.35;
+
+/// One sample of the crack tip.
+#[derive(Debug, Clone, Copy)]
+pub struct TipSample {
+    /// Time, s.
+    pub t: f64,
+    /// Tip position, m (None before the first path node).
+    pub tip: Option<[f64; 2]>,
+    /// Distance of the tip from the notch tip, m.
+    pub distance: f64,
+    /// Bonds broken so far.
+    pub broken: usize,
+    /// Path nodes.
+    pub path_nodes: usize,
+}
+
+/// Follows the crack tip through a run.
+#[derive(Debug, Clone)]
+pub struct CrackTracker {
+    /// The notch tip (reference point), m; None until known.
+    pub reference: Option<[f64; 2]>,
+    /// Samples, in time order.
+    pub samples: Vec<TipSample>,
+    /// Window of tip travel over which a speed is measured, m.
+    pub speed_window: f64,
+}
+
+impl CrackTracker {
+    /// A tracker for `model`: the reference point is the interior end of
+    /// the first pre-crack (an end on the body's boundary is the notch
+    /// mouth); `spacing` is the lattice spacing (speeds are measured over
+    /// 5 spacings of tip travel, which smooths the lattice's steps).
+    pub fn new(model: &Model, precracks: &[[[f64; 2]; 2]], spacing: f64) -> Self {
+        let reference = precracks.first().map(|c| {
+            let on_boundary = |p: [f64; 2]| {
+                let (mut lo, mut hi) = ([f64::INFINITY; 2], [f64::NEG_INFINITY; 2]);
+                for q in &model.nodes[..model.n_real] {
+                    lo = [lo[0].min(q.x), lo[1].min(q.y)];
+                    hi = [hi[0].max(q.x), hi[1].max(q.y)];
+                }
+                let tol = spacing;
+                (p[0] - lo[0]).abs() < tol
+                    || (p[0] - hi[0]).abs() < tol
+                    || (p[1] - lo[1]).abs() < tol
+                    || (p[1] - hi[1]).abs() < tol
+            };
+            if on_boundary(c[0]) {
+                c[1]
+            } else {
+                c[0]
+            }
+        });
+        Self {
+            reference,
+            samples: Vec::new(),
+            speed_window: 5.0 * spacing,
+        }
+    }
+
+    /// Records the tip at time t from the damage of the real nodes.
+    pub fn sample(&mut self, model: &Model, t: f64, damage: &[f64], broken: usize) {
+        let path: Vec<usize> = (0..damage.len()).filter(|&k| damage[k] >= PATH_DAMAGE).collect();
+        if self.reference.is_none() && !path.is_empty() {
+            // no pre-crack: the first damaged nodes' centroid
+            let n = path.len() as f64;
+            let c = path
+                .iter()
+                .fold([0.0, 0.0], |a, &k| [a[0] + model.nodes[k].x, a[1] + model.nodes[k].y]);
+            self.reference = Some([c[0] / n, c[1] / n]);
+        }
+        let mut best: Option<([f64; 2], f64)> = None;
+        if let Some(r) = self.reference {
+            for &k in &path {
+                let p = [model.nodes[k].x, model.nodes[k].y];
+                let d = (p[0] - r[0]).hypot(p[1] - r[1]);
+                if best.is_none_or(|(_, bd)| d > bd) {
+                    best = Some((p, d));
+                }
+            }
+        }
+        self.samples.push(TipSample {
+            t,
+            tip: best.map(|b| b.0),
+            distance: best.map_or(0.0, |b| b.1),
+            broken,
+            path_nodes: path.len(),
+        });
+    }
+
+    /// Largest tip speed, m/s: tip travel of one window divided by the time
+    /// it took, over successive windows (the distance only grows here: the
+    /// running maximum of the samples is used).
+    pub fn tip_speed_max(&self) -> Option<f64> {
+        let mut reach: Vec<(f64, f64)> = Vec::new(); // (running max distance, t)
+        let mut m = 0.0;
+        for s in &self.samples {
+            if s.distance > m {
+                m = s.distance;
+                reach.push((m, s.t));
+            }
+        }
+        let mut best: Option<f64> = None;
+        for (i, &(d0, t0)) in reach.iter().enumerate() {
+            if let Some(&(d1, t1)) = reach[i..].iter().find(|(d, _)| *d >= d0 + self.speed_window) {
+                if t1 > t0 {
+                    let v = (d1 - d0) / (t1 - t0);
+                    best = Some(best.map_or(v, |b: f64| b.max(v)));
+                }
+            }
+        }
+        best
+    }
+
+    /// The metrics of the run, with `damage` the final damage.
+    pub fn summary(&self, model: &Model, damage: &[f64], first_break_time: Option<f64>) -> CrackSummary {
+        let branch_x = self.reference.and_then(|r| branch_x(model, damage, r));
+        let branch_time = branch_x.and_then(|bx| {
+            self.samples
+                .iter()
+                .find(|s| s.tip.is_some_and(|p| p[0] >= bx - 1e-12))
+                .map(|s| s.t)
+        });
+        CrackSummary {
+            first_break_time,
+            branch_time,
+            branch_x,
+            tip_speed_max: self.tip_speed_max(),
+            angle_deg: None,
+        }
+    }
+}
+
+/// The smallest x ahead of `reference` (in +x) at which the column of
+/// lattice nodes holds two separate runs of path nodes (at least one node
+/// off the path between them).
+pub fn branch_x(model: &Model, damage: &[f64], reference: [f64; 2]) -> Option<f64> {
+    let mut columns: Vec<(f64, Vec<(f64, bool)>)> = Vec::new();
+    let mut keyed: Vec<(f64, f64, bool)> = (0..damage.len())
+        .filter(|&k| model.nodes[k].x > reference[0])
+        .map(|k| (model.nodes[k].x, model.nodes[k].y, damage[k] >= PATH_DAMAGE))
+        .collect();
+    keyed.sort_by(|a, b| a.0.total_cmp(&b.0).then(a.1.total_cmp(&b.1)));
+    for (x, y, on) in keyed {
+        match columns.last_mut() {
+            Some((cx, col)) if (x - *cx).abs() <= 1e-9 * x.abs().max(1e-9) => col.push((y, on)),
+            _ => columns.push((x, vec![(y, on)])),
+        }
+    }
+    columns.into_iter().find_map(|(x, col)| {
+        // runs of path nodes along the column
+        let mut runs = 0;
+        let mut inside = false;
+        for &(_, on) in &col {
+            if on && !inside {
+                runs += 1;
+            }
+            inside = on;
+        }
+        (runs >= 2).then_some(x)
+    })
+}
+
+/// `crack.csv`: the tip over time.
+pub fn write_csv(path: &std::path::Path, tracker: &CrackTracker) -> std::io::Result<()> {
+    crate::output::atomic::write_atomic_with(path, |w| {
+        writeln!(w, "t,tip_x,tip_y,tip_distance,broken_bonds,path_nodes")?;
+        for s in &tracker.samples {
+            let (x, y) = s.tip.map_or((f64::NAN, f64::NAN), |p| (p[0], p[1]));
+            writeln!(
+                w,
+                "{:e},{:e},{:e},{:e},{},{}",
+                s.t, x, y, s.distance, s.broken, s.path_nodes
+            )?;
+        }
+        Ok(())
+    })
+}
