@@ -125,7 +125,7 @@ impl CrackTracker {
 
     /// The metrics of the run, with `damage` the final damage.
     pub fn summary(&self, model: &Model, damage: &[f64], first_break_time: Option<f64>) -> CrackSummary {
-        let branch_x = self.reference.and_then(|r| branch_x(model, damage, r));
+        let branch_x = self.reference.and_then(|r| branch_x(&model.nodes, damage, r));
         let branch_time = branch_x.and_then(|bx| {
             self.samples
                 .iter()
@@ -145,11 +145,11 @@ impl CrackTracker {
 /// The smallest x ahead of `reference` (in +x) at which the column of
 /// lattice nodes holds two separate runs of path nodes (at least one node
 /// off the path between them).
-pub fn branch_x(model: &Model, damage: &[f64], reference: [f64; 2]) -> Option<f64> {
+pub fn branch_x(nodes: &[crate::geometry::Point], damage: &[f64], reference: [f64; 2]) -> Option<f64> {
     let mut columns: Vec<(f64, Vec<(f64, bool)>)> = Vec::new();
     let mut keyed: Vec<(f64, f64, bool)> = (0..damage.len())
-        .filter(|&k| model.nodes[k].x > reference[0])
-        .map(|k| (model.nodes[k].x, model.nodes[k].y, damage[k] >= PATH_DAMAGE))
+        .filter(|&k| nodes[k].x > reference[0])
+        .map(|k| (nodes[k].x, nodes[k].y, damage[k] >= PATH_DAMAGE))
         .collect();
     keyed.sort_by(|a, b| a.0.total_cmp(&b.0).then(a.1.total_cmp(&b.1)));
     for (x, y, on) in keyed {
@@ -186,4 +186,52 @@ pub fn write_csv(path: &std::path::Path, tracker: &CrackTracker) -> std::io::Res
         }
         Ok(())
     })
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use crate::geometry::Point;
+
+    #[test]
+    fn branch_position_on_a_hand_made_damage_field() {
+        // 10 × 9 lattice, spacing 1, notch tip at (2, 4): a crack along y = 4
+        // from x = 3 to 5, splitting at x = 6 into y = 3 and y = 5, and at
+        // x = 7 into y = 2 and y = 6.
+        let nodes: Vec<Point> = (0..9)
+            .flat_map(|j| (0..10).map(move |i| Point::new(i as f64, j as f64)))
+            .collect();
+        let on = |i: usize, j: usize| matches!((i, j), (3..=5, 4) | (6, 3) | (6, 5) | (7, 2) | (7, 6));
+        let damage: Vec<f64> = (0..90).map(|k| if on(k % 10, k / 10) { 0.5 } else { 0.1 }).collect();
+        assert_eq!(branch_x(&nodes, &damage, [2.0, 4.0]), Some(6.0));
+        // two adjacent path nodes in a column are one run, not a branch
+        let thick = |i: usize, j: usize| (3..=8).contains(&i) && (j == 4 || j == 5);
+        let damage: Vec<f64> = (0..90).map(|k| if thick(k % 10, k / 10) { 0.5 } else { 0.0 }).collect();
+        assert_eq!(branch_x(&nodes, &damage, [2.0, 4.0]), None);
+    }
+
+    #[test]
+    fn tip_speed_over_windows_of_travel() {
+        // a tip moving 1 mm per µs, then 2 mm per µs, sampled every 0.5 µs;
+        // windows of 5 mm: the fastest full window measures 2 mm/µs = 2000 m/s
+        let mut tr = CrackTracker {
+            reference: Some([0.0, 0.0]),
+            samples: Vec::new(),
+            speed_window: 5e-3,
+        };
+        let mut d = 0.0;
+        for k in 0..40 {
+            let t = 0.5e-6 * k as f64;
+            d += if k < 20 { 0.5e-3 } else { 1.0e-3 };
+            tr.samples.push(TipSample {
+                t,
+                tip: Some([d, 0.0]),
+                distance: d,
+                broken: k,
+                path_nodes: k,
+            });
+        }
+        let v = tr.tip_speed_max().unwrap();
+        assert!((v - 2000.0).abs() < 1e-6, "{v}");
+    }
 }

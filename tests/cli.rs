@@ -217,6 +217,31 @@ fn bad_input_is_refused_with_the_key() {
             "material",
         ),
         (
+            "precrack-without-fracture-energy",
+            mutated(
+                "[time]",
+                "[fracture]\nprecracks = [[[0.0, 0.0], [10.0, 0.0]]]\n\n[time]",
+            ),
+            &[],
+            "fracture: pre-cracks and no-fail zones need material.fracture_energy",
+        ),
+        (
+            "no-fail-zone-inside-out",
+            mutated(
+                "[time]",
+                "[fracture]\nno_fail = [{ min = [5.0, 1.0], max = [4.0, 2.0] }]\n\n[time]",
+            )
+            .replace("density = 1.0", "density = 1.0\nfracture_energy = 100.0"),
+            &[],
+            "fracture.no_fail[0].max",
+        ),
+        (
+            "zero-max-rank",
+            mutated("[time]", "[solver]\nmax_rank = 0\n\n[time]"),
+            &[],
+            "solver.max_rank",
+        ),
+        (
             "negative-spacing",
             mutated("spacing = 1.2", "spacing = -3"),
             &[],
@@ -394,6 +419,15 @@ fn bem_bad_input_is_refused_with_the_key() {
                 "segment = [[0.0, -6.0], [24.0, -6.0]]",
             ),
             "region[0]: the corner (24, -6) joins an interface edge and another interface or prescribed edge",
+        ),
+        (
+            "precrack-into-a-bem-region",
+            coupled_mutated(
+                "[time]",
+                "[fracture]\nprecracks = [[[30.0, 0.0], [20.0, 0.0]]]\n\n[time]",
+            )
+            .replace("density = 1.0", "density = 1.0\nfracture_energy = 100.0"),
+            "fracture.precracks[0]: [[30.0, 0.0], [20.0, 0.0]] enters BEM region[0]",
         ),
         (
             "load-on-the-interface",

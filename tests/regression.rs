@@ -29,14 +29,18 @@ fn short_cases_match_stored_histories() {
         .unwrap();
         assert!(report.error.is_none(), "{}: {:?}", prep.case.name, report.error);
         // A linear implicit run factors its K* exactly once; a model with a
-        // non-diagonal mass (BEM) also factors M once, for a0 = M⁻¹(F0 − K u0).
+        // non-diagonal mass (BEM) also factors M once, for a0 = M⁻¹(F0 − K u0);
+        // a run that breaks bonds refactors K* only where the low-rank rule
+        // asks, and corrects it once per broken bond otherwise.
         let mass_factorizations = usize::from(prep.system.mass_diagonal.is_none());
+        let s = &report.summary.solver;
         assert_eq!(
-            report.summary.solver.factorizations,
-            1 + mass_factorizations,
+            s.factorizations,
+            1 + mass_factorizations + s.break_refactors,
             "{}",
             prep.case.name
         );
+        assert_eq!(s.low_rank_updates, report.summary.bonds.broken, "{}", prep.case.name);
         let t = &prep.case.time;
         assert_eq!(report.summary.steps, (t.t_end / t.dt).round() as usize);
         let stored = History::read_csv(&root.join(&entry.history)).unwrap();
