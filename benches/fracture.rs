@@ -17,7 +17,16 @@ fn main() {
     let root = Path::new(env!("CARGO_MANIFEST_DIR"));
     println!(
         "{:<10} {:>6} {:>7} {:>8} {:>8} {:>9} {:>10} {:>10} {:>10} {:>10}",
-        "path", "dofs", "broken", "factors", "updates", "refactors", "factor [s]", "update [s]", "step [s]", "total [s]"
+        "path",
+        "dofs",
+        "broken",
+        "factors",
+        "updates",
+        "refactors",
+        "factor [s]",
+        "update [s]",
+        "step [s]",
+        "total [s]"
     );
     let mut times = Vec::new();
     for low_rank in [true, false] {

@@ -101,7 +101,18 @@ impl Prepared {
             pd,
             bem_boundary,
             bem_internal,
-            interface: 0,
+            interface: self
+                .model
+                .bem
+                .iter()
+                .flat_map(|b| &b.nodes[..b.mesh.nodes.len()])
+                .filter(|&&g| {
+                    self.model
+                        .bem
+                        .iter()
+                        .all(|b| b.region as i32 != self.model.region_of[g])
+                })
+                .count(),
             total: self.model.n_real,
             fictitious: self.model.nodes.len() - self.model.n_real,
         }
@@ -148,6 +159,13 @@ pub fn run(prep: &Prepared, settings: RunSettings, opts: &RunOptions) -> Result<
         history.columns.push("broken_bonds".into());
     }
     let mut tracker = crate::crack::CrackTracker::new(model, &prep.case.fracture.precracks, model.min_spacing);
+    let plots = prep.case.output.plots;
+    let plots_dir = opts.out.join("plots");
+    if fracture && plots {
+        std::fs::create_dir_all(&plots_dir).map_err(|e| Error::io(&plots_dir, e))?;
+    }
+    let points: Vec<[f64; 2]> = model.nodes[..model.n_real].iter().map(|p| p.to_array()).collect();
+    let case_name = prep.case.name.clone();
     let mut u_all = vec![0.0; model.n_dofs()];
     let (mut u_field, mut v_field) = (vec![0.0; model.n_dofs()], vec![0.0; model.n_dofs()]);
     let mut row = vec![0.0; history.columns.len()];
@@ -171,7 +189,15 @@ pub fn run(prep: &Prepared, settings: RunSettings, opts: &RunOptions) -> Result<
     let mut write_field = |sim: &Simulation<'_>, pvd: &mut Vec<(f64, String)>| -> Result<(), Error> {
         let name = format!("field_{:06}.vtu", sim.step);
         field_vectors(model, sim, &mut u_field, &mut v_field);
-        write_field_vtu(&fields_dir.join(&name), model, &u_field, &v_field, &sim.damage())?;
+        let damage = sim.damage();
+        write_field_vtu(&fields_dir.join(&name), model, &u_field, &v_field, &damage)?;
+        if fracture && plots {
+            // a damage map next to each field file
+            let png = plots_dir.join(format!("damage_{:06}.png", sim.step));
+            let title = format!("{}: damage at t = {:.4e} s", case_name, sim.state.t);
+            crate::output::plot::plot_damage(&png, &title, &points, &damage, model.min_spacing, 1000)
+                .map_err(|e| Error::io(&png, std::io::Error::other(e.to_string())))?;
+        }
         pvd.push((sim.state.t, format!("fields/{name}")));
         Ok(())
     };

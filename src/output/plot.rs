@@ -415,6 +415,76 @@ fn trim_zeros(s: &str) -> &str {
     }
 }
 
+/// Renders a damage map: each node a square cell of side `spacing` (m),
+/// coloured from white (φ = 0) through yellow to dark red (φ ≥ 0.5, the
+/// crack), with the title above. `width` in pixels; the height follows the
+/// aspect ratio of the nodes' bounding box.
+pub fn plot_damage(
+    path: &Path,
+    title: &str,
+    points: &[[f64; 2]],
+    damage: &[f64],
+    spacing: f64,
+    width: u32,
+) -> Result<(), PlotError> {
+    if points.len() != damage.len() || points.is_empty() {
+        return Err(PlotError::InvalidInput(format!(
+            "damage map: {} points, {} damage values",
+            points.len(),
+            damage.len()
+        )));
+    }
+    let (mut lo, mut hi) = ([f64::INFINITY; 2], [f64::NEG_INFINITY; 2]);
+    for p in points {
+        lo = [lo[0].min(p[0]), lo[1].min(p[1])];
+        hi = [hi[0].max(p[0]), hi[1].max(p[1])];
+    }
+    let h = 0.5 * spacing;
+    let (x0, x1, y0, y1) = (lo[0] - h, hi[0] + h, lo[1] - h, hi[1] + h);
+    let width = width.clamp(MIN_WIDTH, MAX_DIMENSION);
+    let plot_h = ((width as f64 - 120.0) * (y1 - y0) / (x1 - x0)).max(60.0) as u32;
+    let height = (plot_h + 110).min(MAX_DIMENSION);
+    ensure_font()?;
+    render_atomic(path, (width, height), |root| {
+        let mut chart = ChartBuilder::on(root)
+            .caption(title, (FONT_FAMILY, 20.0))
+            .margin(10)
+            .x_label_area_size(35)
+            .y_label_area_size(60)
+            .build_cartesian_2d(x0..x1, y0..y1)
+            .map_err(drawing_error)?;
+        chart
+            .configure_mesh()
+            .disable_mesh()
+            .x_desc("x [m]")
+            .y_desc("y [m]")
+            .label_style((FONT_FAMILY, 12.0))
+            .draw()
+            .map_err(drawing_error)?;
+        let colour = |d: f64| {
+            // white → yellow (φ = 0.25) → dark red (φ ≥ 0.5)
+            let t = (d / 0.5).clamp(0.0, 1.0);
+            if t < 0.5 {
+                let s = t / 0.5;
+                RGBColor(255, 255, (255.0 * (1.0 - s)) as u8)
+            } else {
+                let s = (t - 0.5) / 0.5;
+                RGBColor((255.0 - 115.0 * s) as u8, (255.0 * (1.0 - s)) as u8, 0)
+            }
+        };
+        chart
+            .draw_series(
+                points
+                    .iter()
+                    .zip(damage)
+                    .filter(|(_, &d)| d > 0.0)
+                    .map(|(p, &d)| Rectangle::new([(p[0] - h, p[1] - h), (p[0] + h, p[1] + h)], colour(d).filled())),
+            )
+            .map_err(drawing_error)?;
+        Ok(())
+    })
+}
+
 #[cfg(test)]
 mod tests {
     use super::*;
@@ -712,5 +782,33 @@ mod tests {
             runs,
             vec![vec![(0.0, 1.0)], vec![(2.0, 3.0), (3.0, 4.0)], vec![(5.0, 6.0)]]
         );
+    }
+
+    #[test]
+    fn damage_map_is_a_png_and_refuses_mismatched_input() {
+        let dir = std::env::temp_dir().join(format!("bempd-damage-map-{}", std::process::id()));
+        fs::create_dir_all(&dir).unwrap();
+        let path = dir.join("d.png");
+        let pts: Vec<[f64; 2]> = (0..20)
+            .flat_map(|j| (0..40).map(move |i| [i as f64, j as f64]))
+            .collect();
+        let dmg: Vec<f64> = pts
+            .iter()
+            .map(|p| {
+                if (p[1] - 10.0).abs() < 1.0 && p[0] > 20.0 {
+                    0.5
+                } else {
+                    0.0
+                }
+            })
+            .collect();
+        plot_damage(&path, "test", &pts, &dmg, 1.0, 600).unwrap();
+        let bytes = fs::read(&path).unwrap();
+        assert_eq!(&bytes[..8], b"\x89PNG\r\n\x1a\n");
+        assert!(matches!(
+            plot_damage(&path, "bad", &pts, &dmg[..10], 1.0, 600),
+            Err(PlotError::InvalidInput(_))
+        ));
+        fs::remove_dir_all(&dir).unwrap();
     }
 }
