@@ -504,7 +504,7 @@ pub struct RectSpec {
 
 /// `[fracture]`: bond breaking in the PD regions (needs
 /// `material.fracture_energy`).
-#[derive(Debug, Clone, Default, Serialize, Deserialize)]
+#[derive(Debug, Clone, Serialize, Deserialize)]
 #[serde(deny_unknown_fields)]
 pub struct FractureSettings {
     /// Pre-cracks: segments `[[x0, y0], [x1, y1]]` (m) that no bond crosses.
@@ -513,6 +513,24 @@ pub struct FractureSettings {
     /// No-fail zones: a bond with a node inside one never breaks.
     #[serde(default)]
     pub no_fail: Vec<RectSpec>,
+    /// Length of crack path, measured from a notch tip, to which the line
+    /// of `crack.angle_deg` is fitted, m (default 0.02).
+    #[serde(default = "default_angle_length")]
+    pub angle_length: f64,
+}
+
+fn default_angle_length() -> f64 {
+    0.02
+}
+
+impl Default for FractureSettings {
+    fn default() -> Self {
+        Self {
+            precracks: Vec::new(),
+            no_fail: Vec::new(),
+            angle_length: default_angle_length(),
+        }
+    }
 }
 
 impl Case {
@@ -758,6 +776,7 @@ impl Case {
                 ));
             }
         }
+        positive("fracture.angle_length", f.angle_length)?;
         if self.solver.max_rank == Some(0) {
             return Err(InputError::new("solver.max_rank", "must be >= 1, got 0"));
         }

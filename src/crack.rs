@@ -35,6 +35,10 @@ pub struct CrackTracker {
     pub samples: Vec<TipSample>,
     /// Window of tip travel over which a speed is measured, m.
     pub speed_window: f64,
+    /// Each pre-crack's notch tip and unit direction (mouth → tip).
+    pub notches: Vec<([f64; 2], [f64; 2])>,
+    /// Path length fitted for the crack angle, m.
+    pub angle_length: f64,
 }
 
 impl CrackTracker {
@@ -42,7 +46,34 @@ impl CrackTracker {
     /// the first pre-crack (an end on the body's boundary is the notch
     /// mouth); `spacing` is the lattice spacing (speeds are measured over
     /// 5 spacings of tip travel, which smooths the lattice's steps).
-    pub fn new(model: &Model, precracks: &[[[f64; 2]; 2]], spacing: f64) -> Self {
+    pub fn new(model: &Model, precracks: &[[[f64; 2]; 2]], spacing: f64, angle_length: f64) -> Self {
+        let tip_and_mouth = |c: &[[f64; 2]; 2]| {
+            let (mut lo, mut hi) = ([f64::INFINITY; 2], [f64::NEG_INFINITY; 2]);
+            for q in &model.nodes[..model.n_real] {
+                lo = [lo[0].min(q.x), lo[1].min(q.y)];
+                hi = [hi[0].max(q.x), hi[1].max(q.y)];
+            }
+            let on_boundary = |p: [f64; 2]| {
+                (p[0] - lo[0]).abs() < spacing
+                    || (p[0] - hi[0]).abs() < spacing
+                    || (p[1] - lo[1]).abs() < spacing
+                    || (p[1] - hi[1]).abs() < spacing
+            };
+            if on_boundary(c[0]) {
+                (c[1], c[0])
+            } else {
+                (c[0], c[1])
+            }
+        };
+        let notches = precracks
+            .iter()
+            .map(|c| {
+                let (tip, mouth) = tip_and_mouth(c);
+                let (dx, dy) = (tip[0] - mouth[0], tip[1] - mouth[1]);
+                let l = dx.hypot(dy);
+                (tip, [dx / l, dy / l])
+            })
+            .collect();
         let reference = precracks.first().map(|c| {
             let on_boundary = |p: [f64; 2]| {
                 let (mut lo, mut hi) = ([f64::INFINITY; 2], [f64::NEG_INFINITY; 2]);
@@ -66,7 +97,22 @@ impl CrackTracker {
             reference,
             samples: Vec::new(),
             speed_window: 5.0 * spacing,
+            notches,
+            angle_length,
         }
+    }
+
+    /// The angle between each notch's direction and the straight line
+    /// through its tip fitted (least squares, perpendicular distances) to
+    /// the path nodes within `angle_length` of the tip, in degrees, averaged
+    /// over the notches that have a crack; None without one.
+    pub fn angle_deg(&self, nodes: &[crate::geometry::Point], damage: &[f64]) -> Option<f64> {
+        let angles: Vec<f64> = self
+            .notches
+            .iter()
+            .filter_map(|&(tip, dir)| crack_angle(nodes, damage, tip, dir, self.angle_length))
+            .collect();
+        (!angles.is_empty()).then(|| angles.iter().sum::<f64>() / angles.len() as f64)
     }
 
     /// Records the tip at time t from the damage of the real nodes.
@@ -137,7 +183,7 @@ impl CrackTracker {
             branch_time,
             branch_x,
             tip_speed_max: self.tip_speed_max(),
-            angle_deg: None,
+            angle_deg: self.angle_deg(&model.nodes, damage),
         }
     }
 }
@@ -170,6 +216,39 @@ pub fn branch_x(nodes: &[crate::geometry::Point], damage: &[f64], reference: [f6
         }
         (runs >= 2).then_some(x)
     })
+}
+
+/// The angle (degrees) between the notch direction `dir` and the line
+/// through `tip` fitted to the path nodes within `length` of it: the
+/// principal axis of `Σ (p − tip)(p − tip)ᵀ`, oriented towards the nodes.
+pub fn crack_angle(
+    nodes: &[crate::geometry::Point],
+    damage: &[f64],
+    tip: [f64; 2],
+    dir: [f64; 2],
+    length: f64,
+) -> Option<f64> {
+    let (mut sxx, mut sxy, mut syy, mut mean, mut n) = (0.0, 0.0, 0.0, [0.0, 0.0], 0usize);
+    for (k, &d) in damage.iter().enumerate() {
+        let p = [nodes[k].x - tip[0], nodes[k].y - tip[1]];
+        if d >= PATH_DAMAGE && p[0].hypot(p[1]) <= length {
+            sxx += p[0] * p[0];
+            sxy += p[0] * p[1];
+            syy += p[1] * p[1];
+            mean = [mean[0] + p[0], mean[1] + p[1]];
+            n += 1;
+        }
+    }
+    if n < 3 {
+        return None;
+    }
+    // principal eigenvector of [[sxx, sxy], [sxy, syy]]
+    let theta = 0.5 * (2.0 * sxy).atan2(sxx - syy);
+    let mut a = [theta.cos(), theta.sin()];
+    if a[0] * mean[0] + a[1] * mean[1] < 0.0 {
+        a = [-a[0], -a[1]];
+    }
+    Some((a[0] * dir[0] + a[1] * dir[1]).clamp(-1.0, 1.0).acos().to_degrees())
 }
 
 /// `crack.csv`: the tip over time.
@@ -211,6 +290,26 @@ mod tests {
     }
 
     #[test]
+    fn crack_angle_of_a_straight_line_of_path_nodes() {
+        // notch pointing down (0, −1) with its tip at the origin; path nodes
+        // along a line at 70° from it, towards −x, every 1 mm for 30 mm, plus
+        // undamaged nodes: the fitted angle is 70° (exact for collinear
+        // points), and only the nodes within 20 mm count
+        let (a, n) = (70f64.to_radians(), 30);
+        let dir = [-(a.sin()), -(a.cos())];
+        let mut nodes: Vec<Point> = (1..=n)
+            .map(|k| Point::new(1e-3 * k as f64 * dir[0], 1e-3 * k as f64 * dir[1]))
+            .collect();
+        nodes.push(Point::new(0.01, 0.01));
+        let mut damage = vec![0.5; n];
+        damage.push(0.0);
+        let got = crack_angle(&nodes, &damage, [0.0, 0.0], [0.0, -1.0], 0.02).unwrap();
+        assert!((got - 70.0).abs() < 1e-9, "{got}");
+        // fewer than three path nodes: no angle
+        assert!(crack_angle(&nodes[..2], &damage[..2], [0.0, 0.0], [0.0, -1.0], 0.02).is_none());
+    }
+
+    #[test]
     fn tip_speed_over_windows_of_travel() {
         // a tip moving 1 mm per µs, then 2 mm per µs, sampled every 0.5 µs;
         // windows of 5 mm: the fastest full window measures 2 mm/µs = 2000 m/s
@@ -218,6 +317,8 @@ mod tests {
             reference: Some([0.0, 0.0]),
             samples: Vec::new(),
             speed_window: 5e-3,
+            notches: Vec::new(),
+            angle_length: 0.02,
         };
         let mut d = 0.0;
         for k in 0..40 {

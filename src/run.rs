@@ -158,7 +158,12 @@ pub fn run(prep: &Prepared, settings: RunSettings, opts: &RunOptions) -> Result<
     if fracture {
         history.columns.push("broken_bonds".into());
     }
-    let mut tracker = crate::crack::CrackTracker::new(model, &prep.case.fracture.precracks, model.min_spacing);
+    let mut tracker = crate::crack::CrackTracker::new(
+        model,
+        &prep.case.fracture.precracks,
+        model.min_spacing,
+        prep.case.fracture.angle_length,
+    );
     let plots = prep.case.output.plots;
     let plots_dir = opts.out.join("plots");
     if fracture && plots {

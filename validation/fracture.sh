@@ -1,7 +1,7 @@
 #!/usr/bin/env bash
 # Reproduces the full-PD numbers and figures of validation/fracture.md: the
 # notched glass plate at 12, 0.2 and 22 MPa (Δx = 1 mm) and at 12 MPa with
-# Δx = 0.5 mm, plus the low-rank benchmark. About 4 minutes on 2 cores.
+# Δx = 0.5 mm, Kalthoff–Winkler full PD, and the low-rank benchmark. About 6 minutes on 2 cores.
 # Usage: validation/fracture.sh  (from the repository root)
 set -euo pipefail
 cargo build --release --quiet --bin bempd
@@ -32,4 +32,7 @@ done
 for s in 000400 000800 001200 001600; do cp "$R/pd_12mpa/plots/damage_$s.png" "$F/notched_pd_12mpa_damage_$s.png"; done
 cp "$R/pd_22mpa/plots/damage_001600.png" "$F/notched_pd_22mpa_damage_001600.png"
 cp "$R/pd_12mpa_dx05/plots/damage_001600.png" "$F/notched_pd_12mpa_dx05_damage_001600.png"
+"$B" run cases/kalthoff_winkler/pd.toml --out "$R/kalthoff_winkler_pd" --quiet
+python3 -c "import json; d = json.load(open('$R/kalthoff_winkler_pd/summary.json')); print(d['case'], d['crack'], d['bonds'], d['timing_s']['total'])"
+cp "$R/kalthoff_winkler_pd/plots/damage_001350.png" "$F/kalthoff_winkler_pd_damage_001350.png"
 cargo bench --bench fracture 2>/dev/null | tail -3
