@@ -65,7 +65,7 @@ impl CrackTracker {
                 (c[0], c[1])
             }
         };
-        let notches = precracks
+        let notches: Vec<([f64; 2], [f64; 2])> = precracks
             .iter()
             .map(|c| {
                 let (tip, mouth) = tip_and_mouth(c);
@@ -74,25 +74,8 @@ impl CrackTracker {
                 (tip, [dx / l, dy / l])
             })
             .collect();
-        let reference = precracks.first().map(|c| {
-            let on_boundary = |p: [f64; 2]| {
-                let (mut lo, mut hi) = ([f64::INFINITY; 2], [f64::NEG_INFINITY; 2]);
-                for q in &model.nodes[..model.n_real] {
-                    lo = [lo[0].min(q.x), lo[1].min(q.y)];
-                    hi = [hi[0].max(q.x), hi[1].max(q.y)];
-                }
-                let tol = spacing;
-                (p[0] - lo[0]).abs() < tol
-                    || (p[0] - hi[0]).abs() < tol
-                    || (p[1] - lo[1]).abs() < tol
-                    || (p[1] - hi[1]).abs() < tol
-            };
-            if on_boundary(c[0]) {
-                c[1]
-            } else {
-                c[0]
-            }
-        });
+        // the reference point: the first notch's tip
+        let reference = notches.first().map(|n: &([f64; 2], [f64; 2])| n.0);
         Self {
             reference,
             samples: Vec::new(),
