@@ -149,6 +149,10 @@ pub fn default_max_rank(n: usize) -> usize {
     (50_000_000 / n.max(1)).clamp(1, 1000)
 }
 
+/// A broken bond's free-DOF update vector (entries, count) and its K*
+/// coefficient.
+type BondUpdate = ([(usize, f64); 4], usize, f64);
+
 /// Bond breaking during a run.
 struct FractureState {
     /// Intact flags (the model's are the initial state).
@@ -389,18 +393,22 @@ impl<'a> Simulation<'a> {
         fr.first_break.get_or_insert(self.state.t);
         let sys = self.sys.to_mut();
         let ck = self.kstar_coef.1;
+        let mut updates: Vec<BondUpdate> = Vec::with_capacity(fr.new.len());
         for &b in &fr.new {
             fr.intact[b] = false;
             fr.broken += 1;
             let d = model.bonds.stretch(b, &fr.u_all) * model.bonds.length[b];
             fr.broken_energy += 0.5 * model.bonds.stiffness[b] * d * d;
             sys.break_bond(model, b);
-            if let (Some(k), true) = (self.kstar.as_mut(), self.settings.low_rank) {
-                let (w, n) = sys.bond_update_vector(model, b);
-                if n > 0 {
-                    k.add_rank_one(&w[..n], ck * model.bonds.stiffness[b])?;
-                }
+            let (w, n) = sys.bond_update_vector(model, b);
+            if n > 0 {
+                updates.push((w, n, ck * model.bonds.stiffness[b]));
             }
+        }
+        if let (Some(k), true) = (self.kstar.as_mut(), self.settings.low_rank) {
+            // the step's bonds together: one solve with all their columns
+            let terms: Vec<(&[(usize, f64)], f64)> = updates.iter().map(|(w, n, d)| (&w[..*n], *d)).collect();
+            k.add_rank_ones(&terms)?;
         }
         if let Some(k) = self.kstar.as_mut() {
             if !self.settings.low_rank || k.wants_refactor() {

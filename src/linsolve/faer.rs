@@ -107,6 +107,30 @@ impl LinearSolver for FaerCholesky {
         Ok(())
     }
 
+    fn solve_many_in_place(&mut self, rhs: &mut [f64], ncols: usize) -> Result<(), Error> {
+        if ncols <= 1 {
+            return if ncols == 1 { self.solve_in_place(rhs) } else { Ok(()) };
+        }
+        if !self.factored {
+            return Err(Error::Solver("solve before a successful factorization".into()));
+        }
+        let sym = self.symbolic.as_ref().unwrap();
+        // scratch for several columns: allocated here, only when bonds break
+        let mut mem = MemBuffer::new(sym.solve_in_place_scratch::<f64>(ncols, Par::Seq));
+        let llt = LltRef::new(sym, &self.l_values);
+        let n = rhs.len() / ncols;
+        timed(&mut self.stats.solve_s, || {
+            llt.solve_in_place_with_conj(
+                Conj::No,
+                MatMut::from_column_major_slice_mut(rhs, n, ncols),
+                Par::Seq,
+                MemStack::new(&mut mem),
+            )
+        });
+        self.stats.solves += ncols;
+        Ok(())
+    }
+
     fn stats(&self) -> &SolverStats {
         &self.stats
     }
@@ -176,6 +200,29 @@ impl LinearSolver for FaerLu {
             )
         });
         self.stats.solves += 1;
+        Ok(())
+    }
+
+    fn solve_many_in_place(&mut self, rhs: &mut [f64], ncols: usize) -> Result<(), Error> {
+        if ncols <= 1 {
+            return if ncols == 1 { self.solve_in_place(rhs) } else { Ok(()) };
+        }
+        if !self.factored {
+            return Err(Error::Solver("solve before a successful factorization".into()));
+        }
+        let sym = self.symbolic.as_ref().unwrap();
+        let mut mem = MemBuffer::new(sym.solve_in_place_scratch::<f64>(ncols, Par::Seq));
+        let lu = LuRef::new_unchecked(sym, &self.numeric);
+        let n = rhs.len() / ncols;
+        timed(&mut self.stats.solve_s, || {
+            lu.solve_in_place_with_conj(
+                Conj::No,
+                MatMut::from_column_major_slice_mut(rhs, n, ncols),
+                Par::Seq,
+                MemStack::new(&mut mem),
+            )
+        });
+        self.stats.solves += ncols;
         Ok(())
     }
 

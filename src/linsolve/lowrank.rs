@@ -74,17 +74,32 @@ impl LowRankSolver {
 
     /// Adds the change `−d u uᵀ` (u sparse, entries (index, value)).
     pub fn add_rank_one(&mut self, u: &[(usize, f64)], d: f64) -> Result<(), Error> {
-        let t0 = Instant::now();
-        let mut col = vec![0.0; self.n];
-        for &(i, v) in u {
-            col[i] += v;
+        self.add_rank_ones(&[(u, d)])
+    }
+
+    /// Adds several changes `−d_k u_k u_kᵀ` at once: their columns of Z come
+    /// from one solve with all of them as right-hand sides, which reads the
+    /// factors once.
+    pub fn add_rank_ones(&mut self, terms: &[(&[(usize, f64)], f64)]) -> Result<(), Error> {
+        if terms.is_empty() {
+            return Ok(());
         }
-        self.base.solve_in_place(&mut col)?;
-        self.z.extend_from_slice(&col);
-        self.u.push(u.to_vec());
-        self.d.push(d);
+        let t0 = Instant::now();
+        let start = self.z.len();
+        self.z.resize(start + terms.len() * self.n, 0.0);
+        for (k, (u, _)) in terms.iter().enumerate() {
+            let col = &mut self.z[start + k * self.n..start + (k + 1) * self.n];
+            for &(i, v) in *u {
+                col[i] += v;
+            }
+        }
+        self.base.solve_many_in_place(&mut self.z[start..], terms.len())?;
+        for (u, d) in terms {
+            self.u.push(u.to_vec());
+            self.d.push(*d);
+        }
         self.capacitance = None;
-        self.stats.low_rank_updates += 1;
+        self.stats.low_rank_updates += terms.len();
         let dt = t0.elapsed().as_secs_f64();
         self.overhead_s += dt;
         self.stats.update_s += dt;
@@ -325,6 +340,37 @@ mod tests {
             assert_eq!(refactors, 2);
             assert_eq!(s.stats().factorizations, 3);
             assert_eq!(s.rank(), 4);
+        }
+    }
+
+    #[test]
+    fn adding_columns_together_equals_adding_them_one_by_one() {
+        for (kind, skew) in [(MatrixKind::Spd, 0.0), (MatrixKind::General, 0.2)] {
+            let (n, bonds, assemble) = system(skew);
+            let b = rhs(n);
+            let picked = broken(bonds.len(), 12);
+            let intact = vec![true; bonds.len()];
+            let solve = |batched: bool| {
+                let mut s = LowRankSolver::new(new_solver(Backend::Faer, kind).unwrap(), n, 1000);
+                s.factorize(&assemble(&intact)).unwrap();
+                if batched {
+                    let terms: Vec<(&[(usize, f64)], f64)> =
+                        picked.iter().map(|&k| (bonds[k].0.as_slice(), bonds[k].1)).collect();
+                    s.add_rank_ones(&terms).unwrap();
+                } else {
+                    for &k in &picked {
+                        s.add_rank_one(&bonds[k].0, bonds[k].1).unwrap();
+                    }
+                }
+                let mut x = b.clone();
+                s.solve_in_place(&mut x).unwrap();
+                (x, s.stats().solves)
+            };
+            let ((xa, na), (xb, nb)) = (solve(true), solve(false));
+            // the same columns, solved in one block or one at a time: equal
+            // to round-off of the triangular solves (~1e-15)
+            assert!(rel_diff(&xa, &xb) < 1e-12, "{kind:?}: {:e}", rel_diff(&xa, &xb));
+            assert_eq!(na, nb, "both count one solve per column");
         }
     }
 }

@@ -76,6 +76,19 @@ pub trait LinearSolver {
     fn factorize(&mut self, a: &CsMat<f64>) -> Result<(), Error>;
     /// Solves `A x = b` in place (`rhs` holds b on entry, x on exit).
     fn solve_in_place(&mut self, rhs: &mut [f64]) -> Result<(), Error>;
+    /// Solves for `ncols` right-hand sides stored one after the other
+    /// (column-major n × ncols) in place. Backends that read their factors
+    /// once for all columns override this loop.
+    fn solve_many_in_place(&mut self, rhs: &mut [f64], ncols: usize) -> Result<(), Error> {
+        if ncols == 0 {
+            return Ok(());
+        }
+        let n = rhs.len() / ncols;
+        for col in rhs.chunks_mut(n) {
+            self.solve_in_place(col)?;
+        }
+        Ok(())
+    }
     /// Counters and times.
     fn stats(&self) -> &SolverStats;
 }
