@@ -278,19 +278,16 @@ pub fn spectrum(sys: &System) -> Result<Spectrum, Error> {
             "modes --spectrum: {n} free DOFs; the dense spectrum is limited to {SPECTRUM_MAX_DOFS}"
         )));
     }
+    // The shared pattern stores both triangles, symmetric system or not.
     let dense = |a: &sprs::CsMat<f64>| {
         let mut d = DMatrix::<f64>::zeros(n, n);
         for (j, col) in a.outer_iterator().enumerate() {
             for (i, &v) in col.iter() {
                 d[(i, j)] += v;
-                if sys.symmetric && i != j {
-                    d[(j, i)] += v;
-                }
             }
         }
         d
     };
-    // The shared pattern stores a symmetric system's upper triangle only.
     let (K, M) = (dense(&sys.K), dense(&sys.M));
     let A = M
         .lu()

@@ -729,3 +729,30 @@ fn coupled_spectrum_and_compare_report_growing_modes() {
     }
     std::fs::remove_dir_all(&out).unwrap();
 }
+
+#[test]
+fn pd_spectrum_is_real_and_matches_the_modes() {
+    // A PD-only K and M are symmetric, M diagonal and positive, K positive
+    // definite once clamped: every eigenvalue of M⁻¹K is real and positive,
+    // and the smallest is ω1² from the subspace iteration.
+    let out = scratch("pd-spectrum");
+    bempd_ok(&[
+        "modes",
+        SHORT,
+        "--count",
+        "1",
+        "--spectrum",
+        "--out",
+        out.to_str().unwrap(),
+        "--quiet",
+    ]);
+    let sp = read_json(&out.join("spectrum.json"));
+    assert_eq!(sp["n_complex"], 0);
+    assert_eq!(sp["n_negative_real"], 0);
+    let l0 = &sp["eigenvalues"][0];
+    let w1_dense = l0[0].as_f64().unwrap().sqrt();
+    let w1 = read_json(&out.join("modes.json"))["omega"][0].as_f64().unwrap();
+    // both converged to round-off / 1e-12 (subspace iteration)
+    assert!((w1_dense / w1 - 1.0).abs() < 1e-8, "{w1_dense} vs {w1}");
+    std::fs::remove_dir_all(&out).unwrap();
+}
