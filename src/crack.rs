@@ -47,12 +47,12 @@ impl CrackTracker {
     /// mouth); `spacing` is the lattice spacing (speeds are measured over
     /// 5 spacings of tip travel, which smooths the lattice's steps).
     pub fn new(model: &Model, precracks: &[[[f64; 2]; 2]], spacing: f64, angle_length: f64) -> Self {
+        let (mut lo, mut hi) = ([f64::INFINITY; 2], [f64::NEG_INFINITY; 2]);
+        for q in &model.nodes[..model.n_real] {
+            lo = [lo[0].min(q.x), lo[1].min(q.y)];
+            hi = [hi[0].max(q.x), hi[1].max(q.y)];
+        }
         let tip_and_mouth = |c: &[[f64; 2]; 2]| {
-            let (mut lo, mut hi) = ([f64::INFINITY; 2], [f64::NEG_INFINITY; 2]);
-            for q in &model.nodes[..model.n_real] {
-                lo = [lo[0].min(q.x), lo[1].min(q.y)];
-                hi = [hi[0].max(q.x), hi[1].max(q.y)];
-            }
             let on_boundary = |p: [f64; 2]| {
                 (p[0] - lo[0]).abs() < spacing
                     || (p[0] - hi[0]).abs() < spacing

@@ -154,7 +154,7 @@ pub fn run(prep: &Prepared, settings: RunSettings, opts: &RunOptions) -> Result<
     }
     let mut history = History::for_probes(model.probes.iter().map(|p| p.name.as_str()));
     // a fracture run also records the number of broken bonds
-    let fracture = model.bonds.critical_stretch.iter().any(|s| s.is_finite());
+    let fracture = model.bonds.breakable();
     if fracture {
         history.columns.push("broken_bonds".into());
     }

@@ -248,7 +248,7 @@ impl<'a> Simulation<'a> {
             }
             None => None,
         };
-        let breakable = model.bonds.critical_stretch.iter().any(|s| s.is_finite());
+        let breakable = model.bonds.breakable();
         let fracture = breakable.then(|| FractureState {
             intact: model.bonds.intact.clone(),
             broken: 0,

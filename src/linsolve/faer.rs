@@ -24,6 +24,22 @@ fn matrix_ref(a: &CsMat<f64>) -> SparseColMatRef<'_, usize, f64> {
     SparseColMatRef::new(symbolic_ref(a), a.data())
 }
 
+/// The solve scratch, grown (never shrunk) to room for `ncols` right-hand
+/// sides: one-column solves in the time loop never allocate, and a block of
+/// correction columns allocates only when it is the widest so far.
+fn grow_scratch<'a>(
+    mem: &'a mut Option<MemBuffer>,
+    cols: &mut usize,
+    ncols: usize,
+    req: impl Fn(usize) -> StackReq,
+) -> &'a mut MemBuffer {
+    if ncols > *cols || mem.is_none() {
+        *mem = Some(MemBuffer::new(req(ncols)));
+        *cols = ncols;
+    }
+    mem.as_mut().expect("allocated above")
+}
+
 fn solver_err(what: &str, e: impl std::fmt::Debug) -> Error {
     Error::Solver(format!("faer {what}: {e:?}"))
 }
@@ -35,6 +51,8 @@ pub struct FaerCholesky {
     l_values: Vec<f64>,
     factor_mem: Option<MemBuffer>,
     solve_mem: Option<MemBuffer>,
+    /// Right-hand sides `solve_mem` has room for.
+    solve_cols: usize,
     factored: bool,
     stats: SolverStats,
 }
@@ -54,9 +72,8 @@ impl LinearSolver for FaerCholesky {
         self.factor_mem = Some(MemBuffer::new(
             sym.factorize_numeric_llt_scratch::<f64>(Par::Seq, Default::default()),
         ));
-        self.solve_mem = Some(MemBuffer::new(StackReq::any_of(&[
-            sym.solve_in_place_scratch::<f64>(1, Par::Seq)
-        ])));
+        self.solve_mem = Some(MemBuffer::new(sym.solve_in_place_scratch::<f64>(1, Par::Seq)));
+        self.solve_cols = 1;
         self.symbolic = Some(sym);
         self.factored = false;
         self.stats.symbolic_analyses += 1;
@@ -88,35 +105,20 @@ impl LinearSolver for FaerCholesky {
     }
 
     fn solve_in_place(&mut self, rhs: &mut [f64]) -> Result<(), Error> {
-        if !self.factored {
-            return Err(Error::Solver("solve before a successful factorization".into()));
-        }
-        let sym = self.symbolic.as_ref().unwrap();
-        let mem = self.solve_mem.as_mut().unwrap();
-        let llt = LltRef::new(sym, &self.l_values);
-        let n = rhs.len();
-        timed(&mut self.stats.solve_s, || {
-            llt.solve_in_place_with_conj(
-                Conj::No,
-                MatMut::from_column_major_slice_mut(rhs, n, 1),
-                Par::Seq,
-                MemStack::new(mem),
-            )
-        });
-        self.stats.solves += 1;
-        Ok(())
+        self.solve_many_in_place(rhs, 1)
     }
 
     fn solve_many_in_place(&mut self, rhs: &mut [f64], ncols: usize) -> Result<(), Error> {
-        if ncols <= 1 {
-            return if ncols == 1 { self.solve_in_place(rhs) } else { Ok(()) };
-        }
         if !self.factored {
             return Err(Error::Solver("solve before a successful factorization".into()));
         }
+        if ncols == 0 {
+            return Ok(());
+        }
         let sym = self.symbolic.as_ref().unwrap();
-        // scratch for several columns: allocated here, only when bonds break
-        let mut mem = MemBuffer::new(sym.solve_in_place_scratch::<f64>(ncols, Par::Seq));
+        let mem = grow_scratch(&mut self.solve_mem, &mut self.solve_cols, ncols, |k| {
+            sym.solve_in_place_scratch::<f64>(k, Par::Seq)
+        });
         let llt = LltRef::new(sym, &self.l_values);
         let n = rhs.len() / ncols;
         timed(&mut self.stats.solve_s, || {
@@ -124,7 +126,7 @@ impl LinearSolver for FaerCholesky {
                 Conj::No,
                 MatMut::from_column_major_slice_mut(rhs, n, ncols),
                 Par::Seq,
-                MemStack::new(&mut mem),
+                MemStack::new(mem),
             )
         });
         self.stats.solves += ncols;
@@ -143,6 +145,8 @@ pub struct FaerLu {
     numeric: NumericLu<usize, f64>,
     factor_mem: Option<MemBuffer>,
     solve_mem: Option<MemBuffer>,
+    /// Right-hand sides `solve_mem` has room for.
+    solve_cols: usize,
     factored: bool,
     stats: SolverStats,
 }
@@ -161,6 +165,7 @@ impl LinearSolver for FaerLu {
             sym.factorize_numeric_lu_scratch::<f64>(Par::Seq, Default::default()),
         ));
         self.solve_mem = Some(MemBuffer::new(sym.solve_in_place_scratch::<f64>(1, Par::Seq)));
+        self.solve_cols = 1;
         self.symbolic = Some(sym);
         self.factored = false;
         self.stats.symbolic_analyses += 1;
@@ -184,34 +189,20 @@ impl LinearSolver for FaerLu {
     }
 
     fn solve_in_place(&mut self, rhs: &mut [f64]) -> Result<(), Error> {
-        if !self.factored {
-            return Err(Error::Solver("solve before a successful factorization".into()));
-        }
-        let sym = self.symbolic.as_ref().unwrap();
-        let mem = self.solve_mem.as_mut().unwrap();
-        let lu = LuRef::new_unchecked(sym, &self.numeric);
-        let n = rhs.len();
-        timed(&mut self.stats.solve_s, || {
-            lu.solve_in_place_with_conj(
-                Conj::No,
-                MatMut::from_column_major_slice_mut(rhs, n, 1),
-                Par::Seq,
-                MemStack::new(mem),
-            )
-        });
-        self.stats.solves += 1;
-        Ok(())
+        self.solve_many_in_place(rhs, 1)
     }
 
     fn solve_many_in_place(&mut self, rhs: &mut [f64], ncols: usize) -> Result<(), Error> {
-        if ncols <= 1 {
-            return if ncols == 1 { self.solve_in_place(rhs) } else { Ok(()) };
-        }
         if !self.factored {
             return Err(Error::Solver("solve before a successful factorization".into()));
         }
+        if ncols == 0 {
+            return Ok(());
+        }
         let sym = self.symbolic.as_ref().unwrap();
-        let mut mem = MemBuffer::new(sym.solve_in_place_scratch::<f64>(ncols, Par::Seq));
+        let mem = grow_scratch(&mut self.solve_mem, &mut self.solve_cols, ncols, |k| {
+            sym.solve_in_place_scratch::<f64>(k, Par::Seq)
+        });
         let lu = LuRef::new_unchecked(sym, &self.numeric);
         let n = rhs.len() / ncols;
         timed(&mut self.stats.solve_s, || {
@@ -219,7 +210,7 @@ impl LinearSolver for FaerLu {
                 Conj::No,
                 MatMut::from_column_major_slice_mut(rhs, n, ncols),
                 Par::Seq,
-                MemStack::new(&mut mem),
+                MemStack::new(mem),
             )
         });
         self.stats.solves += ncols;

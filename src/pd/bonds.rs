@@ -61,6 +61,11 @@ impl Bonds {
         self.i.is_empty()
     }
 
+    /// True if any bond can break (a finite critical stretch).
+    pub fn breakable(&self) -> bool {
+        self.critical_stretch.iter().any(|s| s.is_finite())
+    }
+
     /// Finds the bonds among `points` (all of one lattice, with volumes
     /// `volume`): pairs closer than the horizon δ (the kernel vanishes at δ,
     /// so pairs at exactly δ carry nothing and are left out), skipping pairs
