@@ -111,6 +111,9 @@ pub struct System {
     pub M: CsMat<f64>,
     /// Stiffness matrix.
     pub K: CsMat<f64>,
+    /// The BEM regions' part of K on the same pattern (None without BEM
+    /// regions), for damping confined to them (`time.bem_rayleigh_beta`).
+    pub K_bem: Option<CsMat<f64>>,
     /// True when M and K are symmetric (PD-only models).
     pub symmetric: bool,
     /// The diagonal of M when M is diagonal (lumped PD mass), else None.
@@ -248,6 +251,7 @@ impl System {
             })
             .collect();
         // 3. BEM blocks: values, prescribed columns, slot loads.
+        let mut kb_vals = vec![0.0; if blocks.is_empty() { 0 } else { nnz }];
         for (blk, r) in blocks.iter().zip(&model.bem) {
             for (a, &c) in blk.dofs.iter().enumerate() {
                 for (b, &row) in blk.dofs.iter().enumerate() {
@@ -260,6 +264,7 @@ impl System {
                     if free[c] != PRESCRIBED {
                         let s = slot(free[row], free[c]) as usize;
                         k_vals[s] += blk.K[(b, a)];
+                        kb_vals[s] += blk.K[(b, a)];
                         m_vals[s] += blk.M[(b, a)];
                     } else if blk.K[(b, a)] != 0.0 {
                         K_fp.push((free[row], prescribed_index[&c], blk.K[(b, a)]));
@@ -298,10 +303,12 @@ impl System {
             [acc[0] + b.stages_s[0], acc[1] + b.stages_s[1], acc[2] + b.stages_s[2]]
         });
         let M = CsMat::new_csc((n, n), indptr.clone(), indices.clone(), m_vals);
+        let K_bem = has_bem.then(|| CsMat::new_csc((n, n), indptr.clone(), indices.clone(), kb_vals));
         let K = CsMat::new_csc((n, n), indptr, indices, k_vals);
         Ok(Self {
             M,
             K,
+            K_bem,
             symmetric: !has_bem,
             mass_diagonal: (!has_bem).then_some(diag),
             bond_slots,
@@ -369,11 +376,16 @@ impl System {
         self.K.rows()
     }
 
-    /// `a M + b K` on the shared pattern.
-    pub fn combination(&self, a: f64, b: f64) -> CsMat<f64> {
+    /// `c.m M + c.k K + c.kb K_B` on the shared pattern.
+    pub fn combination(&self, c: crate::integrate::Coefs) -> CsMat<f64> {
         let mut out = self.K.clone();
         for ((o, &m), &k) in out.data_mut().iter_mut().zip(self.M.data()).zip(self.K.data()) {
-            *o = a * m + b * k;
+            *o = c.m * m + c.k * k;
+        }
+        if let (Some(kb), true) = (&self.K_bem, c.kb != 0.0) {
+            for (o, &v) in out.data_mut().iter_mut().zip(kb.data()) {
+                *o += c.kb * v;
+            }
         }
         out
     }

@@ -365,6 +365,12 @@ pub struct TimeSettings {
     /// spectrum and hardly touches the low modes.
     #[serde(default)]
     pub rayleigh_beta: f64,
+    /// Stiffness damping confined to the BEM regions, `C += β_B K_B` with
+    /// `K_B` the BEM blocks of K, in s (default 0). It damps the growing
+    /// modes the BEM discretization has (`bempd modes --spectrum`) without
+    /// damping the PD region where cracks run.
+    #[serde(default)]
+    pub bem_rayleigh_beta: f64,
 }
 
 fn default_theta() -> f64 {
@@ -821,10 +827,17 @@ impl Case {
         for (key, v) in [
             ("time.rayleigh_alpha", t.rayleigh_alpha),
             ("time.rayleigh_beta", t.rayleigh_beta),
+            ("time.bem_rayleigh_beta", t.bem_rayleigh_beta),
         ] {
             if !(v.is_finite() && v >= 0.0) {
                 return Err(InputError::new(key, format!("must be >= 0, got {v}")));
             }
+        }
+        if t.bem_rayleigh_beta > 0.0 && !self.regions.iter().any(|r| matches!(r, RegionSpec::Bem(_))) {
+            return Err(InputError::new(
+                "time.bem_rayleigh_beta",
+                "the case has no BEM region to damp (use time.rayleigh_beta)",
+            ));
         }
         if !(0.0..=1.0).contains(&t.rho_inf) {
             return Err(InputError::new(

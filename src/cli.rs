@@ -296,17 +296,20 @@ pub fn execute(cli: Cli, stop: &AtomicBool) -> Result<Outcome, Error> {
             }
             let prep = Prepared::from_file(&a.case)?;
             let backend = a.backend.unwrap_or(prep.case.solver.backend);
-            let modes = natural_frequencies(&prep.system, a.count, backend)?;
             let out = default_out(&a.common.out, &prep.case.name);
-            std::fs::create_dir_all(&out).map_err(|e| Error::io(&out, e))?;
-            write_json(&out.join("modes.json"), &modes)?;
+            // The spectrum first: it is what tells why the iteration for
+            // the lowest modes may fail (e.g. a free body's zero modes).
             let spectrum = if a.spectrum {
                 let sp = crate::analysis::spectrum(&prep.system)?;
+                std::fs::create_dir_all(&out).map_err(|e| Error::io(&out, e))?;
                 write_json(&out.join("spectrum.json"), &sp)?;
                 Some(sp)
             } else {
                 None
             };
+            let modes = natural_frequencies(&prep.system, a.count, backend)?;
+            std::fs::create_dir_all(&out).map_err(|e| Error::io(&out, e))?;
+            write_json(&out.join("modes.json"), &modes)?;
             if !a.common.quiet {
                 if modes.omega_imag.iter().any(|w| w.abs() > 1e-9 * modes.omega[0].abs()) {
                     println!("warning: complex eigenvalues (see omega_imag in modes.json)");

@@ -44,7 +44,8 @@ impl StableStep {
             return self.dt();
         }
         let w = self.omega_max;
-        let xi = 0.5 * (d.alpha / w + d.beta * w);
+        // the top mode may live in a BEM region: its β_B counts fully
+        let xi = 0.5 * (d.alpha / w + (d.beta + d.beta_bem) * w);
         0.99 * integrate::explicit_stability_limit(xi) / w
     }
 }
@@ -179,7 +180,7 @@ pub struct Simulation<'a> {
     integrator: Box<dyn Integrator>,
     /// K* with its low-rank corrections, and its (c_M, c_K).
     kstar: Option<LowRankSolver>,
-    kstar_coef: (f64, f64),
+    kstar_coef: integrate::Coefs,
     fracture: Option<FractureState>,
     mass: MassSolver,
     /// Current state.
@@ -238,12 +239,12 @@ impl<'a> Simulation<'a> {
             }
             stable = Some(st);
         }
-        let kstar_coef = integrator.effective_matrix(dt).unwrap_or((0.0, 0.0));
+        let kstar_coef = integrator.effective_matrix(dt).unwrap_or_default();
         let kstar = match integrator.effective_matrix(dt) {
-            Some((cm, ck)) => {
+            Some(c) => {
                 let max_rank = settings.max_rank.unwrap_or_else(|| default_max_rank(n));
                 let mut s = LowRankSolver::new(new_solver(settings.backend, kind)?, n, max_rank);
-                s.factorize(&sys.combination(cm, ck))?;
+                s.factorize(&sys.combination(c))?;
                 Some(s)
             }
             None => None,
@@ -301,6 +302,7 @@ impl<'a> Simulation<'a> {
         integrate::damped_acceleration_into(
             &mut sim.mass,
             &sim.sys.K,
+            sim.sys.K_bem.as_ref(),
             sim.sys.symmetric,
             sim.damping,
             f,
@@ -346,6 +348,7 @@ impl<'a> Simulation<'a> {
             let mut cx = StepCx {
                 M: &self.sys.M,
                 K: &self.sys.K,
+                K_bem: self.sys.K_bem.as_ref(),
                 symmetric: self.sys.symmetric,
                 kstar: self.kstar.as_mut().map(|k| k as &mut (dyn LinearSolver + 'static)),
                 mass: &mut self.mass,
@@ -392,7 +395,7 @@ impl<'a> Simulation<'a> {
         }
         fr.first_break.get_or_insert(self.state.t);
         let sys = self.sys.to_mut();
-        let ck = self.kstar_coef.1;
+        let ck = self.kstar_coef.k;
         let mut updates: Vec<BondUpdate> = Vec::with_capacity(fr.new.len());
         for &b in &fr.new {
             fr.intact[b] = false;
@@ -412,8 +415,7 @@ impl<'a> Simulation<'a> {
         }
         if let Some(k) = self.kstar.as_mut() {
             if !self.settings.low_rank || k.wants_refactor() {
-                let (cm, ck) = self.kstar_coef;
-                k.factorize(&sys.combination(cm, ck))?;
+                k.factorize(&sys.combination(self.kstar_coef))?;
                 fr.refactors += 1;
             }
         }
@@ -424,6 +426,7 @@ impl<'a> Simulation<'a> {
         integrate::damped_acceleration_into(
             &mut self.mass,
             &self.sys.K,
+            self.sys.K_bem.as_ref(),
             self.sys.symmetric,
             self.damping,
             &self.f_n,
@@ -505,7 +508,7 @@ impl<'a> Simulation<'a> {
     /// (uses `ws.tmp` and `ws.damp`). With it the average-acceleration
     /// scheme's energy identity `ΔE = ΔW − Δt v̄ᵀ C v̄` is exact.
     fn damping_power_mid(&mut self) -> f64 {
-        let Damping { alpha, beta } = self.damping;
+        let Damping { alpha, beta, beta_bem } = self.damping;
         for ((m, a), b) in self.ws.damp.iter_mut().zip(&self.v_prev).zip(&self.state.v) {
             *m = 0.5 * (a + b);
         }
@@ -518,6 +521,10 @@ impl<'a> Simulation<'a> {
         if beta != 0.0 {
             mul_into(&self.sys.K, self.sys.symmetric, v, &mut self.ws.tmp);
             p += beta * dot(&self.ws.tmp, v);
+        }
+        if let (Some(kb), true) = (&self.sys.K_bem, beta_bem != 0.0) {
+            crate::linsolve::csc_mul_into(kb, v, &mut self.ws.tmp);
+            p += beta_bem * dot(&self.ws.tmp, v);
         }
         p
     }

@@ -269,6 +269,12 @@ fn bad_input_is_refused_with_the_key() {
         ("dt", mutated("dt = 5.0e-4", "dt = 0.0"), &[], "time.dt"),
         ("t-end", mutated("t_end = 0.5", "t_end = -1.0"), &[], "time.t_end"),
         (
+            "bem-damping-without-bem",
+            mutated("t_end = 0.5", "t_end = 0.5\nbem_rayleigh_beta = 1.0e-4"),
+            &[],
+            "time.bem_rayleigh_beta",
+        ),
+        (
             "integrator",
             mutated("integrator = \"newmark-modified\"", "integrator = \"euler\""),
             &[],

@@ -164,7 +164,11 @@ fn stiffness_is_symmetric_and_mass_is_diagonal_rho_v() {
     let diag = sys.mass_diagonal.as_ref().expect("PD mass is lumped");
     assert!(diag.iter().all(|&m| (m - RHO * cell).abs() <= 1e-12 * RHO * cell));
     // The linear combination a M + b K keeps the shared pattern.
-    let c = sys.combination(2.0, 3.0);
+    let c = sys.combination(bempd::integrate::Coefs {
+        m: 2.0,
+        k: 3.0,
+        kb: 0.0,
+    });
     let cd = dense(&c);
     assert!((&cd - (dense(&sys.M) * 2.0 + &k * 3.0)).amax() <= 1e-12 * 3.0 * kmax);
 }

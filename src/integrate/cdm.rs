@@ -23,7 +23,7 @@ impl CentralDifference {
 }
 
 impl Integrator for CentralDifference {
-    fn effective_matrix(&self, _dt: f64) -> Option<(f64, f64)> {
+    fn effective_matrix(&self, _dt: f64) -> Option<super::Coefs> {
         None
     }
 

@@ -33,7 +33,7 @@ impl GeneralizedAlpha {
 }
 
 impl Integrator for GeneralizedAlpha {
-    fn effective_matrix(&self, dt: f64) -> Option<(f64, f64)> {
+    fn effective_matrix(&self, dt: f64) -> Option<super::Coefs> {
         let (am, af, g, b) = (self.am, self.af, self.gamma, self.beta);
         Some(
             self.damping

@@ -39,7 +39,7 @@ impl Houbolt {
 }
 
 impl Integrator for Houbolt {
-    fn effective_matrix(&self, dt: f64) -> Option<(f64, f64)> {
+    fn effective_matrix(&self, dt: f64) -> Option<super::Coefs> {
         Some(self.damping.combine(2.0 / (dt * dt), 11.0 / (6.0 * dt), 1.0))
     }
 

@@ -29,7 +29,7 @@ use sprs::CsMat;
 
 use crate::case::TimeSettings;
 use crate::error::Error;
-use crate::linsolve::{mul_acc, mul_into, LinearSolver};
+use crate::linsolve::{csc_mul_acc, mul_acc, mul_into, LinearSolver};
 
 /// The integration schemes a case or the CLI can ask for.
 #[derive(Debug, Clone, Copy, PartialEq, Eq, Hash, Default, Serialize, Deserialize, clap::ValueEnum)]
@@ -119,13 +119,28 @@ impl MassSolver {
     }
 }
 
-/// Rayleigh damping `C = α M + β K`.
+/// Rayleigh damping `C = α M + β K + β_B K_B`, where `K_B` holds the BEM
+/// regions' blocks of K only (stiffness damping confined to the BEM
+/// regions, `time.bem_rayleigh_beta`).
 #[derive(Debug, Clone, Copy, Default, PartialEq)]
 pub struct Damping {
     /// α, 1/s.
     pub alpha: f64,
     /// β, s.
     pub beta: f64,
+    /// β_B, s (BEM regions only).
+    pub beta_bem: f64,
+}
+
+/// The effective matrix `K* = m M + k K + kb K_B` of an implicit scheme.
+#[derive(Debug, Clone, Copy, Default, PartialEq)]
+pub struct Coefs {
+    /// Coefficient of M.
+    pub m: f64,
+    /// Coefficient of K.
+    pub k: f64,
+    /// Coefficient of the BEM blocks K_B.
+    pub kb: f64,
 }
 
 impl Damping {
@@ -134,17 +149,22 @@ impl Damping {
         Self {
             alpha: t.rayleigh_alpha,
             beta: t.rayleigh_beta,
+            beta_bem: t.bem_rayleigh_beta,
         }
     }
 
     /// True when C = 0.
     pub fn is_zero(&self) -> bool {
-        self.alpha == 0.0 && self.beta == 0.0
+        self.alpha == 0.0 && self.beta == 0.0 && self.beta_bem == 0.0
     }
 
-    /// `(c_M, c_K)` of `a M + b C + c K` as a combination of M and K.
-    pub fn combine(&self, a: f64, b: f64, c: f64) -> (f64, f64) {
-        (a + b * self.alpha, c + b * self.beta)
+    /// `a M + b C + c K` as a combination of M, K and K_B.
+    pub fn combine(&self, a: f64, b: f64, c: f64) -> Coefs {
+        Coefs {
+            m: a + b * self.alpha,
+            k: c + b * self.beta,
+            kb: b * self.beta_bem,
+        }
     }
 }
 
@@ -169,6 +189,8 @@ pub struct StepCx<'a> {
     pub M: &'a CsMat<f64>,
     /// Stiffness matrix.
     pub K: &'a CsMat<f64>,
+    /// The BEM regions' blocks of K (None without BEM regions).
+    pub K_bem: Option<&'a CsMat<f64>>,
     /// True when M and K are symmetric (faster products).
     pub symmetric: bool,
     /// The factored effective matrix of an implicit scheme.
@@ -202,7 +224,7 @@ impl StepCx<'_> {
 
     /// `ws.rhs += C ws.damp` (nothing when C = 0).
     fn add_damping(&mut self) {
-        let Damping { alpha, beta } = self.damping;
+        let Damping { alpha, beta, beta_bem } = self.damping;
         if alpha != 0.0 {
             match &*self.mass {
                 MassSolver::Diagonal(inv) => {
@@ -216,6 +238,9 @@ impl StepCx<'_> {
         if beta != 0.0 {
             mul_acc(self.K, self.symmetric, beta, &self.ws.damp, &mut self.ws.rhs);
         }
+        if let (Some(kb), true) = (self.K_bem, beta_bem != 0.0) {
+            csc_mul_acc(kb, beta_bem, &self.ws.damp, &mut self.ws.rhs);
+        }
     }
 
     /// `a ← M⁻¹ (f − K u − C v)` with `v = ws.damp`, for the explicit
@@ -224,6 +249,7 @@ impl StepCx<'_> {
         damped_acceleration_into(
             self.mass,
             self.K,
+            self.K_bem,
             self.symmetric,
             self.damping,
             f,
@@ -269,9 +295,9 @@ impl Workspace {
 
 /// One time-stepping scheme.
 pub(crate) trait Integrator {
-    /// `(c_M, c_K)` of the effective matrix `K* = c_M M + c_K K` that the
-    /// scheme factors once; None for explicit schemes.
-    fn effective_matrix(&self, dt: f64) -> Option<(f64, f64)>;
+    /// The effective matrix `K* = c_M M + c_K K + c_B K_B` that the scheme
+    /// factors once; None for explicit schemes.
+    fn effective_matrix(&self, dt: f64) -> Option<Coefs>;
     /// Advances the state by one step.
     fn step(&mut self, cx: &mut StepCx<'_>, s: &mut State) -> Result<(), Error>;
 }
@@ -303,20 +329,6 @@ pub(crate) fn build(method: Method, t: &TimeSettings, n: usize) -> Box<dyn Integ
         }),
         Method::GeneralizedAlpha => Box::new(galpha::GeneralizedAlpha::new(t.rho_inf, damping)),
     }
-}
-
-/// `a ← M⁻¹ (f − K u)`.
-pub(crate) fn acceleration_into(
-    M_solver: &mut MassSolver,
-    K: &CsMat<f64>,
-    symmetric: bool,
-    f: &[f64],
-    u: &[f64],
-    a: &mut [f64],
-) -> Result<(), Error> {
-    a.copy_from_slice(f);
-    mul_acc(K, symmetric, -1.0, u, a);
-    M_solver.solve_in_place(a)
 }
 
 /// The largest `Ω = ωΔt` at which the explicit schemes (central difference
@@ -354,6 +366,7 @@ pub fn explicit_stability_limit(xi: f64) -> f64 {
 pub(crate) fn damped_acceleration_into(
     M_solver: &mut MassSolver,
     K: &CsMat<f64>,
+    K_bem: Option<&CsMat<f64>>,
     symmetric: bool,
     damping: Damping,
     f: &[f64],
@@ -362,15 +375,20 @@ pub(crate) fn damped_acceleration_into(
     tmp: &mut [f64],
     a: &mut [f64],
 ) -> Result<(), Error> {
-    let Damping { alpha, beta } = damping;
+    let Damping { alpha, beta, beta_bem } = damping;
+    a.copy_from_slice(f);
     if beta == 0.0 {
-        acceleration_into(M_solver, K, symmetric, f, u, a)?;
+        mul_acc(K, symmetric, -1.0, u, a);
     } else {
         for ((t, ui), vi) in tmp.iter_mut().zip(u).zip(v) {
             *t = ui + beta * vi;
         }
-        acceleration_into(M_solver, K, symmetric, f, tmp, a)?;
+        mul_acc(K, symmetric, -1.0, tmp, a);
     }
+    if let (Some(kb), true) = (K_bem, beta_bem != 0.0) {
+        csc_mul_acc(kb, -beta_bem, v, a);
+    }
+    M_solver.solve_in_place(a)?;
     if alpha != 0.0 {
         for (ai, vi) in a.iter_mut().zip(v) {
             *ai -= alpha * vi;

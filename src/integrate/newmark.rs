@@ -18,7 +18,7 @@ pub struct Newmark {
 }
 
 impl Integrator for Newmark {
-    fn effective_matrix(&self, dt: f64) -> Option<(f64, f64)> {
+    fn effective_matrix(&self, dt: f64) -> Option<super::Coefs> {
         let b = self.beta;
         Some(self.damping.combine(1.0 / (b * dt * dt), self.gamma / (b * dt), 1.0))
     }

@@ -22,6 +22,7 @@ pub(super) fn settings(method: Method, dt: f64) -> TimeSettings {
         force: false,
         rayleigh_alpha: 0.0,
         rayleigh_beta: 0.0,
+        bem_rayleigh_beta: 0.0,
     }
 }
 
@@ -48,8 +49,25 @@ pub(super) fn run_oscillator(
     v0: &[f64],
     n_steps: usize,
 ) -> Vec<State> {
+    run_oscillator_with_bem(t, m, k, None, f, u0, v0, n_steps)
+}
+
+/// [`run_oscillator`] with a "BEM part" `k_bem` of K (same pattern), which
+/// `time.bem_rayleigh_beta` damps.
+#[allow(clippy::too_many_arguments)]
+pub(super) fn run_oscillator_with_bem(
+    t: &TimeSettings,
+    m: &[Vec<f64>],
+    k: &[Vec<f64>],
+    k_bem: Option<&[Vec<f64>]>,
+    f: impl Fn(f64) -> Vec<f64>,
+    u0: &[f64],
+    v0: &[f64],
+    n_steps: usize,
+) -> Vec<State> {
     let n = m.len();
     let (M, K) = (dense_to_csc(m), dense_to_csc(k));
+    let K_bem = k_bem.map(dense_to_csc);
     let diagonal = (0..n).all(|i| (0..n).all(|j| i == j || m[i][j] == 0.0));
     let mut mass = if diagonal {
         MassSolver::Diagonal((0..n).map(|i| 1.0 / m[i][i]).collect())
@@ -60,10 +78,15 @@ pub(super) fn run_oscillator(
     };
     let dt = t.dt;
     let mut integrator = build(t.integrator, t, n);
-    let mut kstar = integrator.effective_matrix(dt).map(|(cm, ck)| {
+    let mut kstar = integrator.effective_matrix(dt).map(|c| {
         let mut a = K.clone();
         for ((o, &mv), &kv) in a.data_mut().iter_mut().zip(M.data()).zip(K.data()) {
-            *o = cm * mv + ck * kv;
+            *o = c.m * mv + c.k * kv;
+        }
+        if let Some(kb) = &K_bem {
+            for (o, &v) in a.data_mut().iter_mut().zip(kb.data()) {
+                *o += c.kb * v;
+            }
         }
         let mut s = new_solver(Backend::Faer, MatrixKind::Spd).unwrap();
         s.factorize(&a).unwrap();
@@ -80,6 +103,7 @@ pub(super) fn run_oscillator(
     damped_acceleration_into(
         &mut mass,
         &K,
+        K_bem.as_ref(),
         true,
         Damping::of(t),
         &f0,
@@ -96,6 +120,7 @@ pub(super) fn run_oscillator(
         let mut cx = StepCx {
             M: &M,
             K: &K,
+            K_bem: K_bem.as_ref(),
             symmetric: true,
             kstar: kstar.as_deref_mut(),
             mass: &mut mass,
@@ -488,6 +513,71 @@ fn rayleigh_damping_keeps_every_scheme_convergent_to_the_damped_solution() {
             e[2],
             undamped[2]
         );
+    }
+}
+
+#[test]
+fn bem_confined_damping_follows_the_non_proportionally_damped_solution() {
+    // Two unit masses, a unit spring to the ground and one between them
+    // (K = K_g + K_B); the "BEM" spring K_B alone is damped, C = β_B K_B, a
+    // non-proportional damping (the modes couple). Exact free vibration:
+    // z = exp(A t) z0 for z = (u, v), A = [0 I; −K −C] (nalgebra's matrix
+    // exponential, accurate to round-off at these sizes).
+    let (beta_b, dt0, n0) = (0.3, 0.05, 256);
+    let k = vec![vec![2.0, -1.0], vec![-1.0, 1.0]];
+    let kb = vec![vec![1.0, -1.0], vec![-1.0, 1.0]];
+    let m = vec![vec![1.0, 0.0], vec![0.0, 1.0]];
+    let (u0, v0) = ([1.0, -0.5], [0.2, 0.4]);
+    let mut a = nalgebra::DMatrix::<f64>::zeros(4, 4);
+    for i in 0..2 {
+        a[(i, i + 2)] = 1.0;
+        for j in 0..2 {
+            a[(i + 2, j)] = -k[i][j];
+            a[(i + 2, j + 2)] = -beta_b * kb[i][j];
+        }
+    }
+    let z0 = nalgebra::DVector::from_vec(vec![u0[0], u0[1], v0[0], v0[1]]);
+    let exact: Vec<nalgebra::DVector<f64>> = (0..=n0).map(|i| (&a * (i as f64 * dt0)).exp() * &z0).collect();
+    for method in Method::ALL {
+        let mut e = [0.0; 3];
+        for (level, err) in e.iter_mut().enumerate() {
+            let refine = 1 << level;
+            let mut t = settings(method, dt0 / refine as f64);
+            t.bem_rayleigh_beta = beta_b;
+            let hist = run_oscillator_with_bem(&t, &m, &k, Some(&kb), |_| vec![0.0; 2], &u0, &v0, n0 * refine);
+            *err = (0..=n0)
+                .flat_map(|i| (0..2).map(move |c| (i, c)))
+                .map(|(i, c)| (hist[i * refine].u[c] - exact[i][c]).abs())
+                .fold(0.0, f64::max);
+        }
+        // The orders of the Rayleigh-damped test above (2, and 1 for
+        // newmark-modified) in the same ±5 % band (measured 4.00-4.05,
+        // 2.01-2.02).
+        let expected = if method == Method::NewmarkModified { 2.0 } else { 4.0 };
+        let ratios = [e[0] / e[1], e[1] / e[2]];
+        println!(
+            "{method:18} BEM-damped errors {:.3e} {:.3e} {:.3e}  ratios {:.3} {:.3}",
+            e[0], e[1], e[2], ratios[0], ratios[1]
+        );
+        for ratio in ratios {
+            assert!(
+                (ratio / expected - 1.0).abs() < 0.05,
+                "{method}: error ratio {ratio:.3}, expected {expected} ({e:?})"
+            );
+        }
+        // With K_B = K the confined damping is the Rayleigh β: same history
+        // to round-off (the plumbing through K*, the right-hand sides and
+        // the explicit accelerations is the same).
+        let (mut tb, mut tr) = (settings(method, dt0), settings(method, dt0));
+        tb.bem_rayleigh_beta = beta_b;
+        tr.rayleigh_beta = beta_b;
+        let hb = run_oscillator_with_bem(&tb, &m, &k, Some(&k), |_| vec![0.0; 2], &u0, &v0, 64);
+        let hr = run_oscillator(&tr, &m, &k, |_| vec![0.0; 2], &u0, &v0, 64);
+        for (x, y) in hb.iter().zip(&hr) {
+            for c in 0..2 {
+                assert!((x.u[c] - y.u[c]).abs() < 1e-13, "{method}: {} vs {}", x.u[c], y.u[c]);
+            }
+        }
     }
 }
 

@@ -9,7 +9,7 @@ use crate::error::Error;
 pub struct VelocityVerlet;
 
 impl Integrator for VelocityVerlet {
-    fn effective_matrix(&self, _dt: f64) -> Option<(f64, f64)> {
+    fn effective_matrix(&self, _dt: f64) -> Option<super::Coefs> {
         None
     }
 

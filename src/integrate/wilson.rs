@@ -14,7 +14,7 @@ pub struct WilsonTheta {
 }
 
 impl Integrator for WilsonTheta {
-    fn effective_matrix(&self, dt: f64) -> Option<(f64, f64)> {
+    fn effective_matrix(&self, dt: f64) -> Option<super::Coefs> {
         let tau = self.theta * dt;
         Some(self.damping.combine(6.0 / (tau * tau), 3.0 / tau, 1.0))
     }
