@@ -523,7 +523,19 @@ pub struct FractureSettings {
     /// of `crack.angle_deg` is fitted, m (default 0.02).
     #[serde(default = "default_angle_length")]
     pub angle_length: f64,
+    /// Re-check the breaking within the step: when bonds break, take the
+    /// step again from its start without them, until a step breaks no new
+    /// bond (at most [`MAX_RECHECKS`] times per step). Default false: bonds
+    /// are checked once per step and a bond overloaded by its neighbours'
+    /// breaking breaks a step later, which at the Δt a stable crack speed
+    /// needs (the crack advances < Δx per step) changes little and costs
+    /// one step per break instead of up to several.
+    #[serde(default)]
+    pub recheck: bool,
 }
+
+/// Most re-takes of one step with `fracture.recheck`.
+pub const MAX_RECHECKS: usize = 50;
 
 fn default_angle_length() -> f64 {
     0.02
@@ -535,6 +547,7 @@ impl Default for FractureSettings {
             precracks: Vec::new(),
             no_fail: Vec::new(),
             angle_length: default_angle_length(),
+            recheck: false,
         }
     }
 }

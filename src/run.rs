@@ -91,6 +91,7 @@ impl Prepared {
             backend: backend.unwrap_or(self.case.solver.backend),
             low_rank: self.case.solver.low_rank,
             max_rank: self.case.solver.max_rank,
+            recheck: self.case.fracture.recheck,
         }
     }
 
@@ -286,6 +287,7 @@ pub fn run(prep: &Prepared, settings: RunSettings, opts: &RunOptions) -> Result<
         bonds: BondCounts {
             initial: model.bonds.len(),
             broken: sim.broken_bonds(),
+            rechecks: sim.rechecks(),
         },
         solver: SolverSummary {
             backend: sim.backend_name().to_string(),

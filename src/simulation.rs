@@ -142,6 +142,8 @@ pub struct RunSettings {
     /// Rank cap of those corrections (None: the default of
     /// [`default_max_rank`]).
     pub max_rank: Option<usize>,
+    /// Take a step again while it breaks new bonds (`fracture.recheck`).
+    pub recheck: bool,
 }
 
 /// The default rank cap for n free DOFs: 1000, or fewer so that the n × rank
@@ -170,6 +172,10 @@ struct FractureState {
     u_all: Vec<f64>,
     /// Bonds broken in the last step (scratch).
     new: Vec<usize>,
+    /// Steps taken again because they broke bonds (`fracture.recheck`).
+    rechecks: usize,
+    /// The step's start for re-taking it: u, v, a, external and damping work.
+    saved: (Vec<f64>, Vec<f64>, Vec<f64>, f64, f64),
 }
 
 /// The time loop.
@@ -258,6 +264,8 @@ impl<'a> Simulation<'a> {
             refactors: 0,
             u_all: vec![0.0; model.n_dofs()],
             new: Vec::new(),
+            rechecks: 0,
+            saved: Default::default(),
         });
         // a run that breaks bonds changes K: it works on its own copy
         let sys = if breakable {
@@ -335,8 +343,84 @@ impl<'a> Simulation<'a> {
         k as f64 * self.settings.time.dt
     }
 
-    /// Advances one step.
+    /// Advances one step. With `fracture.recheck`, a step that breaks bonds
+    /// is taken again from its start without them, until it breaks none
+    /// (at most [`crate::case::MAX_RECHECKS`] times).
     pub fn advance(&mut self) -> Result<(), Error> {
+        let recheck = self.settings.recheck && self.fracture.is_some();
+        if recheck {
+            self.save_step_start();
+        }
+        for retake in 0..=crate::case::MAX_RECHECKS {
+            let broke = self.advance_once()?;
+            if !recheck || !broke || retake == crate::case::MAX_RECHECKS {
+                break;
+            }
+            self.retake_step()?;
+        }
+        Ok(())
+    }
+
+    /// Remembers the step's start (state, work counters, the scheme's
+    /// history).
+    fn save_step_start(&mut self) {
+        let fr = self.fracture.as_mut().expect("recheck runs with fracture");
+        let s = &self.state;
+        fr.saved.0.clone_from(&s.u);
+        fr.saved.1.clone_from(&s.v);
+        fr.saved.2.clone_from(&s.a);
+        fr.saved.3 = self.external_work;
+        fr.saved.4 = self.damping_work;
+        self.integrator.save();
+    }
+
+    /// Undoes the step just taken, keeping the bonds it broke broken: back
+    /// to the saved start, whose strain energy loses those bonds' share at
+    /// that state (booked as broken-bond energy instead of the share at the
+    /// end of the step) and whose acceleration is re-evaluated without
+    /// them, as after any break.
+    fn retake_step(&mut self) -> Result<(), Error> {
+        let model = self.model;
+        let fr = self.fracture.as_mut().expect("recheck runs with fracture");
+        fr.rechecks += 1;
+        let energy = |u_all: &[f64], bonds: &[usize]| -> f64 {
+            bonds
+                .iter()
+                .map(|&b| {
+                    let d = model.bonds.stretch(b, u_all) * model.bonds.length[b];
+                    0.5 * model.bonds.stiffness[b] * d * d
+                })
+                .sum()
+        };
+        fr.broken_energy -= energy(&fr.u_all, &fr.new);
+        let s = &mut self.state;
+        s.u.copy_from_slice(&fr.saved.0);
+        s.v.copy_from_slice(&fr.saved.1);
+        s.a.copy_from_slice(&fr.saved.2);
+        self.external_work = fr.saved.3;
+        self.damping_work = fr.saved.4;
+        self.integrator.restore();
+        self.step -= 1;
+        s.t = self.step as f64 * self.settings.time.dt;
+        std::mem::swap(&mut self.f_n, &mut self.f_np1);
+        model.expand_into(&s.u, s.t, &mut fr.u_all);
+        fr.broken_energy += energy(&fr.u_all, &fr.new);
+        integrate::damped_acceleration_into(
+            &mut self.mass,
+            &self.sys.K,
+            self.sys.K_bem.as_ref(),
+            self.sys.symmetric,
+            self.damping,
+            &self.f_n,
+            &s.u,
+            &s.v,
+            &mut self.ws.tmp,
+            &mut s.a,
+        )
+    }
+
+    /// One step and its bond check; true when bonds broke.
+    fn advance_once(&mut self) -> Result<bool, Error> {
         let t_next = self.time_of(self.step + 1);
         self.load_at(t_next, false);
         // u_n for the work increment, v_n for the damping's
@@ -383,15 +467,15 @@ impl<'a> Simulation<'a> {
     /// re-evaluated with it (one mass solve per step with a break). Bonds
     /// are checked once per step; a bond that reaches s0 only through the
     /// redistribution of the broken ones' forces breaks at a later step.
-    fn break_bonds(&mut self) -> Result<(), Error> {
+    fn break_bonds(&mut self) -> Result<bool, Error> {
         let Some(fr) = self.fracture.as_mut() else {
-            return Ok(());
+            return Ok(false);
         };
         let model = self.model;
         model.expand_into(&self.state.u, self.state.t, &mut fr.u_all);
         crate::pd::fracture::newly_broken(&model.bonds, &fr.intact, &fr.u_all, &mut fr.new);
         if fr.new.is_empty() {
-            return Ok(());
+            return Ok(false);
         }
         fr.first_break.get_or_insert(self.state.t);
         let sys = self.sys.to_mut();
@@ -434,7 +518,18 @@ impl<'a> Simulation<'a> {
             &s.v,
             &mut self.ws.tmp,
             &mut s.a,
-        )
+        )?;
+        Ok(true)
+    }
+
+    /// Steps taken again because they broke bonds (`fracture.recheck`).
+    pub fn rechecks(&self) -> usize {
+        self.fracture.as_ref().map_or(0, |f| f.rechecks)
+    }
+
+    /// True while bond b holds (always, without fracture).
+    pub fn bond_intact(&self, b: usize) -> bool {
+        self.fracture.as_ref().is_none_or(|f| f.intact[b])
     }
 
     /// Bonds broken so far (0 without fracture).

@@ -14,6 +14,11 @@ use bempd::run::{run, Prepared, RunOptions};
 use bempd::simulation::Simulation;
 
 fn bar(extra: &str) -> Prepared {
+    bar_with(extra, "")
+}
+
+/// The bar with `fracture_extra` added to its `[fracture]` table.
+fn bar_with(extra: &str, fracture_extra: &str) -> Prepared {
     let text = format!(
         r#"name = "fracture_bar"
 [material]
@@ -42,6 +47,7 @@ at = [0.01, 0.0025]
 
 [fracture]
 no_fail = [{{ min = [0.0, 0.0], max = [0.002, 0.005] }}, {{ min = [0.018, 0.0], max = [0.02, 0.005] }}]
+{fracture_extra}
 
 [time]
 integrator = "newmark"
@@ -173,5 +179,41 @@ fn energy_balance_with_broken_bonds() {
         e.external_work, e.kinetic, e.strain, e.broken_bonds
     );
     assert!(e.broken_bonds > 0.0);
+    assert!(balance.abs() < 1e-9, "{balance:e}");
+}
+
+#[test]
+fn rechecked_steps_break_until_no_bond_is_due_and_keep_the_energy_balance() {
+    // fracture.recheck: a step that breaks bonds is taken again from its
+    // start without them until it breaks none. After every step no intact
+    // bond may be at or beyond s0, and the undo (state, work counters, the
+    // broken bonds' energy re-booked at the step's start, the acceleration
+    // of the new K) must keep W = KE + SE + broken exact (1e-9, as for the
+    // run without re-checks above).
+    let prep = bar_with("", "recheck = true");
+    let model = &prep.model;
+    let settings = prep.settings(Some(Method::Newmark), None, None, None);
+    assert!(settings.recheck);
+    let mut sim = Simulation::new(model, &prep.system, settings).unwrap();
+    let mut u_all = vec![0.0; model.n_dofs()];
+    while sim.step < sim.n_steps {
+        sim.advance().unwrap();
+        model.expand_into(&sim.state.u, sim.state.t, &mut u_all);
+        let broken = sim.broken_bonds();
+        let due = (0..model.bonds.len())
+            .filter(|&b| model.bonds.critical_stretch[b].is_finite())
+            .filter(|&b| model.bonds.stretch(b, &u_all) >= model.bonds.critical_stretch[b])
+            .filter(|&b| sim.bond_intact(b))
+            .count();
+        assert_eq!(due, 0, "step {}: {due} intact bonds at s0 ({broken} broken)", sim.step);
+    }
+    let e = sim.energy();
+    let balance = (e.kinetic + e.strain + e.broken_bonds) / e.external_work - 1.0;
+    println!(
+        "broken {}, steps re-taken {}: balance {balance:e}",
+        sim.broken_bonds(),
+        sim.rechecks()
+    );
+    assert!(sim.broken_bonds() > 20 && sim.rechecks() > 0);
     assert!(balance.abs() < 1e-9, "{balance:e}");
 }

@@ -10,6 +10,8 @@ use crate::error::Error;
 pub struct CentralDifference {
     prev: Vec<f64>,
     started: bool,
+    /// `(prev, started)` at the last save (for re-taking a step).
+    saved: (Vec<f64>, bool),
 }
 
 impl CentralDifference {
@@ -18,6 +20,7 @@ impl CentralDifference {
         Self {
             prev: vec![0.0; n],
             started: false,
+            saved: (Vec::new(), false),
         }
     }
 }
@@ -25,6 +28,16 @@ impl CentralDifference {
 impl Integrator for CentralDifference {
     fn effective_matrix(&self, _dt: f64) -> Option<super::Coefs> {
         None
+    }
+
+    fn save(&mut self) {
+        self.saved.0.clone_from(&self.prev);
+        self.saved.1 = self.started;
+    }
+
+    fn restore(&mut self) {
+        self.prev.copy_from_slice(&self.saved.0);
+        self.started = self.saved.1;
     }
 
     fn step(&mut self, cx: &mut StepCx<'_>, s: &mut State) -> Result<(), Error> {

@@ -24,6 +24,8 @@ pub struct Houbolt {
     prev2: Vec<f64>,
     steps: usize,
     damping: Damping,
+    /// `(prev, prev2, steps)` at the last save (for re-taking a step).
+    saved: (Vec<f64>, Vec<f64>, usize),
 }
 
 impl Houbolt {
@@ -34,6 +36,7 @@ impl Houbolt {
             prev2: vec![0.0; n],
             steps: 0,
             damping,
+            saved: (Vec::new(), Vec::new(), 0),
         }
     }
 }
@@ -41,6 +44,18 @@ impl Houbolt {
 impl Integrator for Houbolt {
     fn effective_matrix(&self, dt: f64) -> Option<super::Coefs> {
         Some(self.damping.combine(2.0 / (dt * dt), 11.0 / (6.0 * dt), 1.0))
+    }
+
+    fn save(&mut self) {
+        self.saved.0.clone_from(&self.prev);
+        self.saved.1.clone_from(&self.prev2);
+        self.saved.2 = self.steps;
+    }
+
+    fn restore(&mut self) {
+        self.prev.copy_from_slice(&self.saved.0);
+        self.prev2.copy_from_slice(&self.saved.1);
+        self.steps = self.saved.2;
     }
 
     fn step(&mut self, cx: &mut StepCx<'_>, s: &mut State) -> Result<(), Error> {

@@ -300,6 +300,11 @@ pub(crate) trait Integrator {
     fn effective_matrix(&self, dt: f64) -> Option<Coefs>;
     /// Advances the state by one step.
     fn step(&mut self, cx: &mut StepCx<'_>, s: &mut State) -> Result<(), Error>;
+    /// Remembers the scheme's own history (previous displacements) so that
+    /// the next step can be taken again after [`Integrator::restore`].
+    fn save(&mut self) {}
+    /// Returns the history to the last [`Integrator::save`].
+    fn restore(&mut self) {}
 }
 
 /// Newmark parameters (γ, β) of a Newmark-family method, with the case's

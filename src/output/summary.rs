@@ -28,6 +28,8 @@ pub struct BondCounts {
     pub initial: usize,
     /// Bonds broken during the run.
     pub broken: usize,
+    /// Steps taken again because they broke bonds (`fracture.recheck`).
+    pub rechecks: usize,
 }
 
 /// Solver work counters.
