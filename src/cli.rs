@@ -61,6 +61,10 @@ pub struct RunArgs {
     /// Run an explicit scheme above its stable step estimate.
     #[arg(long)]
     pub force: bool,
+    /// Also write M, K and K* (implicit integrators) of the solved system
+    /// as Matrix Market files `M.mtx`, `K.mtx`, `Kstar.mtx` into DIR.
+    #[arg(long = "dump-matrices", value_name = "DIR")]
+    pub dump_matrices: Option<PathBuf>,
     #[command(flatten)]
     pub common: Common,
 }
@@ -180,6 +184,9 @@ pub fn execute(cli: Cli, stop: &AtomicBool) -> Result<Outcome, Error> {
         Command::Run(a) => {
             check_dt("--dt", a.dt)?;
             check_dt("--t-end", a.t_end)?;
+            if let Some(d) = &a.dump_matrices {
+                crate::output::mtx::check_dump_dir(d)?;
+            }
             let prep = Prepared::from_file(&a.case)?;
             let mut settings = prep.settings(a.integrator, a.dt, a.t_end, a.backend);
             settings.time.force |= a.force;
@@ -187,6 +194,7 @@ pub fn execute(cli: Cli, stop: &AtomicBool) -> Result<Outcome, Error> {
                 return Err(InputError::new("--dt", format!("must be <= t_end = {}", settings.time.t_end)).into());
             }
             let out = default_out(&a.common.out, &prep.case.name);
+            let explicit = settings.method.is_explicit();
             let report = run(
                 &prep,
                 settings,
@@ -194,6 +202,7 @@ pub fn execute(cli: Cli, stop: &AtomicBool) -> Result<Outcome, Error> {
                     out: out.clone(),
                     quiet: a.common.quiet,
                     stop: Some(stop),
+                    dump_matrices: a.dump_matrices.clone(),
                 },
             )?;
             let s = &report.summary;
@@ -210,6 +219,17 @@ pub fn execute(cli: Cli, stop: &AtomicBool) -> Result<Outcome, Error> {
                     s.timing_s.stepping,
                     out.display()
                 );
+                if let Some(d) = &a.dump_matrices {
+                    if explicit {
+                        println!(
+                            "matrices M.mtx, K.mtx in {} (no Kstar.mtx: {} is explicit and factors no K*)",
+                            d.display(),
+                            s.integrator
+                        );
+                    } else {
+                        println!("matrices M.mtx, K.mtx, Kstar.mtx in {}", d.display());
+                    }
+                }
             }
             Ok(report.error.map_or(Outcome::Done, Outcome::Stopped))
         }

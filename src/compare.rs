@@ -77,6 +77,7 @@ pub fn compare(prep: &Prepared, opts: &CompareOptions) -> Result<String, Error> 
                 out: opts.out.join(method.name()),
                 quiet: opts.quiet,
                 stop: opts.stop,
+                dump_matrices: None,
             },
         );
         let wall_s = t0.elapsed().as_secs_f64();

@@ -147,6 +147,7 @@ pub fn regress(opts: &RegressOptions) -> Result<bool, Error> {
                 out,
                 quiet: opts.quiet,
                 stop: None,
+                dump_matrices: None,
             },
         )?;
         if let Some(e) = report.error {

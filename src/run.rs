@@ -128,6 +128,9 @@ pub struct RunOptions<'a> {
     pub quiet: bool,
     /// Raised by Ctrl-C.
     pub stop: Option<&'a AtomicBool>,
+    /// Write M, K and K* in Matrix Market format into this folder
+    /// (`--dump-matrices`) once the run is accepted.
+    pub dump_matrices: Option<PathBuf>,
 }
 
 /// What a run produced.
@@ -148,7 +151,10 @@ pub fn run(prep: &Prepared, settings: RunSettings, opts: &RunOptions) -> Result<
     let out_cfg = prep.case.output.clone();
     let method = settings.method;
     let mut sim = Simulation::new(model, &prep.system, settings)?;
-    // Everything is accepted: now the output folder may be created.
+    // Everything is accepted: now the output folders may be created.
+    if let Some(dir) = &opts.dump_matrices {
+        crate::output::mtx::dump_system(dir, &prep.system, sim.kstar_coefficients())?;
+    }
     let fields_dir = opts.out.join("fields");
     for d in [&opts.out, &fields_dir] {
         std::fs::create_dir_all(d).map_err(|e| Error::io(d, e))?;

@@ -652,6 +652,12 @@ impl<'a> Simulation<'a> {
         st
     }
 
+    /// `(c_M, c_K)` of the factored `K* = c_M M + c_K K`; None for an
+    /// explicit scheme (it factors no K*).
+    pub fn kstar_coefficients(&self) -> Option<(f64, f64)> {
+        self.kstar.as_ref().map(|_| self.kstar_coef)
+    }
+
     /// Name of the K* solver.
     pub fn backend_name(&self) -> &'static str {
         match (&self.kstar, &self.mass) {

@@ -762,3 +762,135 @@ fn pd_spectrum_is_real_and_matches_the_modes() {
     assert!((w1_dense / w1 - 1.0).abs() < 1e-8, "{w1_dense} vs {w1}");
     std::fs::remove_dir_all(&out).unwrap();
 }
+
+/// Reads a Matrix Market file written by `--dump-matrices` as CSC.
+fn read_mtx(p: &Path) -> sprs::CsMat<f64> {
+    sprs::io::read_matrix_market::<f64, usize, _>(p)
+        .unwrap_or_else(|e| panic!("{}: {e:?}", p.display()))
+        .to_csc()
+}
+
+fn assert_same_matrix(name: &str, a: &sprs::CsMat<f64>, b: &sprs::CsMat<f64>) {
+    assert_eq!(a.shape(), b.shape(), "{name}");
+    assert_eq!(a.indptr().raw_storage(), b.indptr().raw_storage(), "{name}: pattern");
+    assert_eq!(a.indices(), b.indices(), "{name}: pattern");
+    // shortest round-trip formatting: the values come back bit for bit
+    assert_eq!(a.data(), b.data(), "{name}: values");
+}
+
+#[test]
+fn dump_matrices_writes_what_the_library_assembles() {
+    use bempd::run::Prepared;
+    use bempd::simulation::Simulation;
+    // PD-only (SPD) and the coupled BEM | PD cantilever (unsymmetric, Rayleigh damping in K*)
+    for (case, integrator) in [
+        (SHORT, "newmark-modified"),
+        ("cases/cantilever/two_sub_transient_short.toml", "generalized-alpha"),
+    ] {
+        let dir = scratch(&format!("dump-{integrator}"));
+        let mtx = dir.join("matrices");
+        bempd_ok(&[
+            "run",
+            case,
+            "--integrator",
+            integrator,
+            "--t-end",
+            "0.002",
+            "--out",
+            dir.join("out").to_str().unwrap(),
+            "--dump-matrices",
+            mtx.to_str().unwrap(),
+            "--quiet",
+        ]);
+        let prep = Prepared::from_file(&Path::new(env!("CARGO_MANIFEST_DIR")).join(case)).unwrap();
+        let settings = prep.settings(bempd::integrate::Method::from_name(integrator), None, Some(0.002), None);
+        let sim = Simulation::new(&prep.model, &prep.system, settings).unwrap();
+        let (cm, ck) = sim.kstar_coefficients().expect("implicit scheme");
+        let (m, k, kstar) = (
+            read_mtx(&mtx.join("M.mtx")),
+            read_mtx(&mtx.join("K.mtx")),
+            read_mtx(&mtx.join("Kstar.mtx")),
+        );
+        assert_same_matrix("M", &m, &prep.system.M);
+        assert_same_matrix("K", &k, &prep.system.K);
+        assert_same_matrix("K*", &kstar, &prep.system.combination(cm, ck));
+        // K* = c_M M + c_K K entrywise on the shared pattern
+        assert_eq!(kstar.indices(), k.indices());
+        for ((s, mv), kv) in kstar.data().iter().zip(m.data()).zip(k.data()) {
+            assert_eq!(*s, cm * mv + ck * kv);
+        }
+        let n = prep.system.n();
+        assert_eq!(kstar.shape(), (n, n));
+        // nothing else in the folder (no temporaries left)
+        assert_eq!(std::fs::read_dir(&mtx).unwrap().count(), 3);
+        std::fs::remove_dir_all(&dir).unwrap();
+    }
+}
+
+#[test]
+fn dump_matrices_of_an_explicit_run_has_no_kstar() {
+    let dir = scratch("dump-cdm");
+    let mtx = dir.join("m");
+    let o = bempd_ok(&[
+        "run",
+        SHORT,
+        "--integrator",
+        "cdm",
+        "--dt",
+        "1e-4",
+        "--t-end",
+        "0.001",
+        "--out",
+        dir.join("out").to_str().unwrap(),
+        "--dump-matrices",
+        mtx.to_str().unwrap(),
+    ]);
+    assert!(mtx.join("M.mtx").exists() && mtx.join("K.mtx").exists());
+    assert!(!mtx.join("Kstar.mtx").exists());
+    assert!(String::from_utf8_lossy(&o.stdout).contains("no Kstar.mtx: cdm is explicit"));
+    std::fs::remove_dir_all(&dir).unwrap();
+}
+
+#[test]
+fn dump_matrices_into_a_bad_folder_is_refused() {
+    let dir = scratch("dump-bad");
+    std::fs::create_dir_all(&dir).unwrap();
+    let file = dir.join("a_file");
+    std::fs::write(&file, "not a folder").unwrap();
+    let out = dir.join("out");
+    for bad in [file.clone(), file.join("below")] {
+        let o = bempd(&[
+            "run",
+            SHORT,
+            "--out",
+            out.to_str().unwrap(),
+            "--dump-matrices",
+            bad.to_str().unwrap(),
+            "--quiet",
+        ]);
+        let err = String::from_utf8_lossy(&o.stderr);
+        assert_eq!(o.status.code(), Some(2), "{err}");
+        assert_eq!(err.trim_end().lines().count(), 1, "{err}");
+        assert!(err.starts_with("error: --dump-matrices: "), "{err}");
+        assert!(!out.exists(), "output folder was created");
+    }
+    // a case that is refused writes no matrices either
+    let mtx = dir.join("m");
+    let o = bempd(&[
+        "run",
+        SHORT,
+        "--integrator",
+        "cdm",
+        "--dt",
+        "1e-2",
+        "--out",
+        out.to_str().unwrap(),
+        "--dump-matrices",
+        mtx.to_str().unwrap(),
+        "--quiet",
+    ]);
+    assert_eq!(o.status.code(), Some(2));
+    assert!(!mtx.exists() && !out.exists());
+    assert_eq!(std::fs::read_to_string(&file).unwrap(), "not a folder");
+    std::fs::remove_dir_all(&dir).unwrap();
+}

@@ -73,6 +73,7 @@ fn run_bar(prep: &Prepared, name: &str) -> bempd::run::RunReport {
             out: out.clone(),
             quiet: true,
             stop: None,
+            dump_matrices: None,
         },
     )
     .unwrap();

@@ -24,6 +24,7 @@ fn short_cases_match_stored_histories() {
                 out: out.join(&prep.case.name),
                 quiet: true,
                 stop: None,
+                dump_matrices: None,
             },
         )
         .unwrap();
