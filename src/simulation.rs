@@ -652,9 +652,9 @@ impl<'a> Simulation<'a> {
         st
     }
 
-    /// `(c_M, c_K)` of the factored `K* = c_M M + c_K K`; None for an
-    /// explicit scheme (it factors no K*).
-    pub fn kstar_coefficients(&self) -> Option<(f64, f64)> {
+    /// The coefficients of the factored `K* = c_M M + c_K K + c_B K_B`;
+    /// None for an explicit scheme (it factors no K*).
+    pub fn kstar_coefficients(&self) -> Option<integrate::Coefs> {
         self.kstar.as_ref().map(|_| self.kstar_coef)
     }
 

@@ -805,7 +805,10 @@ fn dump_matrices_writes_what_the_library_assembles() {
         let prep = Prepared::from_file(&Path::new(env!("CARGO_MANIFEST_DIR")).join(case)).unwrap();
         let settings = prep.settings(bempd::integrate::Method::from_name(integrator), None, Some(0.002), None);
         let sim = Simulation::new(&prep.model, &prep.system, settings).unwrap();
-        let (cm, ck) = sim.kstar_coefficients().expect("implicit scheme");
+        let c = sim.kstar_coefficients().expect("implicit scheme");
+        // these cases have no BEM-confined damping: K* = c_M M + c_K K
+        assert_eq!(c.kb, 0.0);
+        let (cm, ck) = (c.m, c.k);
         let (m, k, kstar) = (
             read_mtx(&mtx.join("M.mtx")),
             read_mtx(&mtx.join("K.mtx")),
@@ -813,7 +816,7 @@ fn dump_matrices_writes_what_the_library_assembles() {
         );
         assert_same_matrix("M", &m, &prep.system.M);
         assert_same_matrix("K", &k, &prep.system.K);
-        assert_same_matrix("K*", &kstar, &prep.system.combination(cm, ck));
+        assert_same_matrix("K*", &kstar, &prep.system.combination(c));
         // K* = c_M M + c_K K entrywise on the shared pattern
         assert_eq!(kstar.indices(), k.indices());
         for ((s, mv), kv) in kstar.data().iter().zip(m.data()).zip(k.data()) {

@@ -336,6 +336,13 @@ pub(crate) fn build(method: Method, t: &TimeSettings, n: usize) -> Box<dyn Integ
     }
 }
 
+/// The effective matrix `K* = c_M M + c_K K + c_B K_B` that `method`
+/// factors with the time settings `t` (its Δt, parameters and damping);
+/// None for an explicit scheme.
+pub fn effective_matrix(method: Method, t: &TimeSettings) -> Option<Coefs> {
+    build(method, t, 0).effective_matrix(t.dt)
+}
+
 /// The largest `Ω = ωΔt` at which the explicit schemes (central difference
 /// and Verlet, identical here) are stable for a mode of damping ratio ξ.
 /// They take the damping force with the predicted velocity

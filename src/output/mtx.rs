@@ -75,15 +75,15 @@ pub fn check_dump_dir(dir: &Path) -> Result<(), InputError> {
     Ok(())
 }
 
-/// Writes `M.mtx`, `K.mtx` and (with `kstar = Some((c_M, c_K))`)
+/// Writes `M.mtx`, `K.mtx` and (with `kstar = Some(coefficients)`)
 /// `Kstar.mtx` into `dir`, creating it. Returns the files written. Every
 /// failure is an input error naming `--dump-matrices`, and leaves none of the
 /// three files behind (nor the folder, when this call created it).
-pub fn dump_system(dir: &Path, sys: &System, kstar: Option<(f64, f64)>) -> Result<Vec<PathBuf>, InputError> {
+pub fn dump_system(dir: &Path, sys: &System, kstar: Option<crate::integrate::Coefs>) -> Result<Vec<PathBuf>, InputError> {
     check_dump_dir(dir)?;
     let created = !dir.exists();
     std::fs::create_dir_all(dir).map_err(|e| InputError::new(KEY, format!("cannot create {}: {e}", dir.display())))?;
-    let kstar_matrix = kstar.map(|(cm, ck)| sys.combination(cm, ck));
+    let kstar_matrix = kstar.map(|c| sys.combination(c));
     let mut jobs: Vec<(&str, &CsMat<f64>)> = vec![("M.mtx", &sys.M), ("K.mtx", &sys.K)];
     if let Some(k) = &kstar_matrix {
         jobs.push(("Kstar.mtx", k));
