@@ -79,7 +79,11 @@ pub fn check_dump_dir(dir: &Path) -> Result<(), InputError> {
 /// `Kstar.mtx` into `dir`, creating it. Returns the files written. Every
 /// failure is an input error naming `--dump-matrices`, and leaves none of the
 /// three files behind (nor the folder, when this call created it).
-pub fn dump_system(dir: &Path, sys: &System, kstar: Option<crate::integrate::Coefs>) -> Result<Vec<PathBuf>, InputError> {
+pub fn dump_system(
+    dir: &Path,
+    sys: &System,
+    kstar: Option<crate::integrate::Coefs>,
+) -> Result<Vec<PathBuf>, InputError> {
     check_dump_dir(dir)?;
     let created = !dir.exists();
     std::fs::create_dir_all(dir).map_err(|e| InputError::new(KEY, format!("cannot create {}: {e}", dir.display())))?;
