@@ -14,6 +14,12 @@
 //! own time (the rent-or-buy rule: never more than twice the better of
 //! "always correct" and "refactor at once"), or the rank reaches a cap, the
 //! owner refactors ([`LowRankSolver::wants_refactor`]).
+//!
+//! A backend that modifies its factors in place
+//! ([`LinearSolver::supports_updown`]: CHOLMOD's update/downdate) takes the
+//! changes itself instead: no columns of Z, the rank stays 0, the solves
+//! are plain solves, and no refactor is ever asked for; the changes still
+//! count as `low_rank_updates`, their time as `update_s`.
 
 #![allow(non_snake_case)]
 
@@ -72,6 +78,12 @@ impl LowRankSolver {
         self.d.len()
     }
 
+    /// True when the backend takes the changes into its factors itself
+    /// (the rank then stays 0).
+    pub fn updates_in_place(&self) -> bool {
+        self.base.supports_updown()
+    }
+
     /// Adds the change `−d u uᵀ` (u sparse, entries (index, value)).
     pub fn add_rank_one(&mut self, u: &[(usize, f64)], d: f64) -> Result<(), Error> {
         self.add_rank_ones(&[(u, d)])
@@ -85,6 +97,11 @@ impl LowRankSolver {
             return Ok(());
         }
         let t0 = Instant::now();
+        if self.base.supports_updown() {
+            self.base.updown(terms)?;
+            self.count_update(terms.len(), t0);
+            return Ok(());
+        }
         let start = self.z.len();
         self.z.resize(start + terms.len() * self.n, 0.0);
         for (k, (u, _)) in terms.iter().enumerate() {
@@ -99,12 +116,17 @@ impl LowRankSolver {
             self.d.push(*d);
         }
         self.capacitance = None;
-        self.stats.low_rank_updates += terms.len();
+        self.count_update(terms.len(), t0);
+        Ok(())
+    }
+
+    /// Counts `count` changes that took the time since `t0`.
+    fn count_update(&mut self, count: usize, t0: Instant) {
+        self.stats.low_rank_updates += count;
         let dt = t0.elapsed().as_secs_f64();
         self.overhead_s += dt;
         self.stats.update_s += dt;
         self.sync();
-        Ok(())
     }
 
     /// True when the owner should refactor the changed matrix: the
@@ -209,10 +231,10 @@ impl LowRankSolver {
 }
 
 #[cfg(test)]
-mod tests {
+pub(crate) mod tests {
     use super::*;
     use crate::case::Backend;
-    use crate::linsolve::{new_solver, MatrixKind};
+    use crate::linsolve::{backends_for, new_solver, MatrixKind};
 
     /// A PD-like test system on a 15 × 10 grid of nodes (2 DOFs each):
     /// `A = I + Σ_b k_b w_b w_bᵀ` over bonds to neighbours closer than 2.5,
@@ -220,7 +242,7 @@ mod tests {
     /// the symmetric part, hence invertibility, unchanged. Returns the
     /// bonds' update vectors and coefficients too.
     #[allow(clippy::type_complexity)]
-    fn system(skew: f64) -> (usize, Vec<(Vec<(usize, f64)>, f64)>, impl Fn(&[bool]) -> CsMat<f64>) {
+    pub(crate) fn system(skew: f64) -> (usize, Vec<(Vec<(usize, f64)>, f64)>, impl Fn(&[bool]) -> CsMat<f64>) {
         let (nx, ny) = (15, 10);
         let pts: Vec<[f64; 2]> = (0..ny)
             .flat_map(|j| (0..nx).map(move |i| [i as f64, j as f64]))
@@ -262,11 +284,13 @@ mod tests {
         (n, bonds, assemble)
     }
 
-    fn rhs(n: usize) -> Vec<f64> {
+    pub(crate) fn rhs(n: usize) -> Vec<f64> {
         (0..n).map(|i| (0.37 * i as f64).sin() + 0.1).collect()
     }
 
-    fn fresh_solve(kind: MatrixKind, a: &CsMat<f64>, b: &[f64]) -> Vec<f64> {
+    /// The solution of `a x = b` by a fresh faer factorization: the
+    /// reference for every backend.
+    pub(crate) fn fresh_solve(kind: MatrixKind, a: &CsMat<f64>, b: &[f64]) -> Vec<f64> {
         let mut s = new_solver(Backend::Faer, kind).unwrap();
         s.factorize(a).unwrap();
         let mut x = b.to_vec();
@@ -274,25 +298,34 @@ mod tests {
         x
     }
 
-    fn rel_diff(a: &[f64], b: &[f64]) -> f64 {
+    pub(crate) fn rel_diff(a: &[f64], b: &[f64]) -> f64 {
         let scale = b.iter().map(|v| v.abs()).fold(0.0, f64::max);
         a.iter().zip(b).map(|(x, y)| (x - y).abs()).fold(0.0, f64::max) / scale
     }
 
     /// Which bonds to break: every `stride`-th, `count` of them.
-    fn broken(n_bonds: usize, count: usize) -> Vec<usize> {
+    pub(crate) fn broken(n_bonds: usize, count: usize) -> Vec<usize> {
         let stride = n_bonds / count;
         (0..count).map(|k| k * stride).collect()
     }
 
+    /// Every backend built in, with the kinds of matrix it solves.
+    fn cases() -> Vec<(Backend, MatrixKind, f64)> {
+        let mut all = Vec::new();
+        for (kind, skew) in [(MatrixKind::Spd, 0.0), (MatrixKind::General, 0.2)] {
+            all.extend(backends_for(kind).into_iter().map(|b| (b, kind, skew)));
+        }
+        all
+    }
+
     #[test]
     fn corrected_solve_equals_a_fresh_factorization() {
-        for (kind, skew) in [(MatrixKind::Spd, 0.0), (MatrixKind::General, 0.2)] {
+        for (backend, kind, skew) in cases() {
             let (n, bonds, assemble) = system(skew);
             let b = rhs(n);
             for count in [1, 10, 100] {
                 let mut intact = vec![true; bonds.len()];
-                let mut s = LowRankSolver::new(new_solver(Backend::Faer, kind).unwrap(), n, 1000);
+                let mut s = LowRankSolver::new(new_solver(backend, kind).unwrap(), n, 1000);
                 s.factorize(&assemble(&intact)).unwrap();
                 for &k in &broken(bonds.len(), count) {
                     s.add_rank_one(&bonds[k].0, bonds[k].1).unwrap();
@@ -305,8 +338,8 @@ mod tests {
                 // Both are backward-stable solves of the same well-conditioned
                 // matrix (cond ~1e2): they agree to ~1e-14; the bound
                 // is 1e-10.
-                assert!(d < 1e-10, "{kind:?}, {count} bonds: {d:e}");
-                assert_eq!(s.rank(), count);
+                assert!(d < 1e-10, "{backend:?} {kind:?}, {count} bonds: {d:e}");
+                assert_eq!(s.rank(), if s.updates_in_place() { 0 } else { count });
                 assert_eq!(s.stats().low_rank_updates, count);
                 assert_eq!(s.stats().factorizations, 1);
             }
@@ -315,43 +348,47 @@ mod tests {
 
     #[test]
     fn refactoring_at_the_rank_cap_keeps_the_solution() {
-        for (kind, skew) in [(MatrixKind::Spd, 0.0), (MatrixKind::General, 0.2)] {
+        for (backend, kind, skew) in cases() {
             let (n, bonds, assemble) = system(skew);
             let b = rhs(n);
             let mut intact = vec![true; bonds.len()];
-            let mut s = LowRankSolver::new(new_solver(Backend::Faer, kind).unwrap(), n, 8);
+            let mut s = LowRankSolver::new(new_solver(backend, kind).unwrap(), n, 8);
             s.factorize(&assemble(&intact)).unwrap();
             let mut refactors = 0;
-            for &k in &broken(bonds.len(), 20) {
+            for (i, &k) in broken(bonds.len(), 20).iter().enumerate() {
                 s.add_rank_one(&bonds[k].0, bonds[k].1).unwrap();
                 intact[k] = false;
                 // the owner's loop: refactor the changed matrix when asked
-                if s.rank() >= 8 {
-                    assert!(s.wants_refactor());
+                // (a backend that updates in place never asks; it is
+                // refactored at the same breaks all the same)
+                if (i + 1) % 8 == 0 {
+                    assert_eq!(s.wants_refactor(), !s.updates_in_place(), "{backend:?}");
                     s.factorize(&assemble(&intact)).unwrap();
                     refactors += 1;
                 }
                 let mut x = b.clone();
                 s.solve_in_place(&mut x).unwrap();
                 let d = rel_diff(&x, &fresh_solve(kind, &assemble(&intact), &b));
-                assert!(d < 1e-10, "{kind:?} after bond {k}: {d:e}");
+                assert!(d < 1e-10, "{backend:?} {kind:?} after bond {k}: {d:e}");
             }
             // 20 breaks with a cap of 8: refactors after the 8th and 16th
             assert_eq!(refactors, 2);
             assert_eq!(s.stats().factorizations, 3);
-            assert_eq!(s.rank(), 4);
+            assert_eq!(s.stats().symbolic_analyses, 1);
+            assert_eq!(s.stats().low_rank_updates, 20);
+            assert_eq!(s.rank(), if s.updates_in_place() { 0 } else { 4 });
         }
     }
 
     #[test]
     fn adding_columns_together_equals_adding_them_one_by_one() {
-        for (kind, skew) in [(MatrixKind::Spd, 0.0), (MatrixKind::General, 0.2)] {
+        for (backend, kind, skew) in cases() {
             let (n, bonds, assemble) = system(skew);
             let b = rhs(n);
             let picked = broken(bonds.len(), 12);
             let intact = vec![true; bonds.len()];
             let solve = |batched: bool| {
-                let mut s = LowRankSolver::new(new_solver(Backend::Faer, kind).unwrap(), n, 1000);
+                let mut s = LowRankSolver::new(new_solver(backend, kind).unwrap(), n, 1000);
                 s.factorize(&assemble(&intact)).unwrap();
                 if batched {
                     let terms: Vec<(&[(usize, f64)], f64)> =
@@ -369,7 +406,11 @@ mod tests {
             let ((xa, na), (xb, nb)) = (solve(true), solve(false));
             // the same columns, solved in one block or one at a time: equal
             // to round-off of the triangular solves (~1e-15)
-            assert!(rel_diff(&xa, &xb) < 1e-12, "{kind:?}: {:e}", rel_diff(&xa, &xb));
+            assert!(
+                rel_diff(&xa, &xb) < 1e-12,
+                "{backend:?} {kind:?}: {:e}",
+                rel_diff(&xa, &xb)
+            );
             assert_eq!(na, nb, "both count one solve per column");
         }
     }

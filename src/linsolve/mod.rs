@@ -2,12 +2,24 @@
 //! symbolic analysis (once per pattern), numeric factorization (when the
 //! values change) and solves, and one factory, [`new_solver`].
 //!
-//! faer is always built. The SuiteSparse backends (UMFPACK, CHOLMOD) will sit
-//! behind a cargo feature `suitesparse` (issue 5/5, not built yet); asking
-//! for a backend that is not built in is an [`Error::Input`], never a panic.
+//! | backend | SPD (`MatrixKind::Spd`) | general (`MatrixKind::General`) | rank-one changes |
+//! |---|---|---|---|
+//! | `faer` (always built) | faer sparse LLᵀ | faer sparse LU | Woodbury ([`lowrank`]) |
+//! | `umfpack` (feature `suitesparse`) | UMFPACK LU | UMFPACK LU | Woodbury |
+//! | `cholmod` (feature `suitesparse`) | CHOLMOD supernodal LLᵀ | refused (input error) | CHOLMOD update/downdate |
+//!
+//! faer is always built. UMFPACK and CHOLMOD come from the system's
+//! SuiteSparse (Debian's `libsuitesparse-dev`, with OpenBLAS) behind the
+//! cargo feature `suitesparse`; asking for a backend that is not built in
+//! is an [`Error::Input`] on `solver.backend`, never a panic. A backend
+//! that can modify its factors in place ([`LinearSolver::supports_updown`],
+//! CHOLMOD) takes the rank-one changes of broken bonds directly
+//! ([`LinearSolver::updown`]); the others get Woodbury corrections.
 
 mod faer;
 pub mod lowrank;
+#[cfg(feature = "suitesparse")]
+pub mod suitesparse;
 
 use std::time::Instant;
 
@@ -91,20 +103,70 @@ pub trait LinearSolver {
     }
     /// Counters and times.
     fn stats(&self) -> &SolverStats;
+    /// True when [`updown`](Self::updown) modifies the factors in place.
+    fn supports_updown(&self) -> bool {
+        false
+    }
+    /// Changes the factors of A into those of `A − Σ d_k u_k u_kᵀ` (u_k
+    /// sparse: (index, value)), without refactoring. Only backends whose
+    /// [`supports_updown`](Self::supports_updown) is true implement it.
+    fn updown(&mut self, terms: &[(&[(usize, f64)], f64)]) -> Result<(), Error> {
+        let _ = terms;
+        Err(Error::Solver(format!(
+            "{} cannot update its factors in place",
+            self.name()
+        )))
+    }
 }
 
-/// Builds the solver of `backend` for matrices of `kind`.
+/// A backend with its options.
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Default)]
+pub struct SolverChoice {
+    /// Which library.
+    pub backend: Backend,
+    /// UMFPACK's iterative-refinement steps per solve (0: none).
+    pub umfpack_refinement_steps: usize,
+}
+
+impl From<Backend> for SolverChoice {
+    /// The backend with default options.
+    fn from(backend: Backend) -> Self {
+        Self {
+            backend,
+            umfpack_refinement_steps: 0,
+        }
+    }
+}
+
+/// Builds the solver of `backend` (default options) for matrices of `kind`.
 pub fn new_solver(backend: Backend, kind: MatrixKind) -> Result<Box<dyn LinearSolver>, Error> {
-    match backend {
+    new_solver_with(backend.into(), kind)
+}
+
+/// Builds the solver of `choice` for matrices of `kind`.
+pub fn new_solver_with(choice: SolverChoice, kind: MatrixKind) -> Result<Box<dyn LinearSolver>, Error> {
+    match choice.backend {
         Backend::Faer => Ok(match kind {
             MatrixKind::Spd => Box::new(faer::FaerCholesky::default()),
             MatrixKind::General => Box::new(faer::FaerLu::default()),
         }),
+        #[cfg(feature = "suitesparse")]
+        Backend::Umfpack => Ok(Box::new(suitesparse::UmfpackLu::new(choice.umfpack_refinement_steps))),
+        #[cfg(feature = "suitesparse")]
+        Backend::Cholmod => match kind {
+            MatrixKind::Spd => Ok(Box::new(suitesparse::CholmodCholesky::new()?)),
+            MatrixKind::General => Err(InputError::new(
+                "solver.backend",
+                "\"cholmod\" is a Cholesky solver and this model's matrices are unsymmetric (a BEM region is present); use \"umfpack\" or \"faer\"",
+            )
+            .into()),
+        },
+        #[cfg(not(feature = "suitesparse"))]
         Backend::Umfpack | Backend::Cholmod => Err(InputError::new(
             "solver.backend",
             format!(
-                "backend {:?} is not built into this binary (the SuiteSparse backends are not implemented yet; use \"faer\")",
-                backend.name()
+                "backend {:?} is not built into this binary: built without the `suitesparse` feature; rebuild with `--features suitesparse`",
+                choice.backend.name()
             ),
         )
         .into()),
@@ -165,6 +227,20 @@ pub fn csc_mul_acc(a: &CsMat<f64>, alpha: f64, x: &[f64], y: &mut [f64]) {
     }
 }
 
+/// The backends built into this binary that solve matrices of `kind`
+/// (tests run every solver test on each).
+#[cfg(test)]
+pub(crate) fn backends_for(kind: MatrixKind) -> Vec<Backend> {
+    let mut all = vec![Backend::Faer];
+    if cfg!(feature = "suitesparse") {
+        all.push(Backend::Umfpack);
+        if kind == MatrixKind::Spd {
+            all.push(Backend::Cholmod);
+        }
+    }
+    all
+}
+
 #[cfg(test)]
 mod tests {
     use super::*;
@@ -193,26 +269,38 @@ mod tests {
     }
 
     #[test]
-    fn faer_solvers_solve_and_count() {
+    fn every_backend_solves_and_counts() {
         for (kind, skew) in [(MatrixKind::Spd, 0.0), (MatrixKind::General, 0.3)] {
-            let a = test_matrix(200, skew);
-            let b: Vec<f64> = (0..200).map(|i| (i as f64 * 0.37).sin()).collect();
-            let mut s = new_solver(Backend::Faer, kind).unwrap();
-            s.factorize(&a).unwrap();
-            let mut x = b.clone();
-            s.solve_in_place(&mut x).unwrap();
-            // Well-conditioned (diagonally dominant) matrix: the residual is
-            // at round-off level, ~1e-15 relative to |b| ≤ 1.
-            assert!(residual(&a, &x, &b) < 1e-12, "{kind:?}");
-            // Refactor new values on the same pattern: no new analysis.
-            let mut a2 = a.clone();
-            a2.data_mut().iter_mut().for_each(|v| *v *= 2.0);
-            s.factorize(&a2).unwrap();
-            let mut x2 = b.clone();
-            s.solve_in_place(&mut x2).unwrap();
-            assert!(residual(&a2, &x2, &b) < 1e-12);
-            let st = s.stats();
-            assert_eq!((st.symbolic_analyses, st.factorizations, st.solves), (1, 2, 2));
+            for backend in backends_for(kind) {
+                let a = test_matrix(200, skew);
+                let b: Vec<f64> = (0..200).map(|i| (i as f64 * 0.37).sin()).collect();
+                let mut s = new_solver(backend, kind).unwrap();
+                s.factorize(&a).unwrap();
+                let mut x = b.clone();
+                s.solve_in_place(&mut x).unwrap();
+                // Well-conditioned (diagonally dominant) matrix: the residual
+                // is at round-off level, ~1e-15 relative to |b| ≤ 1.
+                assert!(residual(&a, &x, &b) < 1e-12, "{backend:?} {kind:?}");
+                // Refactor new values on the same pattern: no new analysis.
+                let mut a2 = a.clone();
+                a2.data_mut().iter_mut().for_each(|v| *v *= 2.0);
+                s.factorize(&a2).unwrap();
+                let mut x2 = b.clone();
+                s.solve_in_place(&mut x2).unwrap();
+                assert!(residual(&a2, &x2, &b) < 1e-12, "{backend:?} {kind:?}");
+                // Three right-hand sides in one call: the same solutions.
+                let mut x3: Vec<f64> = [b.clone(), b.clone(), b.clone()].concat();
+                s.solve_many_in_place(&mut x3, 3).unwrap();
+                for col in x3.chunks(200) {
+                    assert!(residual(&a2, col, &b) < 1e-12, "{backend:?} {kind:?}");
+                }
+                let st = s.stats();
+                assert_eq!(
+                    (st.symbolic_analyses, st.factorizations, st.solves),
+                    (1, 2, 5),
+                    "{backend:?}"
+                );
+            }
         }
     }
 
@@ -233,16 +321,48 @@ mod tests {
     fn cholesky_refuses_indefinite() {
         let mut a = test_matrix(50, 0.0);
         a.data_mut().iter_mut().for_each(|v| *v = -*v);
-        let mut s = new_solver(Backend::Faer, MatrixKind::Spd).unwrap();
-        assert!(matches!(s.factorize(&a), Err(Error::Solver(_))));
+        for backend in backends_for(MatrixKind::Spd)
+            .into_iter()
+            .filter(|&b| b != Backend::Umfpack)
+        {
+            let mut s = new_solver(backend, MatrixKind::Spd).unwrap();
+            assert!(matches!(s.factorize(&a), Err(Error::Solver(_))), "{backend:?}");
+            assert!(
+                s.solve_in_place(&mut [0.0; 50]).is_err(),
+                "{backend:?}: solve without factors"
+            );
+        }
     }
 
+    #[test]
+    fn only_cholmod_updates_in_place() {
+        for kind in [MatrixKind::Spd, MatrixKind::General] {
+            for backend in backends_for(kind) {
+                let mut s = new_solver(backend, kind).unwrap();
+                assert_eq!(s.supports_updown(), backend == Backend::Cholmod, "{backend:?}");
+                if !s.supports_updown() {
+                    assert!(s.updown(&[(&[(0, 1.0)], 1.0)]).is_err());
+                }
+            }
+        }
+    }
+
+    #[cfg(feature = "suitesparse")]
+    #[test]
+    fn cholmod_refuses_an_unsymmetric_matrix_kind() {
+        let err = new_solver(Backend::Cholmod, MatrixKind::General).err().unwrap();
+        assert!(err.is_input(), "{err}");
+        assert!(err.to_string().starts_with("solver.backend:"), "{err}");
+    }
+
+    #[cfg(not(feature = "suitesparse"))]
     #[test]
     fn unbuilt_backend_is_an_input_error() {
         for b in [Backend::Umfpack, Backend::Cholmod] {
             let err = new_solver(b, MatrixKind::General).err().unwrap();
             assert!(err.is_input(), "{err}");
             assert!(err.to_string().starts_with("solver.backend:"));
+            assert!(err.to_string().contains("--features suitesparse"), "{err}");
         }
     }
 }
