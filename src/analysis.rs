@@ -13,10 +13,9 @@
 use nalgebra::{DMatrix, SymmetricEigen};
 
 use crate::assembly::System;
-use crate::case::Backend;
 use crate::case::BcKind;
 use crate::error::Error;
-use crate::linsolve::{mul_into, new_solver, MatrixKind, SolverStats};
+use crate::linsolve::{mul_into, new_solver_with, MatrixKind, SolverChoice, SolverStats};
 use crate::model::{Model, PRESCRIBED};
 
 /// A static solution.
@@ -31,7 +30,7 @@ pub struct StaticSolution {
 }
 
 /// Solves `K u = F` with all time functions set to 1.
-pub fn static_solve(model: &Model, sys: &System, backend: Backend) -> Result<StaticSolution, Error> {
+pub fn static_solve(model: &Model, sys: &System, solver: impl Into<SolverChoice>) -> Result<StaticSolution, Error> {
     let n = sys.n();
     let u_p: Vec<f64> = model
         .dofs
@@ -44,7 +43,7 @@ pub fn static_solve(model: &Model, sys: &System, backend: Backend) -> Result<Sta
         .collect();
     let mut f = vec![0.0; n];
     sys.load_into(|_| 1.0, Some(&u_p), &mut f);
-    let mut solver = new_solver(backend, sys.kind())?;
+    let mut solver = new_solver_with(solver.into(), sys.kind())?;
     solver.factorize(&sys.K)?;
     solver.solve_in_place(&mut f)?;
     let mut u_all = vec![0.0; model.n_dofs()];
@@ -88,14 +87,15 @@ pub struct Modes {
 
 /// The `count` lowest natural frequencies (rad/s). Needs a free body that
 /// is restrained against rigid motion (K positive definite).
-pub fn natural_frequencies(sys: &System, count: usize, backend: Backend) -> Result<Modes, Error> {
+pub fn natural_frequencies(sys: &System, count: usize, solver: impl Into<SolverChoice>) -> Result<Modes, Error> {
+    let choice = solver.into();
     let n = sys.n();
     let count = count.min(n);
     let p = (2 * count).max(count + 8).min(n);
     if !sys.symmetric {
-        return unsymmetric_frequencies(sys, count, p, backend);
+        return unsymmetric_frequencies(sys, count, p, choice);
     }
-    let mut solver = new_solver(backend, MatrixKind::Spd)?;
+    let mut solver = new_solver_with(choice, MatrixKind::Spd)?;
     solver.factorize(&sys.K)?;
     let mut X = start_block(n, p);
     let (mut col, mut tmp) = (vec![0.0; n], vec![0.0; n]);
@@ -178,9 +178,9 @@ fn start_block(n: usize, p: usize) -> DMatrix<f64> {
 /// `Q ← orth(A Q)`, Ritz values from the eigenvalues of the small `Qᵀ A Q`
 /// (real Schur form, complex pairs allowed). `λ = 1/ω²`, so the largest |λ|
 /// are the lowest frequencies.
-fn unsymmetric_frequencies(sys: &System, count: usize, p: usize, backend: Backend) -> Result<Modes, Error> {
+fn unsymmetric_frequencies(sys: &System, count: usize, p: usize, choice: SolverChoice) -> Result<Modes, Error> {
     let n = sys.n();
-    let mut solver = new_solver(backend, MatrixKind::General)?;
+    let mut solver = new_solver_with(choice, MatrixKind::General)?;
     solver.factorize(&sys.K)?;
     let (mut col, mut tmp) = (vec![0.0; n], vec![0.0; n]);
     let mut apply = |X: &DMatrix<f64>| -> Result<DMatrix<f64>, Error> {

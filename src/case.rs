@@ -422,9 +422,10 @@ pub enum Backend {
     /// Pure-Rust faer (always built): Cholesky for SPD, LU otherwise.
     #[default]
     Faer,
-    /// SuiteSparse UMFPACK (not built yet: issue 5/5).
+    /// SuiteSparse UMFPACK LU, for any model (cargo feature `suitesparse`).
     Umfpack,
-    /// SuiteSparse CHOLMOD (not built yet: issue 5/5).
+    /// SuiteSparse CHOLMOD Cholesky with update/downdate of the factor when
+    /// bonds break; PD-only (SPD) models only (cargo feature `suitesparse`).
     Cholmod,
 }
 
@@ -486,6 +487,11 @@ pub struct SolverSettings {
     /// have cost more time than one factorization.
     #[serde(default)]
     pub max_rank: Option<usize>,
+    /// UMFPACK's iterative-refinement steps per solve (`backend =
+    /// "umfpack"` only; default 0: UMFPACK's own default of 2 made solves
+    /// 3.6× slower for no gain on these systems). At most 10.
+    #[serde(default)]
+    pub umfpack_refinement_steps: usize,
 }
 
 impl Default for SolverSettings {
@@ -494,6 +500,18 @@ impl Default for SolverSettings {
             backend: Backend::default(),
             low_rank: true,
             max_rank: None,
+            umfpack_refinement_steps: 0,
+        }
+    }
+}
+
+impl SolverSettings {
+    /// The backend and its options, `backend` (a CLI override) replacing
+    /// the case's.
+    pub fn choice(&self, backend: Option<Backend>) -> crate::linsolve::SolverChoice {
+        crate::linsolve::SolverChoice {
+            backend: backend.unwrap_or(self.backend),
+            umfpack_refinement_steps: self.umfpack_refinement_steps,
         }
     }
 }
@@ -798,6 +816,12 @@ impl Case {
         positive("fracture.angle_length", f.angle_length)?;
         if self.solver.max_rank == Some(0) {
             return Err(InputError::new("solver.max_rank", "must be >= 1, got 0"));
+        }
+        if self.solver.umfpack_refinement_steps > 10 {
+            return Err(InputError::new(
+                "solver.umfpack_refinement_steps",
+                format!("must be <= 10, got {}", self.solver.umfpack_refinement_steps),
+            ));
         }
         Ok(())
     }

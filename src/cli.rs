@@ -264,8 +264,7 @@ pub fn execute(cli: Cli, stop: &AtomicBool) -> Result<Outcome, Error> {
         }
         Command::Static(a) => {
             let prep = Prepared::from_file(&a.case)?;
-            let backend = a.backend.unwrap_or(prep.case.solver.backend);
-            let sol = static_solve(&prep.model, &prep.system, backend)?;
+            let sol = static_solve(&prep.model, &prep.system, prep.case.solver.choice(a.backend))?;
             let out = default_out(&a.common.out, &prep.case.name);
             std::fs::create_dir_all(&out).map_err(|e| Error::io(&out, e))?;
             let probes: Vec<serde_json::Value> = prep
@@ -315,7 +314,6 @@ pub fn execute(cli: Cli, stop: &AtomicBool) -> Result<Outcome, Error> {
                 return Err(InputError::new("--count", "must be >= 1, got 0").into());
             }
             let prep = Prepared::from_file(&a.case)?;
-            let backend = a.backend.unwrap_or(prep.case.solver.backend);
             let out = default_out(&a.common.out, &prep.case.name);
             // The spectrum first: it is what tells why the iteration for
             // the lowest modes may fail (e.g. a free body's zero modes).
@@ -327,7 +325,7 @@ pub fn execute(cli: Cli, stop: &AtomicBool) -> Result<Outcome, Error> {
             } else {
                 None
             };
-            let modes = natural_frequencies(&prep.system, a.count, backend)?;
+            let modes = natural_frequencies(&prep.system, a.count, prep.case.solver.choice(a.backend))?;
             std::fs::create_dir_all(&out).map_err(|e| Error::io(&out, e))?;
             write_json(&out.join("modes.json"), &modes)?;
             if !a.common.quiet {
@@ -435,7 +433,7 @@ pub fn check_report(prep: &Prepared) -> Result<String, Error> {
         model.bonds.len(),
         model.total_mass()
     );
-    let mut mass = mass_solver(&prep.system, case.solver.backend, prep.system.kind())?;
+    let mut mass = mass_solver(&prep.system, case.solver.choice(None), prep.system.kind())?;
     let st = stable_step(&prep.system, &mut mass)?;
     let _ = writeln!(
         s,

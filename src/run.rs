@@ -89,6 +89,7 @@ impl Prepared {
             method: time.integrator,
             time,
             backend: backend.unwrap_or(self.case.solver.backend),
+            umfpack_refinement_steps: self.case.solver.umfpack_refinement_steps,
             low_rank: self.case.solver.low_rank,
             max_rank: self.case.solver.max_rank,
             recheck: self.case.fracture.recheck,

@@ -12,7 +12,7 @@ use crate::case::{Backend, TimeSettings};
 use crate::error::{Error, InputError};
 use crate::integrate::{self, Damping, Integrator, MassSolver, Method, State, StepCx, Workspace};
 use crate::linsolve::lowrank::LowRankSolver;
-use crate::linsolve::{mul_into, new_solver, LinearSolver, MatrixKind, SolverStats};
+use crate::linsolve::{mul_into, new_solver_with, LinearSolver, MatrixKind, SolverChoice, SolverStats};
 use crate::model::Model;
 
 /// The explicit stable step estimate `Δt < 2/ω_max`.
@@ -96,7 +96,7 @@ pub fn stable_step(sys: &System, mass: &mut MassSolver) -> Result<StableStep, Er
 }
 
 /// Builds the mass solver: elementwise for a diagonal M.
-pub fn mass_solver(sys: &System, backend: Backend, kind: MatrixKind) -> Result<MassSolver, Error> {
+pub fn mass_solver(sys: &System, solver: impl Into<SolverChoice>, kind: MatrixKind) -> Result<MassSolver, Error> {
     match &sys.mass_diagonal {
         Some(d) => {
             if let Some(i) = d.iter().position(|&m| m <= 0.0) {
@@ -105,7 +105,7 @@ pub fn mass_solver(sys: &System, backend: Backend, kind: MatrixKind) -> Result<M
             Ok(MassSolver::Diagonal(d.iter().map(|m| 1.0 / m).collect()))
         }
         None => {
-            let mut s = new_solver(backend, kind)?;
+            let mut s = new_solver_with(solver.into(), kind)?;
             s.factorize(&sys.M)?;
             Ok(MassSolver::Factored(s))
         }
@@ -137,6 +137,8 @@ pub struct RunSettings {
     pub time: TimeSettings,
     /// Linear solver backend.
     pub backend: Backend,
+    /// UMFPACK's iterative-refinement steps per solve.
+    pub umfpack_refinement_steps: usize,
     /// Correct K* by low-rank updates when bonds break (else refactor).
     pub low_rank: bool,
     /// Rank cap of those corrections (None: the default of
@@ -144,6 +146,16 @@ pub struct RunSettings {
     pub max_rank: Option<usize>,
     /// Take a step again while it breaks new bonds (`fracture.recheck`).
     pub recheck: bool,
+}
+
+impl RunSettings {
+    /// The backend with its options.
+    pub fn solver(&self) -> SolverChoice {
+        SolverChoice {
+            backend: self.backend,
+            umfpack_refinement_steps: self.umfpack_refinement_steps,
+        }
+    }
 }
 
 /// The default rank cap for n free DOFs: 1000, or fewer so that the n × rank
@@ -225,7 +237,7 @@ impl<'a> Simulation<'a> {
         let dt = settings.time.dt;
         let n_steps = (settings.time.t_end / dt - 1e-9).ceil() as usize;
         let kind = sys.kind();
-        let mut mass = mass_solver(sys, settings.backend, kind)?;
+        let mut mass = mass_solver(sys, settings.solver(), kind)?;
         let integrator = integrate::build(settings.method, &settings.time, n);
         let damping = Damping::of(&settings.time);
         let mut stable = None;
@@ -249,7 +261,7 @@ impl<'a> Simulation<'a> {
         let kstar = match integrator.effective_matrix(dt) {
             Some(c) => {
                 let max_rank = settings.max_rank.unwrap_or_else(|| default_max_rank(n));
-                let mut s = LowRankSolver::new(new_solver(settings.backend, kind)?, n, max_rank);
+                let mut s = LowRankSolver::new(new_solver_with(settings.solver(), kind)?, n, max_rank);
                 s.factorize(&sys.combination(c))?;
                 Some(s)
             }
