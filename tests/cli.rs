@@ -325,11 +325,18 @@ fn bad_input_is_refused_with_the_key() {
             &[],
             "region[0]: unknown field `horizon_factor`",
         ),
+        #[cfg(not(feature = "suitesparse"))]
         (
             "backend",
             mutated("[time]", "[solver]\nbackend = \"umfpack\"\n\n[time]"),
             &[],
             "solver.backend",
+        ),
+        (
+            "umfpack-refinement",
+            mutated("[time]", "[solver]\numfpack_refinement_steps = 11\n\n[time]"),
+            &[],
+            "solver.umfpack_refinement_steps",
         ),
         ("toml-syntax", mutated("[material]", "[material"), &[], "toml"),
         ("cli-dt", mutated("dt = 5.0e-4", "dt = 5.0e-4"), &["--dt=-1"], "--dt"),
@@ -497,6 +504,7 @@ fn bem_static_and_run() {
     std::fs::remove_dir_all(&out).unwrap();
 }
 
+#[cfg(not(feature = "suitesparse"))]
 #[test]
 fn unbuilt_backend_on_the_command_line() {
     let out = scratch("backend-cli");
@@ -509,9 +517,114 @@ fn unbuilt_backend_on_the_command_line() {
         out.to_str().unwrap(),
         "--quiet",
     ]);
-    // The SuiteSparse backends are not built yet (issue 5/5).
-    assert_eq!(o.status.code(), Some(2));
-    assert!(String::from_utf8_lossy(&o.stderr).starts_with("error: solver.backend"));
+    // Built without the `suitesparse` feature: a one-line input error.
+    let err = String::from_utf8_lossy(&o.stderr);
+    assert_eq!(o.status.code(), Some(2), "{err}");
+    assert_eq!(err.trim_end().lines().count(), 1, "not one line: {err}");
+    assert!(err.starts_with("error: solver.backend"), "{err}");
+    assert!(err.contains("--features suitesparse"), "{err}");
+    assert!(!out.exists());
+}
+
+/// Runs `case` with `backend`; returns its history and summary.
+#[cfg(feature = "suitesparse")]
+fn run_with_backend(case: &str, backend: &str) -> (bempd::output::history::History, serde_json::Value) {
+    let name = format!(
+        "backend-{backend}-{}",
+        Path::new(case).file_stem().unwrap().to_string_lossy()
+    );
+    let out = scratch(&name);
+    bempd_ok(&[
+        "run",
+        case,
+        "--backend",
+        backend,
+        "--out",
+        out.to_str().unwrap(),
+        "--quiet",
+    ]);
+    let h = bempd::output::history::History::read_csv(&out.join("history.csv")).unwrap();
+    let s = read_json(&out.join("summary.json"));
+    std::fs::remove_dir_all(&out).unwrap();
+    (h, s)
+}
+
+/// Largest |difference| of two histories' probe columns relative to the
+/// largest peak of them (as the regression suite measures it); the
+/// broken-bond counts must agree exactly.
+#[cfg(feature = "suitesparse")]
+fn history_difference(a: &bempd::output::history::History, b: &bempd::output::history::History) -> f64 {
+    assert_eq!(a.columns, b.columns);
+    assert_eq!(a.t, b.t);
+    let probes: Vec<usize> = (0..b.columns.len())
+        .filter(|&c| b.columns[c] != "broken_bonds")
+        .collect();
+    if let Some(c) = b.columns.iter().position(|c| c == "broken_bonds") {
+        assert_eq!(a.column(c), b.column(c), "broken bonds differ");
+    }
+    let peak = probes
+        .iter()
+        .flat_map(|&c| b.column(c))
+        .fold(0.0, |m: f64, v| m.max(v.abs()));
+    let diff = probes
+        .iter()
+        .flat_map(|&c| a.column(c).into_iter().zip(b.column(c)))
+        .fold(0.0, |m: f64, (x, y)| m.max((x - y).abs()));
+    diff / peak
+}
+
+/// UMFPACK and CHOLMOD give faer's histories: the PD cantilever (SPD K*),
+/// the two-subdomain cantilever (unsymmetric: UMFPACK only) and the
+/// notched plate, whose broken bonds go through CHOLMOD's downdates.
+#[cfg(feature = "suitesparse")]
+#[test]
+fn suitesparse_backends_give_the_faer_histories() {
+    const NOTCHED_SHORT: &str = "cases/notched_plate/pd_12mpa_short.toml";
+    // The backends order and pivot differently, so the histories differ by
+    // round-off grown over the run: measured 3e-12 (coupled, UMFPACK) to
+    // 9e-12 (notched plate, CHOLMOD) of the peak here, with the same broken
+    // bonds at every step; 1e-9 as in tests/reference/manifest.toml.
+    let cases: [(&str, &[&str]); 3] = [
+        (SHORT, &["umfpack", "cholmod"]),
+        (COUPLED_SHORT, &["umfpack"]),
+        (NOTCHED_SHORT, &["umfpack", "cholmod"]),
+    ];
+    for (case, backends) in cases {
+        let (want, _) = run_with_backend(case, "faer");
+        for &backend in backends {
+            let (got, s) = run_with_backend(case, backend);
+            let d = history_difference(&got, &want);
+            assert!(d <= 1e-9, "{case} with {backend}: {d:e}");
+            let solver = &s["solver"];
+            assert!(solver["backend"].as_str().unwrap().starts_with(backend), "{solver}");
+            if case == NOTCHED_SHORT && backend == "cholmod" {
+                // every broken bond downdates the factor; none refactors
+                assert!(s["bonds"]["broken"].as_u64().unwrap() > 0);
+                assert_eq!(solver["low_rank_updates"], s["bonds"]["broken"]);
+                assert_eq!(solver["break_refactors"], 0);
+                assert_eq!(solver["factorizations"], 1);
+            }
+        }
+    }
+}
+
+#[cfg(feature = "suitesparse")]
+#[test]
+fn backend_cholmod_refuses_an_unsymmetric_model() {
+    let out = scratch("backend-cholmod-coupled");
+    let o = bempd(&[
+        "run",
+        COUPLED_SHORT,
+        "--backend",
+        "cholmod",
+        "--out",
+        out.to_str().unwrap(),
+        "--quiet",
+    ]);
+    let err = String::from_utf8_lossy(&o.stderr);
+    assert_eq!(o.status.code(), Some(2), "{err}");
+    assert_eq!(err.trim_end().lines().count(), 1, "not one line: {err}");
+    assert!(err.starts_with("error: solver.backend"), "{err}");
     assert!(!out.exists());
 }
 
