@@ -19,7 +19,11 @@
 //! ([`LinearSolver::supports_updown`]: CHOLMOD's update/downdate) takes the
 //! changes itself instead: no columns of Z, the rank stays 0, the solves
 //! are plain solves, and no refactor is ever asked for; the changes still
-//! count as `low_rank_updates`, their time as `update_s`.
+//! count as `low_rank_updates`, their time as `update_s`. (Measured on the
+//! notched plate, 1426 breaks: applying the rent-or-buy rule to the
+//! updates' time, or also to the slower solves of CHOLMOD's simplicial
+//! factor after an update, refactored 3–31 times and made the stepping
+//! 5–25 % slower than never refactoring.)
 
 #![allow(non_snake_case)]
 
