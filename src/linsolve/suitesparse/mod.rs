@@ -7,7 +7,7 @@
 //!   with native rank-k update/downdate of the factor
 //!   ([`LinearSolver::updown`](crate::linsolve::LinearSolver::updown)).
 //!
-//! The bindings are written by hand ([`ffi`]) for the calls used.
+//! The bindings are written by hand (`ffi.rs`) for the calls used.
 
 mod cholmod;
 mod ffi;
