@@ -55,7 +55,12 @@ fn main() {
         let sys = &prep.system;
         let (_, beta) = newmark_parameters(prep.case.time.integrator, &prep.case.time);
         let dt = prep.case.time.dt;
-        let kstar = sys.combination(1.0 / (beta * dt * dt), 1.0);
+        // the undamped Newmark K* (these cases have no damping)
+        let kstar = sys.combination(bempd::integrate::Coefs {
+            m: 1.0 / (beta * dt * dt),
+            k: 1.0,
+            kb: 0.0,
+        });
         let kind = sys.kind();
         let n = sys.n();
         let b: Vec<f64> = (0..n).map(|i| (0.37 * i as f64).sin()).collect();
