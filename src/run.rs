@@ -305,6 +305,8 @@ pub fn run(prep: &Prepared, settings: RunSettings, opts: &RunOptions) -> Result<
             symbolic_analyses: stats.symbolic_analyses,
             solves: stats.solves,
             factor_nnz: stats.factor_nnz,
+            refinement_steps: stats.refinement_steps,
+            probe_backward_error: stats.probe_backward_error,
         },
         timing_s: Timing {
             setup: prep.setup_s,

@@ -236,3 +236,85 @@ fn rigid_acceleration_carries_the_total_mass() {
         assert!(e.iter().all(|x| x.abs() < 1e-3), "{name}: {e:?}");
     }
 }
+
+/// The K* of a BEM-PD glass plate (the notched plate at Δx = 2 mm: BEM
+/// strips 8 mm high with 24 × 1 internal nodes, PD core; Newmark at 40 ns).
+/// Its rows span ~1 (internal BEM rows) to ~1e14 (BEM traction rows times
+/// 1/(βΔt²)), and faer's partially pivoted LU leaves a componentwise
+/// backward error of ~1e-6 on it (scipy's SuperLU the same): enough to make
+/// the plate's response drift unsymmetric and grow (validation/fracture.md).
+/// The faer LU backend measures that on a probe solve after factorizing and
+/// then refines every solve (two steps), which must bring an arbitrary
+/// solve to round-off; the coupled cantilevers (probe ~2e-13) are not
+/// refined.
+#[test]
+fn ill_scaled_coupled_kstar_is_solved_to_round_off_by_refinement() {
+    use bempd::linsolve::{new_solver, MatrixKind};
+    let text = r#"name = "bem_pd_glass"
+[material]
+young = 65.0e9
+poisson = 0.3333333333333333
+density = 2235.0
+plane = "stress"
+
+[[region]]
+kind = "bem"
+min = [0.0, 0.0]
+max = [0.1, 0.008]
+spacing = 0.002
+internal = [24, 1]
+
+[[region]]
+kind = "pd"
+min = [0.0, 0.008]
+max = [0.1, 0.032]
+spacing = 0.002
+nodes_on_edges = ["left", "right", "bottom", "top"]
+
+[[region]]
+kind = "bem"
+min = [0.0, 0.032]
+max = [0.1, 0.04]
+spacing = 0.002
+internal = [24, 1]
+
+[[load]]
+segment = [[0.0, 0.04], [0.1, 0.04]]
+traction = [0.0, 12.0e6]
+
+[time]
+integrator = "newmark"
+dt = 4.0e-8
+t_end = 4.0e-7
+"#;
+    let case = Case::from_toml_str(text).unwrap();
+    let model = Model::build(&case).unwrap();
+    let sys = System::assemble(&model).unwrap();
+    let c = bempd::integrate::effective_matrix(case.time.integrator, &case.time).unwrap();
+    let kstar = sys.combination(c);
+    let n = sys.n();
+    let mut lu = new_solver(Backend::Faer, MatrixKind::General).unwrap();
+    lu.factorize(&kstar).unwrap();
+    let st = lu.stats().clone();
+    println!(
+        "n = {n}: probe backward error {:e}, refinement steps {}",
+        st.probe_backward_error, st.refinement_steps
+    );
+    assert!(st.probe_backward_error > 1e-11, "{:e}", st.probe_backward_error);
+    assert_eq!(st.refinement_steps, 2);
+    // an unrelated right-hand side, solved with the refinement
+    let b: Vec<f64> = (0..n).map(|i| ((i * 7919) % 1000) as f64 / 500.0 - 1.0).collect();
+    let mut x = b.clone();
+    lu.solve_in_place(&mut x).unwrap();
+    let (mut r, mut s) = (b.clone(), b.iter().map(|v| v.abs()).collect::<Vec<_>>());
+    for (j, col) in kstar.outer_iterator().enumerate() {
+        for (i, &v) in col.iter() {
+            r[i] -= v * x[j];
+            s[i] += (v * x[j]).abs();
+        }
+    }
+    let omega = r.iter().zip(&s).map(|(r, s)| r.abs() / s).fold(0.0, f64::max);
+    println!("refined solve: backward error {omega:e}");
+    // round-off of a sparse product: a few ulps times the row length
+    assert!(omega < 1e-13, "{omega:e}");
+}

@@ -148,7 +148,41 @@ pub struct FaerLu {
     /// Right-hand sides `solve_mem` has room for.
     solve_cols: usize,
     factored: bool,
+    /// The factored matrix (kept for iterative refinement).
+    a: Option<CsMat<f64>>,
+    /// Refinement steps per solve, chosen after each factorization from
+    /// the backward error of a probe solve ([`REFINE_ABOVE`]).
+    refine: usize,
+    /// Scratch for refinement: the right-hand sides and the residuals.
+    rhs0: Vec<f64>,
+    res: Vec<f64>,
     stats: SolverStats,
+}
+
+/// Componentwise backward error `max_i |b − A x|_i / (|A||x| + |b|)_i` of a
+/// probe solve above which every solve is refined. Partial pivoting leaves
+/// ~1e-16 on well-scaled matrices and the coupled cantilevers (measured
+/// 2e-13); the BEM-PD glass plate, whose rows span 1e0 (internal BEM rows)
+/// to 1e14 (traction rows times 1/(βΔt²)), leaves 1e-5, enough to make its
+/// response drift unsymmetric and grow.
+const REFINE_ABOVE: f64 = 1e-11;
+/// Refinement steps when refining (two take the glass plate's probe from
+/// 1e-5 to round-off; each costs one product with A and one solve).
+const REFINE_STEPS: usize = 2;
+
+/// Componentwise backward error of `x` for `A x = b`.
+fn backward_error(a: &CsMat<f64>, x: &[f64], b: &[f64]) -> f64 {
+    let n = b.len();
+    let (mut r, mut s) = (b.to_vec(), b.iter().map(|v| v.abs()).collect::<Vec<_>>());
+    for (j, col) in a.outer_iterator().enumerate() {
+        for (i, &v) in col.iter() {
+            r[i] -= v * x[j];
+            s[i] += (v * x[j]).abs();
+        }
+    }
+    (0..n)
+        .map(|i| if s[i] > 0.0 { r[i].abs() / s[i] } else { 0.0 })
+        .fold(0.0, f64::max)
 }
 
 impl LinearSolver for FaerLu {
@@ -185,6 +219,23 @@ impl LinearSolver for FaerLu {
         self.factored = result.is_ok();
         result.map_err(|e| solver_err("LU (matrix singular?)", e))?;
         self.stats.factorizations += 1;
+        // A probe solve decides whether this factorization needs refining.
+        match &mut self.a {
+            Some(kept) => kept.data_mut().copy_from_slice(a.data()),
+            None => self.a = Some(a.clone()),
+        }
+        let n = a.rows();
+        let b: Vec<f64> = (0..n).map(|i| (0.37 * i as f64 + 0.1).sin()).collect();
+        let mut x = b.clone();
+        self.refine = 0;
+        self.solve_factors(&mut x, 1)?;
+        self.stats.solves -= 1;
+        let omega = backward_error(self.a.as_ref().unwrap(), &x, &b);
+        if omega > REFINE_ABOVE {
+            self.refine = REFINE_STEPS;
+        }
+        self.stats.refinement_steps = self.refine;
+        self.stats.probe_backward_error = self.stats.probe_backward_error.max(omega);
         Ok(())
     }
 
@@ -193,6 +244,41 @@ impl LinearSolver for FaerLu {
     }
 
     fn solve_many_in_place(&mut self, rhs: &mut [f64], ncols: usize) -> Result<(), Error> {
+        if self.refine == 0 || ncols == 0 {
+            return self.solve_factors(rhs, ncols);
+        }
+        // x = (LU)⁻¹ b, then `refine` times x += (LU)⁻¹ (b − A x)
+        self.rhs0.clear();
+        self.rhs0.extend_from_slice(rhs);
+        self.solve_factors(rhs, ncols)?;
+        let n = rhs.len() / ncols;
+        for _ in 0..self.refine {
+            self.res.clear();
+            self.res.extend_from_slice(&self.rhs0);
+            let a = self.a.as_ref().expect("kept at factorization");
+            for c in 0..ncols {
+                super::csc_mul_acc(a, -1.0, &rhs[c * n..(c + 1) * n], &mut self.res[c * n..(c + 1) * n]);
+            }
+            let mut res = std::mem::take(&mut self.res);
+            let r = self.solve_factors(&mut res, ncols);
+            for (x, d) in rhs.iter_mut().zip(&res) {
+                *x += d;
+            }
+            self.res = res;
+            r?;
+        }
+        self.stats.solves -= self.refine * ncols;
+        Ok(())
+    }
+
+    fn stats(&self) -> &SolverStats {
+        &self.stats
+    }
+}
+
+impl FaerLu {
+    /// Solves with the factors only.
+    fn solve_factors(&mut self, rhs: &mut [f64], ncols: usize) -> Result<(), Error> {
         if !self.factored {
             return Err(Error::Solver("solve before a successful factorization".into()));
         }
@@ -215,9 +301,5 @@ impl LinearSolver for FaerLu {
         });
         self.stats.solves += ncols;
         Ok(())
-    }
-
-    fn stats(&self) -> &SolverStats {
-        &self.stats
     }
 }

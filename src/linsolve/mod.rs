@@ -60,6 +60,13 @@ pub struct SolverStats {
     pub update_s: f64,
     /// Stored entries of the factors.
     pub factor_nnz: usize,
+    /// Iterative-refinement steps per solve after the last factorization
+    /// (faer LU refines when its probe solve's backward error is above
+    /// 1e-11).
+    pub refinement_steps: usize,
+    /// Largest componentwise backward error of the probe solves made
+    /// after each factorization (faer LU; 0 where not measured).
+    pub probe_backward_error: f64,
 }
 
 impl SolverStats {
@@ -74,6 +81,8 @@ impl SolverStats {
         self.solve_s += o.solve_s;
         self.update_s += o.update_s;
         self.factor_nnz = self.factor_nnz.max(o.factor_nnz);
+        self.refinement_steps = self.refinement_steps.max(o.refinement_steps);
+        self.probe_backward_error = self.probe_backward_error.max(o.probe_backward_error);
     }
 }
 

@@ -51,6 +51,11 @@ pub struct SolverSummary {
     pub solves: usize,
     /// Stored entries of the factors.
     pub factor_nnz: usize,
+    /// Iterative-refinement steps per K* solve (faer LU refines when a probe
+    /// solve after factorizing has a backward error above 1e-11).
+    pub refinement_steps: usize,
+    /// Largest backward error of those probe solves (0: not measured).
+    pub probe_backward_error: f64,
 }
 
 /// Wall times, s.
