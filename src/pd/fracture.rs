@@ -10,13 +10,17 @@ fn orient(a: [f64; 2], b: [f64; 2], c: [f64; 2]) -> f64 {
     (b[0] - a[0]) * (c[1] - a[1]) - (b[1] - a[1]) * (c[0] - a[0])
 }
 
-/// True if the bond p–q crosses the crack segment a–b: p and q lie strictly
-/// on opposite sides of the crack's line, and the crack reaches the bond
-/// (its end on the bond counts: the bond through a crack tip is cut).
+/// True if the bond p–q crosses the crack segment a–b: p and q lie on
+/// opposite sides of the crack's line, and the crack reaches the bond (its
+/// end on the bond counts: the bond through a crack tip is cut). A node on
+/// the line itself belongs to its left side (seen from a to b): the crack's
+/// faces are taken an infinitesimal distance apart, so a row of nodes on
+/// the crack line (a lattice with nodes on its edges, whose middle row a
+/// notch follows) is cut from the other side instead of bridging it.
 pub fn crosses(p: [f64; 2], q: [f64; 2], a: [f64; 2], b: [f64; 2]) -> bool {
     let (o1, o2) = (orient(a, b, p), orient(a, b, q));
     let (o3, o4) = (orient(p, q, a), orient(p, q, b));
-    o1 * o2 < 0.0 && o3 * o4 <= 0.0
+    (o1 >= 0.0) != (o2 >= 0.0) && o3 * o4 <= 0.0
 }
 
 /// The intact, breakable bonds whose stretch (for the node-major
@@ -152,8 +156,16 @@ mod tests {
         }
         // parallel to the crack and touching its line: not cut
         assert!(!crosses([0.0, 2.5], [1.0, 2.5], a, c));
-        // ending on the crack line without passing it: not cut
-        assert!(!crosses([0.0, 2.0], [0.0, 2.5], a, c));
+        // A node on the crack line belongs to its left face (above, for a
+        // crack running in +x): a bond from it to a node below is cut, one
+        // to a node above is kept, so a lattice row on the crack line does
+        // not bridge the crack.
+        assert!(crosses([0.0, 2.0], [0.0, 2.5], a, c));
+        assert!(!crosses([0.0, 3.0], [0.0, 2.5], a, c));
+        assert!(crosses([1.0, 2.0], [0.0, 2.5], a, c));
+        // the same crack run from right to left: its left face is below
+        assert!(!crosses([0.0, 2.0], [0.0, 2.5], c, a));
+        assert!(crosses([0.0, 3.0], [0.0, 2.5], c, a));
     }
 
     #[test]
