@@ -757,8 +757,11 @@ impl Case {
                         (RegionSpec::Pd(_), RegionSpec::Pd(_)) => {
                             "two PD regions must be one region (PD-PD interfaces are not supported)"
                         }
+                        // two BEM regions may meet along a notch: a pre-crack
+                        // covering their shared edge makes both faces free
+                        (RegionSpec::Bem(_), RegionSpec::Bem(_)) if self.notch_between(&a, &b) => continue,
                         (RegionSpec::Bem(_), RegionSpec::Bem(_)) => {
-                            "BEM-BEM interfaces (BEM subregions) are not supported; make them one BEM region"
+                            "BEM-BEM interfaces (BEM subregions) are not supported; make them one BEM region, or cover the shared edge with a fracture.precracks segment (a notch between them)"
                         }
                         // BEM-PD interfaces: checked against the lattice and mesh by the model
                         _ => continue,
@@ -771,6 +774,23 @@ impl Case {
             }
         }
         Ok(())
+    }
+
+    /// True when a pre-crack covers the whole edge rectangles `a` and `b`
+    /// share: they meet along a notch, whose faces are both free.
+    fn notch_between(&self, a: &Rect, b: &Rect) -> bool {
+        let Some((edge, _)) = a.shared_edge(b) else {
+            return false;
+        };
+        let tol = 1e-9 * a.diameter().max(b.diameter());
+        let on = |c: &[[f64; 2]; 2], p: Point| {
+            let (dx, dy) = (c[1][0] - c[0][0], c[1][1] - c[0][1]);
+            let len = dx.hypot(dy);
+            let (px, py) = (p.x - c[0][0], p.y - c[0][1]);
+            let t = (px * dx + py * dy) / (len * len);
+            (px * dy - py * dx).abs() / len <= tol && (-tol / len..=1.0 + tol / len).contains(&t)
+        };
+        self.fracture.precracks.iter().any(|c| on(c, edge.a) && on(c, edge.b))
     }
 
     fn validate_fracture(&self) -> Result<(), InputError> {
@@ -998,4 +1018,64 @@ fn check_segment(key: &str, seg: [[f64; 2]; 2], body: &[Rect]) -> Result<(), Inp
         }
     }
     Ok(())
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    /// Two BEM rectangles meeting along x = 0.05 over a PD strip; `crack`
+    /// is the `[fracture]` table.
+    fn two_bem(crack: &str) -> Result<Case, InputError> {
+        Case::from_toml_str(&format!(
+            r#"name = "two_bem"
+[material]
+young = 1.0e9
+poisson = 0.25
+density = 1000.0
+plane = "strain"
+fracture_energy = 100.0
+
+[[region]]
+kind = "pd"
+min = [0.0, 0.0]
+max = [0.1, 0.02]
+spacing = 0.0025
+nodes_on_edges = ["left", "right", "bottom", "top"]
+
+[[region]]
+kind = "bem"
+min = [0.0, 0.02]
+max = [0.05, 0.04]
+spacing = 0.0025
+
+[[region]]
+kind = "bem"
+min = [0.05, 0.02]
+max = [0.1, 0.04]
+spacing = 0.0025
+
+[time]
+integrator = "newmark"
+dt = 1.0e-7
+t_end = 1.0e-6
+
+[fracture]
+{crack}
+"#
+        ))
+    }
+
+    #[test]
+    fn bem_regions_may_meet_only_along_a_notch() {
+        // no pre-crack on the shared edge: a BEM-BEM interface, refused
+        let e = two_bem("").unwrap_err();
+        assert_eq!(e.key, "region[2]", "{e}");
+        // a pre-crack covering the whole shared edge (and running on into
+        // the PD region): both faces free, accepted
+        two_bem("precracks = [[[0.05, 0.04], [0.05, 0.01]]]").unwrap();
+        // one covering only half of it: refused
+        let e = two_bem("precracks = [[[0.05, 0.03], [0.05, 0.01]]]").unwrap_err();
+        assert_eq!(e.key, "region[2]", "{e}");
+    }
 }
