@@ -318,19 +318,7 @@ impl<'a> Simulation<'a> {
             v_prev: if damping.is_zero() { Vec::new() } else { vec![0.0; n] },
         };
         sim.load_at(0.0, true);
-        let (s, f) = (&mut sim.state, &sim.f_n);
-        integrate::damped_acceleration_into(
-            &mut sim.mass,
-            &sim.sys.K,
-            sim.sys.K_bem.as_ref(),
-            sim.sys.symmetric,
-            sim.damping,
-            f,
-            &s.u,
-            &s.v,
-            &mut sim.ws.tmp,
-            &mut s.a,
-        )?;
+        sim.update_acceleration()?;
         sim.factor_s = t0.elapsed().as_secs_f64();
         Ok(sim)
     }
@@ -395,15 +383,8 @@ impl<'a> Simulation<'a> {
         let model = self.model;
         let fr = self.fracture.as_mut().expect("recheck runs with fracture");
         fr.rechecks += 1;
-        let energy = |u_all: &[f64], bonds: &[usize]| -> f64 {
-            bonds
-                .iter()
-                .map(|&b| {
-                    let d = model.bonds.stretch(b, u_all) * model.bonds.length[b];
-                    0.5 * model.bonds.stiffness[b] * d * d
-                })
-                .sum()
-        };
+        let energy =
+            |u_all: &[f64], bonds: &[usize]| -> f64 { bonds.iter().map(|&b| model.bonds.energy(b, u_all)).sum() };
         fr.broken_energy -= energy(&fr.u_all, &fr.new);
         let s = &mut self.state;
         s.u.copy_from_slice(&fr.saved.0);
@@ -417,6 +398,13 @@ impl<'a> Simulation<'a> {
         std::mem::swap(&mut self.f_n, &mut self.f_np1);
         model.expand_into(&s.u, s.t, &mut fr.u_all);
         fr.broken_energy += energy(&fr.u_all, &fr.new);
+        self.update_acceleration()
+    }
+
+    /// `a ← M⁻¹ (f_n − K u − C v)` for the current state: after K changed
+    /// (broken bonds) or at the start, so that (u, v, a) are consistent.
+    fn update_acceleration(&mut self) -> Result<(), Error> {
+        let s = &mut self.state;
         integrate::damped_acceleration_into(
             &mut self.mass,
             &self.sys.K,
@@ -496,8 +484,7 @@ impl<'a> Simulation<'a> {
         for &b in &fr.new {
             fr.intact[b] = false;
             fr.broken += 1;
-            let d = model.bonds.stretch(b, &fr.u_all) * model.bonds.length[b];
-            fr.broken_energy += 0.5 * model.bonds.stiffness[b] * d * d;
+            fr.broken_energy += model.bonds.energy(b, &fr.u_all);
             sys.break_bond(model, b);
             let (w, n) = sys.bond_update_vector(model, b);
             if n > 0 {
@@ -518,19 +505,7 @@ impl<'a> Simulation<'a> {
         // A broken bond carries no force from now on: the acceleration of
         // the current state is re-evaluated with the new K, so the next step
         // starts from a consistent (u, v, a) (f_n holds the current load).
-        let s = &mut self.state;
-        integrate::damped_acceleration_into(
-            &mut self.mass,
-            &self.sys.K,
-            self.sys.K_bem.as_ref(),
-            self.sys.symmetric,
-            self.damping,
-            &self.f_n,
-            &s.u,
-            &s.v,
-            &mut self.ws.tmp,
-            &mut s.a,
-        )?;
+        self.update_acceleration()?;
         Ok(true)
     }
 

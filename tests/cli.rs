@@ -190,6 +190,16 @@ fn mutated(from: &str, to: &str) -> String {
     mutated_case(SHORT, from, to)
 }
 
+/// Asserts a refusal: exit code 2 and one line `error: <key>...` on stderr,
+/// which is returned for further checks.
+fn assert_input_error(o: &Output, key: &str, name: &str) -> String {
+    let err = String::from_utf8_lossy(&o.stderr).into_owned();
+    assert_eq!(o.status.code(), Some(2), "{name}: {err}");
+    assert_eq!(err.trim_end().lines().count(), 1, "{name}: not one line: {err}");
+    assert!(err.starts_with(&format!("error: {key}")), "{name}: {err}");
+    err
+}
+
 fn assert_refused(name: &str, case_text: &str, extra: &[&str], key: &str) {
     let dir = scratch(name);
     std::fs::create_dir_all(&dir).unwrap();
@@ -199,10 +209,7 @@ fn assert_refused(name: &str, case_text: &str, extra: &[&str], key: &str) {
     let mut args = vec!["run", case.to_str().unwrap(), "--out", out.to_str().unwrap(), "--quiet"];
     args.extend_from_slice(extra);
     let o = bempd(&args);
-    let err = String::from_utf8_lossy(&o.stderr);
-    assert_eq!(o.status.code(), Some(2), "{name}: {err}");
-    assert_eq!(err.trim_end().lines().count(), 1, "{name}: not one line: {err}");
-    assert!(err.starts_with(&format!("error: {key}")), "{name}: {err}");
+    assert_input_error(&o, key, name);
     assert!(!out.exists(), "{name}: output folder was created");
     std::fs::remove_dir_all(&dir).unwrap();
 }
@@ -518,10 +525,7 @@ fn unbuilt_backend_on_the_command_line() {
         "--quiet",
     ]);
     // Built without the `suitesparse` feature: a one-line input error.
-    let err = String::from_utf8_lossy(&o.stderr);
-    assert_eq!(o.status.code(), Some(2), "{err}");
-    assert_eq!(err.trim_end().lines().count(), 1, "not one line: {err}");
-    assert!(err.starts_with("error: solver.backend"), "{err}");
+    let err = assert_input_error(&o, "solver.backend", "unbuilt backend");
     assert!(err.contains("--features suitesparse"), "{err}");
     assert!(!out.exists());
 }
@@ -621,10 +625,7 @@ fn backend_cholmod_refuses_an_unsymmetric_model() {
         out.to_str().unwrap(),
         "--quiet",
     ]);
-    let err = String::from_utf8_lossy(&o.stderr);
-    assert_eq!(o.status.code(), Some(2), "{err}");
-    assert_eq!(err.trim_end().lines().count(), 1, "not one line: {err}");
-    assert!(err.starts_with("error: solver.backend"), "{err}");
+    assert_input_error(&o, "solver.backend", "cholmod on a coupled case");
     assert!(!out.exists());
 }
 
@@ -984,10 +985,7 @@ fn dump_matrices_into_a_bad_folder_is_refused() {
             bad.to_str().unwrap(),
             "--quiet",
         ]);
-        let err = String::from_utf8_lossy(&o.stderr);
-        assert_eq!(o.status.code(), Some(2), "{err}");
-        assert_eq!(err.trim_end().lines().count(), 1, "{err}");
-        assert!(err.starts_with("error: --dump-matrices: "), "{err}");
+        assert_input_error(&o, "--dump-matrices: ", "dump into a bad folder");
         assert!(!out.exists(), "output folder was created");
     }
     // a case that is refused writes no matrices either

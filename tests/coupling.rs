@@ -306,14 +306,7 @@ t_end = 4.0e-7
     let b: Vec<f64> = (0..n).map(|i| ((i * 7919) % 1000) as f64 / 500.0 - 1.0).collect();
     let mut x = b.clone();
     lu.solve_in_place(&mut x).unwrap();
-    let (mut r, mut s) = (b.clone(), b.iter().map(|v| v.abs()).collect::<Vec<_>>());
-    for (j, col) in kstar.outer_iterator().enumerate() {
-        for (i, &v) in col.iter() {
-            r[i] -= v * x[j];
-            s[i] += (v * x[j]).abs();
-        }
-    }
-    let omega = r.iter().zip(&s).map(|(r, s)| r.abs() / s).fold(0.0, f64::max);
+    let omega = bempd::linsolve::backward_error(&kstar, &x, &b);
     println!("refined solve: backward error {omega:e}");
     // round-off of a sparse product: a few ulps times the row length
     assert!(omega < 1e-13, "{omega:e}");

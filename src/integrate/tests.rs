@@ -416,6 +416,23 @@ fn refinement_errors(
     out
 }
 
+/// Asserts that errors at steps Δt, Δt/2, Δt/4 fall with the scheme's order:
+/// ratio 4 per halving (2 for newmark-modified, first order) within ±5 %.
+fn assert_refinement_ratios(method: Method, label: &str, e: [f64; 3]) {
+    let expected = if method == Method::NewmarkModified { 2.0 } else { 4.0 };
+    let ratios = [e[0] / e[1], e[1] / e[2]];
+    println!(
+        "{method:18} {label:10} errors {:.3e} {:.3e} {:.3e}  ratios {:.3} {:.3}",
+        e[0], e[1], e[2], ratios[0], ratios[1]
+    );
+    for ratio in ratios {
+        assert!(
+            (ratio / expected - 1.0).abs() < 0.05,
+            "{method} {label}: error ratio {ratio:.3}, expected {expected} (errors {e:?})"
+        );
+    }
+}
+
 #[test]
 fn observed_order_of_accuracy() {
     // Two smooth problems with ω = 1 (free vibration from u0 ≠ 0, v0 ≠ 0, and
@@ -440,19 +457,8 @@ fn observed_order_of_accuracy() {
         // e^{−ξωt}, ξωt ≈ 0.13 at the coarsest step, lowers the ratio by ~3 %),
         // so a ±5 % band holds; it excludes the neighbouring orders (2^{p±1})
         // by far.
-        let expected = if method == Method::NewmarkModified { 2.0 } else { 4.0 };
         for (name, e) in [("free", free), ("harmonic", harmonic)] {
-            let ratios = [e[0] / e[1], e[1] / e[2]];
-            println!(
-                "{method:18} {name:8} errors {:.3e} {:.3e} {:.3e}  ratios {:.3} {:.3}",
-                e[0], e[1], e[2], ratios[0], ratios[1]
-            );
-            for ratio in ratios {
-                assert!(
-                    (ratio / expected - 1.0).abs() < 0.05,
-                    "{method} {name}: error ratio {ratio:.3}, expected {expected} (errors {e:?})"
-                );
-            }
+            assert_refinement_ratios(method, name, e);
         }
     }
 }
@@ -492,18 +498,8 @@ fn rayleigh_damping_keeps_every_scheme_convergent_to_the_damped_solution() {
         // an O(Δt²) contribution; the explicit schemes take the damping force
         // with the predicted velocity v_{n+1/2} + Δt/2 a_n, second order. The
         // ±5 % band of the undamped test holds (measured 3.95-4.02, 1.95-1.97).
-        let expected = if method == Method::NewmarkModified { 2.0 } else { 4.0 };
-        let ratios = [e[0] / e[1], e[1] / e[2]];
-        println!(
-            "{method:18} damped errors {:.3e} {:.3e} {:.3e}  ratios {:.3} {:.3}  (undamped {:.3e})",
-            e[0], e[1], e[2], ratios[0], ratios[1], undamped[2]
-        );
-        for ratio in ratios {
-            assert!(
-                (ratio / expected - 1.0).abs() < 0.05,
-                "{method}: damped error ratio {ratio:.3}, expected {expected} ({e:?})"
-            );
-        }
+        println!("{method:18} undamped error at the finest step {:.3e}", undamped[2]);
+        assert_refinement_ratios(method, "damped", e);
         // Damping adds no error source of its own: the error stays at the
         // scheme's undamped level (the decay makes it smaller, not larger;
         // 1.5 allows for the different solution it follows).
@@ -553,18 +549,7 @@ fn bem_confined_damping_follows_the_non_proportionally_damped_solution() {
         // The orders of the Rayleigh-damped test above (2, and 1 for
         // newmark-modified) in the same ±5 % band (measured 4.00-4.05,
         // 2.01-2.02).
-        let expected = if method == Method::NewmarkModified { 2.0 } else { 4.0 };
-        let ratios = [e[0] / e[1], e[1] / e[2]];
-        println!(
-            "{method:18} BEM-damped errors {:.3e} {:.3e} {:.3e}  ratios {:.3} {:.3}",
-            e[0], e[1], e[2], ratios[0], ratios[1]
-        );
-        for ratio in ratios {
-            assert!(
-                (ratio / expected - 1.0).abs() < 0.05,
-                "{method}: error ratio {ratio:.3}, expected {expected} ({e:?})"
-            );
-        }
+        assert_refinement_ratios(method, "BEM-damped", e);
         // With K_B = K the confined damping is the Rayleigh β: same history
         // to round-off (the plumbing through K*, the right-hand sides and
         // the explicit accelerations is the same).

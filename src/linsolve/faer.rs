@@ -109,10 +109,7 @@ impl LinearSolver for FaerCholesky {
     }
 
     fn solve_many_in_place(&mut self, rhs: &mut [f64], ncols: usize) -> Result<(), Error> {
-        if !self.factored {
-            return Err(Error::Solver("solve before a successful factorization".into()));
-        }
-        if ncols == 0 {
+        if !super::solve_needed(self.factored, ncols)? {
             return Ok(());
         }
         let sym = self.symbolic.as_ref().unwrap();
@@ -148,11 +145,10 @@ pub struct FaerLu {
     /// Right-hand sides `solve_mem` has room for.
     solve_cols: usize,
     factored: bool,
-    /// The factored matrix (kept for iterative refinement).
+    /// The factored matrix, kept when its solves are refined: after each
+    /// factorization, when a probe solve's backward error exceeds
+    /// [`REFINE_ABOVE`].
     a: Option<CsMat<f64>>,
-    /// Refinement steps per solve, chosen after each factorization from
-    /// the backward error of a probe solve ([`REFINE_ABOVE`]).
-    refine: usize,
     /// Scratch for refinement: the right-hand sides and the residuals.
     rhs0: Vec<f64>,
     res: Vec<f64>,
@@ -169,21 +165,6 @@ const REFINE_ABOVE: f64 = 1e-11;
 /// Refinement steps when refining (two take the glass plate's probe from
 /// 1e-5 to round-off; each costs one product with A and one solve).
 const REFINE_STEPS: usize = 2;
-
-/// Componentwise backward error of `x` for `A x = b`.
-fn backward_error(a: &CsMat<f64>, x: &[f64], b: &[f64]) -> f64 {
-    let n = b.len();
-    let (mut r, mut s) = (b.to_vec(), b.iter().map(|v| v.abs()).collect::<Vec<_>>());
-    for (j, col) in a.outer_iterator().enumerate() {
-        for (i, &v) in col.iter() {
-            r[i] -= v * x[j];
-            s[i] += (v * x[j]).abs();
-        }
-    }
-    (0..n)
-        .map(|i| if s[i] > 0.0 { r[i].abs() / s[i] } else { 0.0 })
-        .fold(0.0, f64::max)
-}
 
 impl LinearSolver for FaerLu {
     fn name(&self) -> &'static str {
@@ -219,22 +200,23 @@ impl LinearSolver for FaerLu {
         self.factored = result.is_ok();
         result.map_err(|e| solver_err("LU (matrix singular?)", e))?;
         self.stats.factorizations += 1;
-        // A probe solve decides whether this factorization needs refining.
-        match &mut self.a {
-            Some(kept) => kept.data_mut().copy_from_slice(a.data()),
-            None => self.a = Some(a.clone()),
-        }
+        // A probe solve decides whether this factorization needs refining;
+        // the matrix is kept (for the residuals) only when it does.
         let n = a.rows();
         let b: Vec<f64> = (0..n).map(|i| (0.37 * i as f64 + 0.1).sin()).collect();
         let mut x = b.clone();
-        self.refine = 0;
         self.solve_factors(&mut x, 1)?;
         self.stats.solves -= 1;
-        let omega = backward_error(self.a.as_ref().unwrap(), &x, &b);
+        let omega = super::backward_error(a, &x, &b);
         if omega > REFINE_ABOVE {
-            self.refine = REFINE_STEPS;
+            match &mut self.a {
+                Some(kept) => kept.data_mut().copy_from_slice(a.data()),
+                None => self.a = Some(a.clone()),
+            }
+        } else {
+            self.a = None;
         }
-        self.stats.refinement_steps = self.refine;
+        self.stats.refinement_steps = self.refine_steps();
         self.stats.probe_backward_error = self.stats.probe_backward_error.max(omega);
         Ok(())
     }
@@ -244,7 +226,8 @@ impl LinearSolver for FaerLu {
     }
 
     fn solve_many_in_place(&mut self, rhs: &mut [f64], ncols: usize) -> Result<(), Error> {
-        if self.refine == 0 || ncols == 0 {
+        let steps = self.refine_steps();
+        if steps == 0 || ncols == 0 {
             return self.solve_factors(rhs, ncols);
         }
         // x = (LU)⁻¹ b, then `refine` times x += (LU)⁻¹ (b − A x)
@@ -252,7 +235,7 @@ impl LinearSolver for FaerLu {
         self.rhs0.extend_from_slice(rhs);
         self.solve_factors(rhs, ncols)?;
         let n = rhs.len() / ncols;
-        for _ in 0..self.refine {
+        for _ in 0..steps {
             self.res.clear();
             self.res.extend_from_slice(&self.rhs0);
             let a = self.a.as_ref().expect("kept at factorization");
@@ -267,7 +250,7 @@ impl LinearSolver for FaerLu {
             self.res = res;
             r?;
         }
-        self.stats.solves -= self.refine * ncols;
+        self.stats.solves -= steps * ncols;
         Ok(())
     }
 
@@ -277,12 +260,19 @@ impl LinearSolver for FaerLu {
 }
 
 impl FaerLu {
+    /// Refinement steps per solve: [`REFINE_STEPS`] while the matrix is
+    /// kept for refining, else 0.
+    fn refine_steps(&self) -> usize {
+        if self.a.is_some() {
+            REFINE_STEPS
+        } else {
+            0
+        }
+    }
+
     /// Solves with the factors only.
     fn solve_factors(&mut self, rhs: &mut [f64], ncols: usize) -> Result<(), Error> {
-        if !self.factored {
-            return Err(Error::Solver("solve before a successful factorization".into()));
-        }
-        if ncols == 0 {
+        if !super::solve_needed(self.factored, ncols)? {
             return Ok(());
         }
         let sym = self.symbolic.as_ref().unwrap();

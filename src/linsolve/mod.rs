@@ -182,6 +182,32 @@ pub fn new_solver_with(choice: SolverChoice, kind: MatrixKind) -> Result<Box<dyn
     }
 }
 
+/// Componentwise backward error `max_i |b − A x|_i / (|A||x| + |b|)_i` of
+/// `x` for `A x = b` (CSC `A`): the relative perturbation of A and b that x
+/// solves exactly; ~1e-16 for a backward-stable solve.
+pub fn backward_error(a: &CsMat<f64>, x: &[f64], b: &[f64]) -> f64 {
+    let n = b.len();
+    let (mut r, mut s) = (b.to_vec(), b.iter().map(|v| v.abs()).collect::<Vec<_>>());
+    for (j, col) in a.outer_iterator().enumerate() {
+        for (i, &v) in col.iter() {
+            r[i] -= v * x[j];
+            s[i] += (v * x[j]).abs();
+        }
+    }
+    (0..n)
+        .map(|i| if s[i] > 0.0 { r[i].abs() / s[i] } else { 0.0 })
+        .fold(0.0, f64::max)
+}
+
+/// Whether a backend's solve has work to do: an error before a successful
+/// factorization, false for zero right-hand sides.
+pub(crate) fn solve_needed(factored: bool, ncols: usize) -> Result<bool, Error> {
+    if !factored {
+        return Err(Error::Solver("solve before a successful factorization".into()));
+    }
+    Ok(ncols > 0)
+}
+
 /// Runs `f`, adding its wall time to `*acc`.
 pub(crate) fn timed<T>(acc: &mut f64, f: impl FnOnce() -> T) -> T {
     let t0 = Instant::now();

@@ -129,6 +129,12 @@ impl Bonds {
         (e[0] * (u[2 * j] - u[2 * i]) + e[1] * (u[2 * j + 1] - u[2 * i + 1])) / self.length[b]
     }
 
+    /// Energy bond b holds at displacement u, `½ k_b (s |ξ|)²`, J.
+    pub fn energy(&self, b: usize, u: &[f64]) -> f64 {
+        let d = self.stretch(b, u) * self.length[b];
+        0.5 * self.stiffness[b] * d * d
+    }
+
     /// Force on node i from bond b (the force on j is its opposite), N.
     pub fn force_on_i(&self, b: usize, u: &[f64]) -> [f64; 2] {
         if !self.intact[b] {

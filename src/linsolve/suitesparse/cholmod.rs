@@ -264,15 +264,7 @@ impl LinearSolver for CholmodCholesky {
         if self.symbolic.is_null() {
             self.analyze(a)?;
         }
-        if a.rows() != self.n || a.cols() != self.n {
-            return Err(Error::Solver(format!(
-                "CHOLMOD: factorize a {} × {} matrix with an analysis of {} × {}",
-                a.rows(),
-                a.cols(),
-                self.n,
-                self.n
-            )));
-        }
+        super::check_analysed_size("CHOLMOD", a, self.n)?;
         self.factored = false;
         self.fresh_numeric()?;
         let mut v = view(a, -1);
@@ -309,10 +301,7 @@ impl LinearSolver for CholmodCholesky {
     }
 
     fn solve_many_in_place(&mut self, rhs: &mut [f64], ncols: usize) -> Result<(), Error> {
-        if !self.factored {
-            return Err(Error::Solver("solve before a successful factorization".into()));
-        }
-        if ncols == 0 {
+        if !crate::linsolve::solve_needed(self.factored, ncols)? {
             return Ok(());
         }
         let n = self.n;

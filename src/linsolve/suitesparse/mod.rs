@@ -18,3 +18,15 @@ pub use umfpack::UmfpackLu;
 
 #[cfg(test)]
 mod tests;
+
+/// Refuses to factorize a matrix of another size than the analysed one.
+fn check_analysed_size(backend: &str, a: &sprs::CsMat<f64>, n: usize) -> Result<(), crate::error::Error> {
+    if a.rows() != n || a.cols() != n {
+        return Err(crate::error::Error::Solver(format!(
+            "{backend}: factorize a {} × {} matrix with an analysis of {n} × {n}",
+            a.rows(),
+            a.cols()
+        )));
+    }
+    Ok(())
+}

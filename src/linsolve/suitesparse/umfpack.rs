@@ -140,15 +140,7 @@ impl LinearSolver for UmfpackLu {
         if self.symbolic.is_null() {
             self.analyze(a)?;
         }
-        if a.rows() != self.n || a.cols() != self.n {
-            return Err(Error::Solver(format!(
-                "UMFPACK: factorize a {} × {} matrix with an analysis of {} × {}",
-                a.rows(),
-                a.cols(),
-                self.n,
-                self.n
-            )));
-        }
+        super::check_analysed_size("UMFPACK", a, self.n)?;
         self.free_numeric();
         let (ap, ai, ax) = arrays(a);
         let (sym, num, control, info) = (self.symbolic, &mut self.numeric, &self.control, &mut self.info);
@@ -171,9 +163,7 @@ impl LinearSolver for UmfpackLu {
     }
 
     fn solve_in_place(&mut self, rhs: &mut [f64]) -> Result<(), Error> {
-        if !self.factored {
-            return Err(Error::Solver("solve before a successful factorization".into()));
-        }
+        crate::linsolve::solve_needed(self.factored, 1)?;
         assert_eq!(rhs.len(), self.n, "UMFPACK solve: right-hand side length");
         self.b.copy_from_slice(rhs);
         // A is read only with refinement
