@@ -59,8 +59,9 @@ pub struct RegressOptions {
 /// Outcome of comparing one history with its reference.
 #[derive(Debug, Clone)]
 pub struct Comparison {
-    /// Largest |difference| over all columns / the largest peak |value| of
-    /// all columns.
+    /// Largest |difference| of a displacement column / the largest peak
+    /// |value| of the displacement columns; infinite when a count
+    /// (`broken_bonds`) differs.
     pub max_rel: f64,
     /// The column where it occurs.
     pub column: String,
@@ -68,7 +69,11 @@ pub struct Comparison {
     pub structure: Option<String>,
 }
 
-/// Compares `new` with `reference` column by column.
+/// The history column of broken-bond counts.
+pub const BROKEN_BONDS: &str = "broken_bonds";
+
+/// Compares `new` with `reference` column by column: displacements
+/// relative to the largest displacement peak, counts exactly.
 pub fn compare_histories(new: &History, reference: &History) -> Comparison {
     if new.columns != reference.columns {
         return Comparison {
@@ -93,15 +98,33 @@ pub fn compare_histories(new: &History, reference: &History) -> Comparison {
             structure: Some(format!("row {r}: t = {} vs stored {}", new.t[r], reference.t[r])),
         };
     }
-    // Differences are measured against the largest peak of all columns: a
-    // column that is round-off noise (ux on the neutral axis, ~1e-16 m) must
-    // not be compared relative to its own noise level.
-    let scale = reference.values.iter().map(|v| v.abs()).fold(0.0, f64::max);
+    // Displacements are measured against the largest peak of all
+    // displacement columns: a column that is round-off noise (ux on the
+    // neutral axis, ~1e-16 m) must not be compared relative to its own
+    // noise level. Counts (`broken_bonds`) are not displacements: they
+    // must match exactly, and they stay out of the displacement scale (a
+    // count of 759 would otherwise let the displacements move by far more
+    // than their own peak times the tolerance).
+    let is_count = |name: &str| name == BROKEN_BONDS;
+    let scale = reference
+        .columns
+        .iter()
+        .enumerate()
+        .filter(|(_, name)| !is_count(name))
+        .flat_map(|(c, _)| reference.column(c))
+        .map(f64::abs)
+        .fold(0.0, f64::max);
     let mut worst = (0.0, String::new());
     for (c, name) in reference.columns.iter().enumerate() {
         let (a, b) = (new.column(c), reference.column(c));
         let diff = a.iter().zip(&b).map(|(x, y)| (x - y).abs()).fold(0.0, f64::max);
-        let rel = if scale > 0.0 {
+        let rel = if is_count(name) {
+            if diff == 0.0 {
+                0.0
+            } else {
+                f64::INFINITY
+            }
+        } else if scale > 0.0 {
             diff / scale
         } else if diff > 0.0 {
             f64::INFINITY
@@ -195,4 +218,34 @@ pub fn regress(opts: &RegressOptions) -> Result<bool, Error> {
         }
     }
     Ok(all_ok)
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    fn history(rows: &[[f64; 3]]) -> History {
+        let mut h = History::for_probes(["A"]);
+        h.columns.push(BROKEN_BONDS.into());
+        for (k, r) in rows.iter().enumerate() {
+            h.push(k as f64, r);
+        }
+        h
+    }
+
+    #[test]
+    fn displacements_are_scaled_by_their_own_peak_and_counts_must_match() {
+        // displacement peak 2e-3 m; 700 broken bonds
+        let stored = history(&[[1e-3, -2e-3, 0.0], [5e-4, 1e-3, 700.0]]);
+        // 2e-9 m off: 1e-6 of the displacement peak, not of the count
+        let moved = history(&[[1e-3 + 2e-9, -2e-3, 0.0], [5e-4, 1e-3, 700.0]]);
+        let c = compare_histories(&moved, &stored);
+        assert!((c.max_rel - 1e-6).abs() < 1e-12, "{c:?}");
+        assert_eq!(c.column, "A.ux");
+        // one bond more: a different history, however small the tolerance
+        let broke = history(&[[1e-3, -2e-3, 0.0], [5e-4, 1e-3, 701.0]]);
+        let c = compare_histories(&broke, &stored);
+        assert_eq!((c.max_rel, c.column.as_str()), (f64::INFINITY, BROKEN_BONDS));
+        assert_eq!(compare_histories(&stored, &stored).max_rel, 0.0);
+    }
 }

@@ -164,7 +164,7 @@ pub fn run(prep: &Prepared, settings: RunSettings, opts: &RunOptions) -> Result<
     // a fracture run also records the number of broken bonds
     let fracture = model.bonds.breakable();
     if fracture {
-        history.columns.push("broken_bonds".into());
+        history.columns.push(crate::regress::BROKEN_BONDS.into());
     }
     let mut tracker = crate::crack::CrackTracker::new(
         model,
