@@ -185,6 +185,7 @@ impl Model {
         b.bem = vec![None; n];
         b.bem_corner_dirichlet = vec![Default::default(); n];
         b.fictitious = vec![Vec::new(); n];
+        b.twins = vec![Vec::new(); n];
         // PD regions first: the interface nodes of a BEM region are theirs.
         for (r, region) in case.regions.iter().enumerate() {
             if let RegionSpec::Pd(pd) = region {
@@ -318,6 +319,16 @@ struct Builder {
     bem_corner_dirichlet: Vec<[Vec<(usize, usize)>; 4]>,
     /// Fictitious nodes per region (indices into `nodes`).
     fictitious: Vec<Vec<usize>>,
+    /// Per PD region: the twins of its nodes where two BEM regions meet
+    /// along a notch at their interface with it (see
+    /// [`Builder::share_interface_nodes`]).
+    twins: Vec<Vec<usize>>,
+    /// The BEM region each PD interface node was first shared with.
+    interface_owner: std::collections::HashMap<usize, usize>,
+    /// Nodes on a pre-crack line that belong to a given face: the point,
+    /// just off the line on that face, at which the pre-crack test of their
+    /// bonds sees them (every other node is seen at its own position).
+    face_point: std::collections::HashMap<usize, [f64; 2]>,
     fictitious_start: usize,
     /// Prescription per global DOF: (bc index, kind, value, time fn).
     prescription: Vec<Option<(usize, BcKind, f64, usize)>>,
@@ -362,7 +373,7 @@ impl Builder {
         let mut interface_weight = vec![0.0; mesh.nodes.len()];
         let interfaces = self.bem_interfaces(r, spec, case)?;
         for itf in &interfaces {
-            self.share_interface_nodes(r, &mesh, itf, &mut nodes, &mut interface_weight)?;
+            self.share_interface_nodes(r, &mesh, itf, &mut nodes, &mut interface_weight, case)?;
         }
         let first = self.nodes.len();
         for (k, p) in mesh.nodes.iter().chain(&mesh.internal).enumerate() {
@@ -483,13 +494,24 @@ impl Builder {
 
     /// Maps the boundary nodes of interface edge `itf` of BEM region `r` to
     /// the PD nodes at the same points, and sets their interface weights.
+    ///
+    /// Two BEM regions that meet along a notch (a pre-crack covering their
+    /// shared edge, [`Case`]'s check) both end on the PD node where the
+    /// notch reaches the interface. That node is not shared: it would weld
+    /// the notch's faces together at its root. The second region gets a
+    /// twin of it instead, at the same point, and the two split the node's
+    /// volume. Each belongs to its region's face of the notch: the
+    /// pre-crack test of their bonds sees them just off the line, on that
+    /// face (`face_point`), so the twin bonds only to its own side and the
+    /// original only to the other.
     fn share_interface_nodes(
-        &self,
+        &mut self,
         r: usize,
         mesh: &RectangleMesh,
         itf: &InterfaceEdge,
         nodes: &mut [usize],
         weight: &mut [f64],
+        case: &Case,
     ) -> Result<(), InputError> {
         let lat = self.lattices[itf.pd_region].as_ref().expect("PD region");
         let start = self.regions[itf.pd_region].nodes.start;
@@ -507,9 +529,11 @@ impl Builder {
         };
         let (a, b) = (mesh.nodes[on_edge[0]], mesh.nodes[*on_edge.last().unwrap()]);
         let len = (b[0] - a[0]).hypot(b[1] - a[1]);
+        let nx = lat.x.coords.len();
+        let (xs, ys) = (lat.x.coords.clone(), lat.y.coords.clone());
         for &k in &on_edge {
             let p = mesh.nodes[k];
-            let (Some(ix), Some(iy)) = (index(&lat.x.coords, p[0]), index(&lat.y.coords, p[1])) else {
+            let (Some(ix), Some(iy)) = (index(&xs, p[0]), index(&ys, p[1])) else {
                 return Err(InputError::new(
                     format!("region[{r}]"),
                     format!(
@@ -518,7 +542,14 @@ impl Builder {
                     ),
                 ));
             };
-            let id = start + ix + lat.x.coords.len() * iy;
+            let mut id = start + ix + nx * iy;
+            match self.interface_owner.get(&id) {
+                Some(&r0) if r0 != r => id = self.notch_twin(id, r0, r, itf.pd_region, case)?,
+                Some(_) => {}
+                None => {
+                    self.interface_owner.insert(id, r);
+                }
+            }
             if nodes[k] != usize::MAX && nodes[k] != id {
                 return Err(InputError::new(
                     format!("region[{r}]"),
@@ -533,6 +564,60 @@ impl Builder {
             weight[k] = s.min(h) + (len - s).min(h);
         }
         Ok(())
+    }
+
+    /// The twin of PD node `id` (of PD region `pd`) for BEM region `r`,
+    /// where `r` and BEM region `r0`, which already shares `id`, meet along
+    /// a notch (see [`Self::share_interface_nodes`]).
+    fn notch_twin(&mut self, id: usize, r0: usize, r: usize, pd: usize, case: &Case) -> Result<usize, InputError> {
+        let p = self.nodes[id];
+        let centre = |q: usize| {
+            let c = case.regions[q].rect();
+            [0.5 * (c.min.x + c.max.x), 0.5 * (c.min.y + c.max.y)]
+        };
+        let (c0, c) = (centre(r0), centre(r));
+        let spacing = self.regions[pd].spacing;
+        // the pre-crack through p that separates the two regions
+        let crack = case.fracture.precracks.iter().find(|s| {
+            let (d, q) = ([s[1][0] - s[0][0], s[1][1] - s[0][1]], [p.x - s[0][0], p.y - s[0][1]]);
+            let l = d[0].hypot(d[1]);
+            let t = (q[0] * d[0] + q[1] * d[1]) / (l * l);
+            let side = |x: [f64; 2]| d[0] * (x[1] - s[0][1]) - d[1] * (x[0] - s[0][0]);
+            (q[0] * d[1] - q[1] * d[0]).abs() <= 1e-9 * spacing * l
+                && (0.0..=1.0).contains(&t)
+                && side(c0) * side(c) < 0.0
+        });
+        let Some(s) = crack else {
+            return Err(InputError::new(
+                format!("region[{r}]"),
+                format!(
+                    "its interface node ({}, {}) is also an interface node of region[{r0}], and no pre-crack separates the two there",
+                    p.x, p.y
+                ),
+            ));
+        };
+        let d = [s[1][0] - s[0][0], s[1][1] - s[0][1]];
+        let l = d[0].hypot(d[1]);
+        let normal = [-d[1] / l, d[0] / l];
+        let off = |c: [f64; 2]| {
+            let sign = if normal[0] * (c[0] - p.x) + normal[1] * (c[1] - p.y) > 0.0 {
+                1.0
+            } else {
+                -1.0
+            };
+            let e = 1e-6 * spacing * sign;
+            [p.x + e * normal[0], p.y + e * normal[1]]
+        };
+        let twin = self.nodes.len();
+        self.nodes.push(p);
+        self.volume[id] *= 0.5;
+        self.volume.push(self.volume[id]);
+        self.region_of.push(pd as i32);
+        self.twins[pd].push(twin);
+        self.face_point.insert(id, off(c0));
+        self.face_point.insert(twin, off(c));
+        self.interface_owner.insert(twin, r);
+        Ok(twin)
     }
 
     /// Prescribes the BEM boundary nodes on the segment of `bc`.
@@ -750,19 +835,22 @@ impl Builder {
         for (r, lat) in self.lattices.iter().enumerate() {
             let Some(lat) = lat else { continue };
             let mut ids: Vec<u32> = self.regions[r].nodes.clone().map(|n| n as u32).collect();
-            ids.extend(self.fictitious[r].iter().map(|&n| n as u32));
+            ids.extend(self.twins[r].iter().chain(&self.fictitious[r]).map(|&n| n as u32));
             let pts: Vec<[f64; 2]> = ids.iter().map(|&n| self.nodes[n as usize].to_array()).collect();
             let vol: Vec<f64> = ids.iter().map(|&n| self.volume[n as usize]).collect();
             let c0 = micro_modulus_c0(case.material.young, lat.horizon, case.material.plane);
             let first = self.bonds.len();
-            let nodes = &self.nodes;
+            let (nodes, face) = (&self.nodes, &self.face_point);
+            let at = |n: u32| face.get(&(n as usize)).copied().unwrap_or(nodes[n as usize].to_array());
             let cracks = &case.fracture.precracks;
             // Bonds between two fictitious nodes join two fixed points: none;
-            // bonds across a pre-crack are never created.
+            // bonds across a pre-crack are never created; a node and its
+            // twin (the same point) share no bond.
             self.bonds
                 .add_lattice(&pts, &ids, &vol, lat.horizon, lat.x.spacing, c0, |a, b| {
-                    let (p, q) = (nodes[a as usize].to_array(), nodes[b as usize].to_array());
+                    let (p, q) = (at(a), at(b));
                     ((a as usize) < n_fict || (b as usize) < n_fict)
+                        && nodes[a as usize] != nodes[b as usize]
                         && !cracks.iter().any(|c| crate::pd::fracture::crosses(p, q, c[0], c[1]))
                 });
             if let Some(g0) = case.material.fracture_energy {

@@ -311,3 +311,132 @@ t_end = 4.0e-7
     // round-off of a sparse product: a few ulps times the row length
     assert!(omega < 1e-13, "{omega:e}");
 }
+
+/// Two BEM regions over a PD strip, meeting along a notch x = 0.05 that
+/// runs from their top (y = 0.04) through the interface y = 0.02 to
+/// y = 0.01 in the PD strip; the PD bottom is clamped and the BEM regions'
+/// outer edges pulled apart (`pull` Pa).
+fn notched_pair(pull: f64) -> (Model, System) {
+    let text = format!(
+        r#"name = "notched_pair"
+[material]
+young = 1.0e9
+poisson = 0.25
+density = 1000.0
+plane = "strain"
+fracture_energy = 100.0
+
+[[region]]
+kind = "pd"
+min = [0.0, 0.0]
+max = [0.1, 0.02]
+spacing = 0.0025
+nodes_on_edges = ["left", "right", "bottom", "top"]
+
+[[region]]
+kind = "bem"
+min = [0.0, 0.02]
+max = [0.05, 0.04]
+spacing = 0.0025
+
+[[region]]
+kind = "bem"
+min = [0.05, 0.02]
+max = [0.1, 0.04]
+spacing = 0.0025
+
+[[bc]]
+segment = [[0.0, 0.0], [0.1, 0.0]]
+
+[[load]]
+segment = [[0.0, 0.02], [0.0, 0.04]]
+traction = [{m}, 0.0]
+
+[[load]]
+segment = [[0.1, 0.02], [0.1, 0.04]]
+traction = [{pull}, 0.0]
+
+[fracture]
+precracks = [[[0.05, 0.04], [0.05, 0.01]]]
+
+[time]
+integrator = "newmark"
+dt = 1.0e-7
+t_end = 1.0e-6
+"#,
+        m = -pull
+    );
+    let case = Case::from_toml_str(&text).unwrap_or_else(|e| panic!("{e}\n{text}"));
+    let model = Model::build(&case).unwrap();
+    let sys = System::assemble(&model).unwrap();
+    (model, sys)
+}
+
+/// Where the notch meets the interface, each BEM region ends on a node of
+/// its own: the PD node there and its twin (same point, half the volume
+/// each), bonded only to their own face. A shared node would weld the
+/// notch's faces together at its root (on the Kalthoff–Winkler plate it
+/// kept the notch tips from cracking: validation/fracture.md).
+#[test]
+fn bem_regions_meeting_along_a_notch_end_on_twin_nodes_at_its_root() {
+    let (model, sys) = notched_pair(1.0e6);
+    let corner = |b: usize| {
+        let r = &model.bem[b];
+        let k = (0..r.mesh.nodes.len())
+            .find(|&k| (r.mesh.nodes[k][0] - 0.05).abs() < 1e-12 && (r.mesh.nodes[k][1] - 0.02).abs() < 1e-12)
+            .expect("corner at the notch root");
+        r.nodes[k]
+    };
+    let (left, right) = (corner(0), corner(1));
+    assert_ne!(left, right, "the two BEM regions share their node at the notch root");
+    assert_eq!(model.nodes[left], model.nodes[right]);
+    // an edge node of the lattice (nodes on its edges) has Δx²/2; the
+    // twins split it
+    let edge_node = model
+        .nodes
+        .iter()
+        .position(|p| (p.x - 0.045).abs() < 1e-12 && (p.y - 0.02).abs() < 1e-12);
+    let edge_volume = model.volume[edge_node.unwrap()];
+    assert!((model.volume[left] + model.volume[right] - edge_volume).abs() < 1e-15 * edge_volume);
+    assert_eq!(model.volume[left], model.volume[right]);
+    // bonds: each twin only to its own face. The pre-crack runs downward,
+    // so the column of nodes on it (below the root) belongs to its left
+    // side, x > 0.05; the left region's twin bonds only to x < 0.05.
+    let (mut n_left, mut n_right) = (0, 0);
+    for b in 0..model.bonds.len() {
+        let (i, j) = (model.bonds.i[b] as usize, model.bonds.j[b] as usize);
+        for (a, o) in [(i, j), (j, i)] {
+            let x = model.nodes[o].x;
+            if a == left {
+                assert!(o != right && x < 0.05 - 1e-12, "left twin bonded to x = {x}");
+                n_left += 1;
+            } else if a == right {
+                assert!(x >= 0.05 - 1e-12, "right twin bonded to x = {x}");
+                n_right += 1;
+            }
+        }
+    }
+    assert!(n_left > 0 && n_right > n_left, "{n_left} {n_right}");
+    // Pulled apart, the notch opens at its root. A welded root would not
+    // move apart at all (opening 0 to round-off); the opening there, a
+    // third of the notch's length from its tip, is a sizable part of the
+    // opening at its mouth (an elastic crack opens like √(distance from
+    // the tip): about √(1/3) ≈ 0.58 of the mouth's for a crack in an
+    // infinite plate; half of that is asked for here, the notch being an
+    // edge notch clamped 0.01 m below its tip).
+    let s = static_solve(&model, &sys, Backend::Faer).unwrap();
+    let ux = |n: usize| s.u_all[2 * n];
+    let mouth = |b: usize| {
+        let r = &model.bem[b];
+        let k = (0..r.mesh.nodes.len())
+            .find(|&k| (r.mesh.nodes[k][0] - 0.05).abs() < 1e-12 && (r.mesh.nodes[k][1] - 0.04).abs() < 1e-12)
+            .unwrap();
+        ux(r.nodes[k])
+    };
+    let (root, mouth) = (ux(right) - ux(left), mouth(1) - mouth(0));
+    assert!(mouth > 0.0);
+    assert!(
+        root > 0.29 * mouth && root < mouth,
+        "opening at the root {root:e}, at the mouth {mouth:e}"
+    );
+}
