@@ -115,17 +115,25 @@ pub fn mass_solver(sys: &System, solver: impl Into<SolverChoice>, kind: MatrixKi
 /// Energies at the end of a run (J per unit thickness).
 #[derive(Debug, Clone, Copy, Default, serde::Serialize)]
 pub struct Energy {
-    /// ½ vᵀ M v
+    /// ½ vᵀ M v, J (over all DOFs: prescribed ones with their lumped PD
+    /// mass; a BEM region's mass is not lumped, and its prescribed DOFs'
+    /// share is left out)
     pub kinetic: f64,
-    /// ½ uᵀ K u
+    /// ½ uᵀ K u over all DOFs, J
     pub strain: f64,
-    /// ∫ Fᵀ du (trapezoidal in time)
+    /// ∫ Fᵀ du over all DOFs (trapezoidal in time), J: the loads' work on
+    /// the free DOFs and the work done on the prescribed ones (their
+    /// reactions and loads, `(K u)_p`)
     pub external_work: f64,
     /// Energy dissipated by the Rayleigh damping, ∫ vᵀ C v dt (the step's
     /// mean velocity, step by step).
     pub damping: f64,
     /// Energy the broken bonds held when they broke, `½ k_b (w·u)²`.
     pub broken_bonds: f64,
+    /// Kinetic + strain energy at t = 0 (initial fields, prescribed
+    /// velocities), J. The balance is `external_work = kinetic + strain +
+    /// broken_bonds + damping − initial`.
+    pub initial: f64,
 }
 
 /// A run's settings after CLI overrides.
@@ -186,8 +194,9 @@ struct FractureState {
     new: Vec<usize>,
     /// Steps taken again because they broke bonds (`fracture.recheck`).
     rechecks: usize,
-    /// The step's start for re-taking it: u, v, a, external and damping work.
-    saved: (Vec<f64>, Vec<f64>, Vec<f64>, f64, f64),
+    /// The step's start for re-taking it: u, v, a, external, damping and
+    /// prescribed-motion work.
+    saved: (Vec<f64>, Vec<f64>, Vec<f64>, f64, f64, f64),
 }
 
 /// The time loop.
@@ -226,6 +235,56 @@ pub struct Simulation<'a> {
     damping_work: f64,
     /// v_n during a step with damping.
     v_prev: Vec<f64>,
+    /// Bookkeeping of prescribed motion (None when homogeneous).
+    driven: Option<Driven>,
+    /// Kinetic + strain energy at t = 0, J.
+    initial_energy: f64,
+}
+
+/// The energy of prescribed motion. The solved free system sees the
+/// prescribed DOFs only through the load `−K_fp u_p(t)`: its work and the
+/// free block's `½ u_fᵀ K_ff u_f` are those of a body held by springs to
+/// the prescribed points, not the body's (on Kalthoff–Winkler they were 5–30
+/// times its kinetic energy). This adds the prescribed DOFs' share: the work
+/// `∫ (K u)_p · du_p` done on them, `∫ (K_fp u_p) · du_f` (the load term
+/// taken out again), both trapezoidal like the loads' work, and their
+/// strain and kinetic energy.
+struct Driven {
+    /// `u_p` and `(K u)_p` at the step's start and end.
+    up: [Vec<f64>; 2],
+    force: [Vec<f64>; 2],
+    /// Displacement over all DOFs (scratch).
+    u_all: Vec<f64>,
+    /// Work done so far, J.
+    work: f64,
+}
+
+impl Driven {
+    /// `u_p(t)` into `up[k]` and `(K u)_p` at (`u_free`, t) into `force[k]`.
+    fn evaluate(&mut self, model: &Model, sys: &System, u_free: &[f64], t: f64, k: usize) {
+        model.expand_into(u_free, t, &mut self.u_all);
+        for (slot, p) in self.up[k].iter_mut().zip(&model.dofs.prescribed) {
+            *slot = self.u_all[p.dof];
+        }
+        let f = &mut self.force[k];
+        f.fill(0.0);
+        for &(p, g, v) in &sys.K_p {
+            f[p] += v * self.u_all[g];
+        }
+    }
+
+    /// The step's work from the states at its start (`up[0]`, `force[0]`,
+    /// `u0`) and end (`[1]`, `u1`).
+    fn step_work(&self, sys: &System, u0: &[f64], u1: &[f64]) -> f64 {
+        let mut w = 0.0;
+        for k in 0..self.up[0].len() {
+            w += 0.5 * (self.force[0][k] + self.force[1][k]) * (self.up[1][k] - self.up[0][k]);
+        }
+        for &(r, p, v) in &sys.K_fp {
+            w += v * 0.5 * (self.up[0][p] + self.up[1][p]) * (u1[r] - u0[r]);
+        }
+        w
+    }
 }
 
 impl<'a> Simulation<'a> {
@@ -316,9 +375,21 @@ impl<'a> Simulation<'a> {
             damping,
             damping_work: 0.0,
             v_prev: if damping.is_zero() { Vec::new() } else { vec![0.0; n] },
+            driven: (!model.homogeneous_dirichlet()).then(|| {
+                let np = model.dofs.prescribed.len();
+                Driven {
+                    up: [vec![0.0; np], vec![0.0; np]],
+                    force: [vec![0.0; np], vec![0.0; np]],
+                    u_all: vec![0.0; model.n_dofs()],
+                    work: 0.0,
+                }
+            }),
+            initial_energy: 0.0,
         };
         sim.load_at(0.0, true);
         sim.update_acceleration()?;
+        let e = sim.energy();
+        sim.initial_energy = e.kinetic + e.strain;
         sim.factor_s = t0.elapsed().as_secs_f64();
         Ok(sim)
     }
@@ -371,6 +442,7 @@ impl<'a> Simulation<'a> {
         fr.saved.2.clone_from(&s.a);
         fr.saved.3 = self.external_work;
         fr.saved.4 = self.damping_work;
+        fr.saved.5 = self.driven.as_ref().map_or(0.0, |d| d.work);
         self.integrator.save();
     }
 
@@ -392,6 +464,9 @@ impl<'a> Simulation<'a> {
         s.a.copy_from_slice(&fr.saved.2);
         self.external_work = fr.saved.3;
         self.damping_work = fr.saved.4;
+        if let Some(d) = &mut self.driven {
+            d.work = fr.saved.5;
+        }
         self.integrator.restore();
         self.step -= 1;
         s.t = self.step as f64 * self.settings.time.dt;
@@ -428,6 +503,9 @@ impl<'a> Simulation<'a> {
         if !self.damping.is_zero() {
             self.v_prev.copy_from_slice(&self.state.v);
         }
+        if let Some(d) = &mut self.driven {
+            d.evaluate(self.model, &self.sys, &self.state.u, self.state.t, 0);
+        }
         {
             let mut cx = StepCx {
                 M: &self.sys.M,
@@ -450,6 +528,10 @@ impl<'a> Simulation<'a> {
             dw += 0.5 * (self.f_n[i] + self.f_np1[i]) * (self.state.u[i] - self.ws.tmp2[i]);
         }
         self.external_work += dw;
+        if let Some(d) = &mut self.driven {
+            d.evaluate(self.model, &self.sys, &self.state.u, t_next, 1);
+            d.work += d.step_work(&self.sys, &self.ws.tmp2, &self.state.u);
+        }
         if !self.damping.is_zero() {
             self.damping_work += self.settings.time.dt * self.damping_power_mid();
         }
@@ -617,13 +699,36 @@ impl<'a> Simulation<'a> {
         mul_into(&self.sys.M, self.sys.symmetric, &s.v, &mut self.ws.tmp);
         let kinetic = 0.5 * dot(&self.ws.tmp, &s.v);
         mul_into(&self.sys.K, self.sys.symmetric, &s.u, &mut self.ws.tmp);
-        let strain = 0.5 * dot(&self.ws.tmp, &s.u);
+        let mut strain = 0.5 * dot(&self.ws.tmp, &s.u);
+        let (mut kinetic, mut external_work) = (kinetic, self.external_work);
+        if let Some(d) = &mut self.driven {
+            // ½ u_allᵀ K u_all = ½ u_fᵀ K_ff u_f + ½ u_fᵀ K_fp u_p + ½ u_pᵀ (K u)_p
+            let model = self.model;
+            d.evaluate(model, &self.sys, &s.u, s.t, 1);
+            strain += 0.5
+                * self
+                    .sys
+                    .K_fp
+                    .iter()
+                    .map(|&(r, p, v)| s.u[r] * v * d.up[1][p])
+                    .sum::<f64>();
+            strain += 0.5 * dot(&d.up[1], &d.force[1]);
+            kinetic += 0.5
+                * model
+                    .dofs
+                    .prescribed
+                    .iter()
+                    .map(|p| model.mass[p.dof / 2] * model.prescribed_velocity(p, s.t).powi(2))
+                    .sum::<f64>();
+            external_work += d.work;
+        }
         Energy {
             kinetic,
             strain,
-            external_work: self.external_work,
+            external_work,
             damping: self.damping_work,
             broken_bonds: self.fracture.as_ref().map_or(0.0, |f| f.broken_energy),
+            initial: self.initial_energy,
         }
     }
 
