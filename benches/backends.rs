@@ -71,13 +71,12 @@ static GLOBAL: LiveBytes = LiveBytes;
 /// One backend on one matrix.
 struct Row {
     backend: String,
-    /// Stored entries of the factors as the backend reports them (0: not
-    /// reported).
-    factor_nnz: usize,
-    /// Bytes of the factors (see the module docs) and whether they were
-    /// measured on the heap rather than computed from nnz.
+    /// Stored entries of the factors as the backend reports them (None:
+    /// not reported, faer's LU).
+    factor_nnz: Option<usize>,
+    /// Bytes of the factors (see the module docs): computed from nnz, or
+    /// measured on the heap where nnz is not reported.
     factor_bytes: f64,
-    from_heap: bool,
     analyze_s: f64,
     factor_s: f64,
     solve_s: f64,
@@ -132,16 +131,14 @@ fn bench(a: &CsMat<f64>, backend: Backend, kind: MatrixKind, quick: bool) -> Res
     let factor_nnz = s.stats().factor_nnz;
     let backend_name = s.name().to_string();
     let held = freed_by(s) - analysed_only;
-    let (factor_bytes, from_heap) = if factor_nnz > 0 {
-        (16.0 * factor_nnz as f64, false)
-    } else {
-        (held.max(0) as f64, true)
+    let factor_bytes = match factor_nnz {
+        Some(nnz) => 16.0 * nnz as f64,
+        None => held.max(0) as f64,
     };
     Ok(Row {
         backend: backend_name,
         factor_nnz,
         factor_bytes,
-        from_heap,
         analyze_s: median(&mut analyze),
         factor_s: median(&mut factor),
         solve_s: median(&mut solve),
@@ -222,10 +219,9 @@ fn bench_matrix(
     let best_solve = rows.iter().map(|r| r.solve_s).fold(f64::INFINITY, f64::min);
     for r in &rows {
         let bound = r.factor_bytes / read_bw;
-        let nnz = if r.from_heap {
-            format!("~{}", (r.factor_bytes / 8.0).round())
-        } else {
-            r.factor_nnz.to_string()
+        let nnz = match r.factor_nnz {
+            Some(nnz) => nnz.to_string(),
+            None => format!("~{}", (r.factor_bytes / 8.0).round()),
         };
         println!(
             "{:<34} {:>7} {:>9} {:<11} {:>10} {:>9.4} {:>9.4} {:>9.3} {:>7.2} {:>7.2} {:>9.1} {:>8.3} {:>7.2} {:>8.1e}",

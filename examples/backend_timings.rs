@@ -90,7 +90,7 @@ fn main() {
                 t_an,
                 t_f,
                 1e3 * t_s / SOLVES as f64,
-                s.stats().factor_nnz
+                s.stats().factor_nnz.map_or("-".to_string(), |nnz| nnz.to_string())
             );
         }
         if kind == MatrixKind::Spd {

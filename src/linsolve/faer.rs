@@ -3,6 +3,12 @@
 //! The symbolic factorization is computed once per pattern; numeric
 //! factorizations write into buffers that are reused; solves use a
 //! preallocated workspace and do not allocate.
+//!
+//! The LU reports no factor size (`SolverStats::factor_nnz` is None): faer
+//! 0.24's `NumericLu` keeps its supernodal or simplicial factors in private
+//! fields, and `SupernodalLu` has no accessor for their entries
+//! (`SimplicialLu::l_factor_unsorted` exists but is unreachable through
+//! `NumericLu`, and the supernodal path is the one large matrices take).
 
 use faer::dyn_stack::{MemBuffer, MemStack, StackReq};
 use faer::linalg::cholesky::llt::factor::LltRegularization;
@@ -68,7 +74,7 @@ impl LinearSolver for FaerCholesky {
         })
         .map_err(|e| solver_err("symbolic Cholesky", e))?;
         self.l_values = vec![0.0; sym.len_val()];
-        self.stats.factor_nnz = sym.len_val();
+        self.stats.factor_nnz = Some(sym.len_val());
         self.factor_mem = Some(MemBuffer::new(
             sym.factorize_numeric_llt_scratch::<f64>(Par::Seq, Default::default()),
         ));

@@ -58,8 +58,10 @@ pub struct SolverStats {
     /// Time in low-rank corrections (new columns, capacitance matrices, the
     /// corrections of each solve), s.
     pub update_s: f64,
-    /// Stored entries of the factors.
-    pub factor_nnz: usize,
+    /// Stored entries of the factors; None where the backend does not tell:
+    /// faer's LU (faer 0.24 keeps the supernodal LU's factors in private
+    /// fields and has no accessor for their size).
+    pub factor_nnz: Option<usize>,
     /// Iterative-refinement steps per solve after the last factorization
     /// (faer LU refines when its probe solve's backward error is above
     /// 1e-11).
@@ -80,6 +82,7 @@ impl SolverStats {
         self.factor_s += o.factor_s;
         self.solve_s += o.solve_s;
         self.update_s += o.update_s;
+        // the larger known size (None orders below any Some)
         self.factor_nnz = self.factor_nnz.max(o.factor_nnz);
         self.refinement_steps = self.refinement_steps.max(o.refinement_steps);
         self.probe_backward_error = self.probe_backward_error.max(o.probe_backward_error);
@@ -335,6 +338,9 @@ mod tests {
                     (1, 2, 5),
                     "{backend:?}"
                 );
+                // every factor size is known but faer LU's (module docs of faer.rs)
+                assert_eq!(st.factor_nnz.is_none(), s.name() == "faer-lu", "{backend:?}");
+                assert!(st.factor_nnz.is_none_or(|nnz| nnz >= 200), "{backend:?}");
             }
         }
     }

@@ -49,8 +49,9 @@ pub struct SolverSummary {
     pub symbolic_analyses: usize,
     /// Solves.
     pub solves: usize,
-    /// Stored entries of the factors.
-    pub factor_nnz: usize,
+    /// Stored entries of the factors (the larger of K*'s and M's); null
+    /// for faer's LU, whose factor size faer 0.24 does not expose.
+    pub factor_nnz: Option<usize>,
     /// Iterative-refinement steps per K* solve (faer LU refines when a probe
     /// solve after factorizing has a backward error above 1e-11).
     pub refinement_steps: usize,

@@ -290,7 +290,7 @@ impl LinearSolver for CholmodCholesky {
                 self.n
             )));
         }
-        self.stats.factor_nnz = if is_super != 0 { xsize } else { nzmax };
+        self.stats.factor_nnz = Some(if is_super != 0 { xsize } else { nzmax });
         self.stats.factorizations += 1;
         self.factored = true;
         Ok(())

@@ -218,7 +218,10 @@ fn umfpack_refuses_a_singular_matrix_and_reports_its_factor_size() {
     let mut a = assemble(&vec![true; bonds.len()]);
     let mut s = UmfpackLu::new(0);
     s.factorize(&a).unwrap();
-    assert!(s.stats().factor_nnz >= a.nnz(), "L + U hold at least A's entries");
+    assert!(
+        s.stats().factor_nnz.unwrap() >= a.nnz(),
+        "L + U hold at least A's entries"
+    );
     a.data_mut().iter_mut().for_each(|v| *v = 0.0);
     let err = s.factorize(&a).unwrap_err();
     assert!(err.to_string().contains("singular"), "{err}");
@@ -235,7 +238,7 @@ fn cholmod_reports_its_factor_size() {
     let mut s = CholmodCholesky::new().unwrap();
     s.factorize(&a).unwrap();
     // L holds at least the lower triangle of A
-    assert!(s.stats().factor_nnz >= (a.nnz() + a.rows()) / 2);
+    assert!(s.stats().factor_nnz.unwrap() >= (a.nnz() + a.rows()) / 2);
 }
 
 #[test]

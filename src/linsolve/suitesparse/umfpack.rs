@@ -155,7 +155,7 @@ impl LinearSolver for UmfpackLu {
         let (mut lnz, mut unz, mut nr, mut nc, mut nzd) = (0, 0, 0, 0, 0);
         // SAFETY: `numeric` is a live Numeric object.
         unsafe { ffi::umfpack_dl_get_lunz(&mut lnz, &mut unz, &mut nr, &mut nc, &mut nzd, self.numeric) };
-        self.stats.factor_nnz = (lnz + unz) as usize;
+        self.stats.factor_nnz = Some((lnz + unz) as usize);
         self.a = self.refines().then(|| a.clone());
         self.stats.factorizations += 1;
         self.factored = true;
