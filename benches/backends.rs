@@ -6,9 +6,9 @@
 //! DOFs (glass, Δx = 1 mm, m = 3, newmark at 40 ns, as the notched plate).
 //!
 //! Every backend of `bempd::linsolve::new_solver` is tried, for every
-//! `Backend` variant: with the matrix's own kind (Cholesky for the SPD
-//! PD-only K*, LU for the coupled ones) and, on SPD matrices, also as a
-//! general matrix (LU); a backend that is not built in is skipped with its
+//! `Backend` variant but `auto` (which picks one of the others): with the
+//! matrix's own kind (Cholesky for the SPD PD-only K*, LU for the coupled
+//! ones) and, on SPD matrices, also as a general matrix (LU); a backend that is not built in is skipped with its
 //! reason. Times are medians of a few repetitions (fewer for the big
 //! matrices). Ratios are to the fastest backend on the same matrix.
 //!
@@ -160,8 +160,10 @@ fn attempts(kind: MatrixKind) -> Vec<(Backend, MatrixKind)> {
         MatrixKind::Spd => &[MatrixKind::Spd, MatrixKind::General],
         MatrixKind::General => &[MatrixKind::General],
     };
+    // `auto` is one of the others, not a solver of its own
     Backend::value_variants()
         .iter()
+        .filter(|&&b| b != Backend::Auto)
         .flat_map(|&b| kinds.iter().map(move |&k| (b, k)))
         .collect()
 }

@@ -416,11 +416,33 @@ impl Default for OutputSettings {
 }
 
 /// Linear solver backend.
+///
+/// `Auto` (the default) picks, per matrix, the backend measured fastest for
+/// its kind on this machine (PERFORMANCE.md §2, §2b;
+/// [`SolverChoice::resolve`](crate::linsolve::SolverChoice::resolve)):
+///
+/// - built without the `suitesparse` feature: faer, always;
+/// - with it, an unsymmetric matrix (a BEM region is present): UMFPACK,
+///   which analyses and factors the coupled K* 1.8–3.1× faster than faer's
+///   LU on four of the six shipped ones;
+/// - with it, the SPD K* of a run whose bonds can break and whose breaks
+///   update the factors (`solver.low_rank`, the default): CHOLMOD, whose
+///   downdates took the notched plate's stepping in 4.51 s against 7.43 s
+///   with faer's Woodbury corrections;
+/// - any other SPD matrix (no bond can break; `low_rank = false`, where
+///   every break refactors and faer took 17.9 s against CHOLMOD's 37.0 s;
+///   the mass matrix; `static`, `modes`): faer, whose LLᵀ factors fastest
+///   and solves within 1.07–1.23× of CHOLMOD.
 #[derive(Debug, Clone, Copy, PartialEq, Eq, Default, Serialize, Deserialize, clap::ValueEnum)]
 #[serde(rename_all = "lowercase")]
 pub enum Backend {
-    /// Pure-Rust faer (always built): Cholesky for SPD, LU otherwise.
+    /// The fastest built-in backend for the matrix: UMFPACK when a BEM
+    /// region is present, CHOLMOD for the K* of a run whose bonds can break,
+    /// faer otherwise (always faer without the `suitesparse` feature); the
+    /// summary names the one used.
     #[default]
+    Auto,
+    /// Pure-Rust faer (always built): Cholesky for SPD, LU otherwise.
     Faer,
     /// SuiteSparse UMFPACK LU, for any model (cargo feature `suitesparse`).
     Umfpack,
@@ -433,6 +455,7 @@ impl Backend {
     /// Name as written in case files and summaries.
     pub fn name(self) -> &'static str {
         match self {
+            Self::Auto => "auto",
             Self::Faer => "faer",
             Self::Umfpack => "umfpack",
             Self::Cholmod => "cholmod",
@@ -473,7 +496,8 @@ pub struct CouplingSettings {
 #[derive(Debug, Clone, Serialize, Deserialize)]
 #[serde(deny_unknown_fields)]
 pub struct SolverSettings {
-    /// Backend (default faer).
+    /// Backend (default `auto`: the fastest built-in one for the matrix
+    /// kind, see [`Backend`]).
     #[serde(default)]
     pub backend: Backend,
     /// When bonds break, correct the existing factorization of K* by
@@ -487,9 +511,10 @@ pub struct SolverSettings {
     /// have cost more time than one factorization.
     #[serde(default)]
     pub max_rank: Option<usize>,
-    /// UMFPACK's iterative-refinement steps per solve (`backend =
-    /// "umfpack"` only; default 0: UMFPACK's own default of 2 made solves
-    /// 3.6× slower for no gain on these systems). At most 10.
+    /// UMFPACK's iterative-refinement steps per solve, wherever UMFPACK
+    /// solves (`backend = "umfpack"`, or `"auto"` on an unsymmetric matrix);
+    /// default 0: UMFPACK's own default of 2 made solves 3.6× slower for no
+    /// gain on these systems. At most 10.
     #[serde(default)]
     pub umfpack_refinement_steps: usize,
 }
@@ -1077,5 +1102,15 @@ t_end = 1.0e-6
         // one covering only half of it: refused
         let e = two_bem("precracks = [[[0.05, 0.03], [0.05, 0.01]]]").unwrap_err();
         assert_eq!(e.key, "region[2]", "{e}");
+    }
+
+    #[test]
+    fn backend_defaults_to_auto() {
+        assert_eq!(SolverSettings::default().backend, Backend::Auto);
+        let parse = |text: &str| toml::from_str::<SolverSettings>(text).unwrap().backend;
+        assert_eq!(parse(""), Backend::Auto);
+        assert_eq!(parse("backend = \"auto\""), Backend::Auto);
+        assert_eq!(parse("backend = \"faer\""), Backend::Faer);
+        assert_eq!(Backend::Auto.name(), "auto");
     }
 }

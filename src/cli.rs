@@ -208,13 +208,14 @@ pub fn execute(cli: Cli, stop: &AtomicBool) -> Result<Outcome, Error> {
             let s = &report.summary;
             if !a.common.quiet {
                 println!(
-                    "{}: {} {} steps of {:e} s with {} in {:.3} s (factorizations {}, stepping {:.3} s); results in {}",
+                    "{}: {} {} steps of {:e} s with {} in {:.3} s ({}, factorizations {}, stepping {:.3} s); results in {}",
                     s.case,
                     s.status,
                     s.steps,
                     s.dt,
                     s.integrator,
                     s.timing_s.total,
+                    s.solver.backend,
                     s.solver.factorizations,
                     s.timing_s.stepping,
                     out.display()

@@ -143,7 +143,8 @@ pub struct RunSettings {
     pub method: Method,
     /// Time settings (dt, t_end and scheme parameters).
     pub time: TimeSettings,
-    /// Linear solver backend.
+    /// Linear solver backend (`Auto` is resolved per matrix when the
+    /// solvers are built; [`Simulation::backend_name`] names the one used).
     pub backend: Backend,
     /// UMFPACK's iterative-refinement steps per solve.
     pub umfpack_refinement_steps: usize,
@@ -316,17 +317,19 @@ impl<'a> Simulation<'a> {
             }
             stable = Some(st);
         }
+        let breakable = model.bonds.breakable();
         let kstar_coef = integrator.effective_matrix(dt).unwrap_or_default();
         let kstar = match integrator.effective_matrix(dt) {
             Some(c) => {
                 let max_rank = settings.max_rank.unwrap_or_else(|| default_max_rank(n));
-                let mut s = LowRankSolver::new(new_solver_with(settings.solver(), kind)?, n, max_rank);
+                // the breaks reach K*'s factors only on the low-rank path
+                let choice = settings.solver().resolved(kind, breakable && settings.low_rank);
+                let mut s = LowRankSolver::new(new_solver_with(choice, kind)?, n, max_rank);
                 s.factorize(&sys.combination(c))?;
                 Some(s)
             }
             None => None,
         };
-        let breakable = model.bonds.breakable();
         let fracture = breakable.then(|| FractureState {
             intact: model.bonds.intact.clone(),
             broken: 0,

@@ -485,7 +485,13 @@ fn bem_static_and_run() {
     // 48/3 nodes on each long edge and 12/3 on each short one.
     assert_eq!(s["nodes"]["bem_boundary"], 40);
     assert_eq!(s["nodes"]["bem_internal"], 7);
-    assert_eq!(s["solver"]["backend"], "faer-lu");
+    // the default backend, auto: UMFPACK for unsymmetric matrices when built in
+    let lu = if cfg!(feature = "suitesparse") {
+        "umfpack-lu"
+    } else {
+        "faer-lu"
+    };
+    assert_eq!(s["solver"]["backend"], lu);
     // K* once, and the non-diagonal M̄ once for the initial acceleration.
     assert_eq!(s["solver"]["factorizations"], 2);
     assert!(s["timing_s"]["bem_matrices"].as_f64().unwrap() > 0.0);
@@ -528,6 +534,45 @@ fn unbuilt_backend_on_the_command_line() {
     let err = assert_input_error(&o, "solver.backend", "unbuilt backend");
     assert!(err.contains("--features suitesparse"), "{err}");
     assert!(!out.exists());
+}
+
+const NOTCHED_SHORT: &str = "cases/notched_plate/pd_12mpa_short.toml";
+
+/// `--backend auto` (also the default) takes the backend measured fastest
+/// for the matrix kind: with SuiteSparse built in, UMFPACK for a coupled
+/// model's unsymmetric K* and M̄, CHOLMOD for the SPD K* of a run whose
+/// bonds can break (its downdates take the breaks), faer for any other SPD
+/// K*; without it faer throughout. The summary and the console line name the
+/// solver used.
+#[test]
+fn backend_auto_picks_the_fastest_for_the_matrix_kind() {
+    let ss = cfg!(feature = "suitesparse");
+    let dir = scratch("backend-auto");
+    std::fs::create_dir_all(&dir).unwrap();
+    // the notched plate with its breaks refactoring K*: no downdates to use
+    let refactoring = dir.join("refactoring.toml");
+    let text = mutated_case(NOTCHED_SHORT, "[time]", "[solver]\nlow_rank = false\n\n[time]");
+    std::fs::write(&refactoring, text).unwrap();
+    let cases = [
+        (COUPLED_SHORT, "2e-3", if ss { "umfpack-lu" } else { "faer-lu" }),
+        (SHORT, "5e-3", "faer-llt"),
+        (NOTCHED_SHORT, "4e-7", if ss { "cholmod-llt" } else { "faer-llt" }),
+        (refactoring.to_str().unwrap(), "4e-7", "faer-llt"),
+    ];
+    for (case, t_end, want) in cases {
+        for backend in [&["--backend", "auto"][..], &[]] {
+            let out = dir.join("out");
+            let mut args = vec!["run", case, "--t-end", t_end, "--out", out.to_str().unwrap()];
+            args.extend_from_slice(backend);
+            let o = bempd_ok(&args);
+            let s = read_json(&out.join("summary.json"));
+            assert_eq!(s["solver"]["backend"], want, "{case} {backend:?}");
+            let stdout = String::from_utf8_lossy(&o.stdout);
+            assert!(stdout.contains(&format!("({want}, factorizations")), "{stdout}");
+            std::fs::remove_dir_all(&out).unwrap();
+        }
+    }
+    std::fs::remove_dir_all(&dir).unwrap();
 }
 
 /// Runs `case` with `backend`; returns its history and summary.
@@ -583,7 +628,6 @@ fn history_difference(a: &bempd::output::history::History, b: &bempd::output::hi
 #[cfg(feature = "suitesparse")]
 #[test]
 fn suitesparse_backends_give_the_faer_histories() {
-    const NOTCHED_SHORT: &str = "cases/notched_plate/pd_12mpa_short.toml";
     // The backends order and pivot differently, so the histories differ by
     // round-off grown over the run: measured 3e-12 (coupled, UMFPACK) to
     // 9e-12 (notched plate, CHOLMOD) of the peak here, with the same broken
