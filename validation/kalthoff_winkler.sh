@@ -2,7 +2,7 @@
 # Reproduces the Kalthoff–Winkler BEM-PD table and figures of
 # validation/fracture.md: the BEM-PD model at Δx = 2.5, 2 and 1.25 mm and
 # full PD (newmark-modified, as the BEM-PD cases) at 2.5 and 1.25 mm.
-# About 13 minutes here with faer (the 1.25 mm BEM-PD run takes 9 of them;
+# About 14 minutes here with faer (the 1.25 mm BEM-PD run takes 9 of them;
 # pass `--backend umfpack` to a build with `--features suitesparse` to
 # shorten it).
 # Usage: validation/kalthoff_winkler.sh  (from the repository root)
@@ -25,7 +25,13 @@ sed -e 's/^t_end = .*/t_end = 1.1745e-4/' -e 's/^field_every = 0/field_every = 1
 sed -e 's/^spacing = 0.001$/spacing = 0.00125/' -e 's/integrator = "newmark"/integrator = "newmark-modified"/' \
     -e 's/name = "kalthoff_winkler_pd"/name = "kalthoff_winkler_pd_1.25mm"/' \
     $K/pd.toml > "$R/cases/pd_1.25mm.toml"
-for c in "$R/cases/pd_2.5mm.toml" "$R/cases/bem_pd_2.5mm.toml" $K/bem_pd_2mm.toml "$R/cases/pd_1.25mm.toml" $K/bem_pd.toml; do
+# and on the BEM-PD cases' lattice: nodes on the edges, the notch lines node
+# columns, the right pre-crack upward
+sed -e 's/^horizon_factor = 3.0/horizon_factor = 3.0\nnodes_on_edges = ["left", "right", "bottom", "top"]/' \
+    -e 's/\[\[0.125, 0.1\], \[0.125, 0.05\]\]/[[0.125, 0.05], [0.125, 0.1]]/' \
+    -e 's/name = "kalthoff_winkler_pd_1.25mm"/name = "kalthoff_winkler_pd_1.25mm_on_edges"/' \
+    "$R/cases/pd_1.25mm.toml" > "$R/cases/pd_1.25mm_on_edges.toml"
+for c in "$R/cases/pd_2.5mm.toml" "$R/cases/bem_pd_2.5mm.toml" $K/bem_pd_2mm.toml "$R/cases/pd_1.25mm.toml" "$R/cases/pd_1.25mm_on_edges.toml" $K/bem_pd.toml; do
   n=$(basename "$c" .toml)
   "$B" run "$c" --out "$R/$n" --quiet "$@"
   python3 - "$R/$n/summary.json" <<'PY'
