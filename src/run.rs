@@ -194,7 +194,7 @@ pub fn run(prep: &Prepared, settings: RunSettings, opts: &RunOptions) -> Result<
             row[2 * model.probes.len()] = sim.broken_bonds() as f64;
             // the crack tip at every recorded step once bonds break
             if sim.broken_bonds() > 0 {
-                tracker.sample(model, sim.state.t, &sim.damage(), sim.broken_bonds());
+                tracker.sample(&model.nodes, sim.state.t, &sim.damage(), sim.broken_bonds());
             }
         }
         hist.push(sim.state.t, &row);
@@ -326,7 +326,7 @@ pub fn run(prep: &Prepared, settings: RunSettings, opts: &RunOptions) -> Result<
         energy,
         stable_step: sim.stable,
         crack: if fracture {
-            tracker.summary(model, &sim.damage(), sim.first_break_time())
+            tracker.summary(&model.nodes, &sim.damage(), sim.first_break_time())
         } else {
             CrackSummary::default()
         },
