@@ -83,6 +83,7 @@ impl CholmodCholesky {
     /// come back as [`Error::Solver`]).
     pub fn new() -> Result<Self, Error> {
         ffi::check_version().map_err(Error::Solver)?;
+        super::single_threaded_blas();
         // SAFETY: every field of cholmod_common is an integer, a float, a
         // raw pointer or an Option of a function pointer: all-zero is valid.
         let mut common: Box<cholmod_common> = unsafe { Box::new_zeroed().assume_init() };

@@ -202,6 +202,25 @@ pub struct cholmod_common {
     pub rest: [u8; COMMON_SIZE - COMMON_NAMED],
 }
 
+extern "C" {
+    fn dlsym(handle: *mut std::ffi::c_void, symbol: *const std::ffi::c_char) -> *mut std::ffi::c_void;
+}
+
+/// `openblas_set_num_threads(n)` of the BLAS the process has loaded, if it
+/// is OpenBLAS (found by `dlsym` in the global scope); nothing otherwise.
+pub fn openblas_set_num_threads(n: c_int) {
+    // RTLD_DEFAULT: the global symbol scope (a null handle on glibc).
+    // SAFETY: the name is a NUL-terminated string; a non-null result is
+    // OpenBLAS's `void openblas_set_num_threads(int)`.
+    unsafe {
+        let f = dlsym(std::ptr::null_mut(), c"openblas_set_num_threads".as_ptr());
+        if !f.is_null() {
+            let f: extern "C" fn(c_int) = std::mem::transmute(f);
+            f(n);
+        }
+    }
+}
+
 #[link(name = "cholmod")]
 extern "C" {
     pub fn cholmod_l_version(version: *mut c_int) -> c_int;

@@ -53,6 +53,7 @@ impl UmfpackLu {
     /// UMFPACK with its default parameters except for `refinement_steps`
     /// iterative-refinement steps per solve (0: none).
     pub fn new(refinement_steps: usize) -> Self {
+        super::single_threaded_blas();
         let mut control = [0.0; ffi::UMFPACK_CONTROL];
         // SAFETY: writes UMFPACK_CONTROL doubles.
         unsafe { ffi::umfpack_dl_defaults(control.as_mut_ptr()) };
