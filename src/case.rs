@@ -808,13 +808,7 @@ impl Case {
             return false;
         };
         let tol = 1e-9 * a.diameter().max(b.diameter());
-        let on = |c: &[[f64; 2]; 2], p: Point| {
-            let (dx, dy) = (c[1][0] - c[0][0], c[1][1] - c[0][1]);
-            let len = dx.hypot(dy);
-            let (px, py) = (p.x - c[0][0], p.y - c[0][1]);
-            let t = (px * dx + py * dy) / (len * len);
-            (px * dy - py * dx).abs() / len <= tol && (-tol / len..=1.0 + tol / len).contains(&t)
-        };
+        let on = |c: &[[f64; 2]; 2], p: Point| Segment::new(c[0].into(), c[1].into()).contains(p.to_array(), tol);
         self.fracture.precracks.iter().any(|c| on(c, edge.a) && on(c, edge.b))
     }
 

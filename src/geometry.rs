@@ -153,6 +153,17 @@ impl Segment {
         self.a.dist(self.b)
     }
 
+    /// True when `p` lies on the segment: within `tol` (m) of its line and
+    /// of its extent.
+    pub fn contains(&self, p: [f64; 2], tol: f64) -> bool {
+        let (a, b) = (self.a, self.b);
+        let len = self.length();
+        let t = [(b.x - a.x) / len, (b.y - a.y) / len];
+        let along = (p[0] - a.x) * t[0] + (p[1] - a.y) * t[1];
+        let off = ((p[0] - a.x) * t[1] - (p[1] - a.y) * t[0]).abs();
+        off <= tol && along >= -tol && along <= len + tol
+    }
+
     /// The parameter interval `[s0, s1]` (s along the segment from `a`, m)
     /// that the axis-aligned interval `[lo, hi]` of the coordinate `axis`
     /// covers; the segment must be parallel to that axis.

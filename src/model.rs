@@ -529,11 +529,10 @@ impl Builder {
         };
         let (a, b) = (mesh.nodes[on_edge[0]], mesh.nodes[*on_edge.last().unwrap()]);
         let len = (b[0] - a[0]).hypot(b[1] - a[1]);
-        let nx = lat.x.coords.len();
-        let (xs, ys) = (lat.x.coords.clone(), lat.y.coords.clone());
+        let mut ids = Vec::with_capacity(on_edge.len());
         for &k in &on_edge {
             let p = mesh.nodes[k];
-            let (Some(ix), Some(iy)) = (index(&xs, p[0]), index(&ys, p[1])) else {
+            let (Some(ix), Some(iy)) = (index(&lat.x.coords, p[0]), index(&lat.y.coords, p[1])) else {
                 return Err(InputError::new(
                     format!("region[{r}]"),
                     format!(
@@ -542,7 +541,10 @@ impl Builder {
                     ),
                 ));
             };
-            let mut id = start + ix + nx * iy;
+            ids.push(start + ix + lat.x.coords.len() * iy);
+        }
+        for (&k, mut id) in on_edge.iter().zip(ids) {
+            let p = mesh.nodes[k];
             match self.interface_owner.get(&id) {
                 Some(&r0) if r0 != r => id = self.notch_twin(id, r0, r, itf.pd_region, case)?,
                 Some(_) => {}
@@ -577,15 +579,11 @@ impl Builder {
         };
         let (c0, c) = (centre(r0), centre(r));
         let spacing = self.regions[pd].spacing;
+        let orient = crate::pd::fracture::orient;
         // the pre-crack through p that separates the two regions
         let crack = case.fracture.precracks.iter().find(|s| {
-            let (d, q) = ([s[1][0] - s[0][0], s[1][1] - s[0][1]], [p.x - s[0][0], p.y - s[0][1]]);
-            let l = d[0].hypot(d[1]);
-            let t = (q[0] * d[0] + q[1] * d[1]) / (l * l);
-            let side = |x: [f64; 2]| d[0] * (x[1] - s[0][1]) - d[1] * (x[0] - s[0][0]);
-            (q[0] * d[1] - q[1] * d[0]).abs() <= 1e-9 * spacing * l
-                && (0.0..=1.0).contains(&t)
-                && side(c0) * side(c) < 0.0
+            Segment::new(s[0].into(), s[1].into()).contains(p.to_array(), 1e-9 * spacing)
+                && orient(s[0], s[1], c0) * orient(s[0], s[1], c) < 0.0
         });
         let Some(s) = crack else {
             return Err(InputError::new(
@@ -596,17 +594,12 @@ impl Builder {
                 ),
             ));
         };
+        // just off the line, on the side of the region centred at c
         let d = [s[1][0] - s[0][0], s[1][1] - s[0][1]];
         let l = d[0].hypot(d[1]);
-        let normal = [-d[1] / l, d[0] / l];
         let off = |c: [f64; 2]| {
-            let sign = if normal[0] * (c[0] - p.x) + normal[1] * (c[1] - p.y) > 0.0 {
-                1.0
-            } else {
-                -1.0
-            };
-            let e = 1e-6 * spacing * sign;
-            [p.x + e * normal[0], p.y + e * normal[1]]
+            let e = 1e-6 * spacing * orient(s[0], s[1], c).signum() / l;
+            [p.x - e * d[1], p.y + e * d[0]]
         };
         let twin = self.nodes.len();
         self.nodes.push(p);
@@ -616,7 +609,6 @@ impl Builder {
         self.twins[pd].push(twin);
         self.face_point.insert(id, off(c0));
         self.face_point.insert(twin, off(c));
-        self.interface_owner.insert(twin, r);
         Ok(twin)
     }
 
@@ -635,7 +627,7 @@ impl Builder {
         let mut targets = Vec::new();
         for &(e, node) in &bem.mesh.traction_slots {
             let p = bem.mesh.nodes[node];
-            if e == edge && on_segment(seg, p, tol) && !targets.contains(&node) {
+            if e == edge && seg.contains(p, tol) && !targets.contains(&node) {
                 targets.push(node);
             }
         }
@@ -990,7 +982,7 @@ impl Builder {
         let mut loaded = 0;
         for (q, &(e, node)) in bem.mesh.traction_slots.iter().enumerate() {
             let p = bem.mesh.nodes[node];
-            if e != edge || !on_segment(seg, p, tol) {
+            if e != edge || !seg.contains(p, tol) {
                 continue;
             }
             let s = Point::new(p[0], p[1]).dist(seg.a) / len;
@@ -1072,15 +1064,6 @@ fn side_index(side: Side) -> usize {
 }
 
 /// True if `p` lies on the segment (within `tol`).
-fn on_segment(seg: &Segment, p: [f64; 2], tol: f64) -> bool {
-    let (a, b) = (seg.a, seg.b);
-    let len = seg.length();
-    let t = [(b.x - a.x) / len, (b.y - a.y) / len];
-    let along = (p[0] - a.x) * t[0] + (p[1] - a.y) * t[1];
-    let off = ((p[0] - a.x) * t[1] - (p[1] - a.y) * t[0]).abs();
-    off <= tol && along >= -tol && along <= len + tol
-}
-
 /// The side across an edge.
 fn opposite(side: Side) -> Side {
     match side {

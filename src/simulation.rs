@@ -700,10 +700,10 @@ impl<'a> Simulation<'a> {
     pub fn energy(&mut self) -> Energy {
         let s = &self.state;
         mul_into(&self.sys.M, self.sys.symmetric, &s.v, &mut self.ws.tmp);
-        let kinetic = 0.5 * dot(&self.ws.tmp, &s.v);
+        let mut kinetic = 0.5 * dot(&self.ws.tmp, &s.v);
         mul_into(&self.sys.K, self.sys.symmetric, &s.u, &mut self.ws.tmp);
         let mut strain = 0.5 * dot(&self.ws.tmp, &s.u);
-        let (mut kinetic, mut external_work) = (kinetic, self.external_work);
+        let mut external_work = self.external_work;
         if let Some(d) = &mut self.driven {
             // ½ u_allᵀ K u_all = ½ u_fᵀ K_ff u_f + ½ u_fᵀ K_fp u_p + ½ u_pᵀ (K u)_p
             let model = self.model;

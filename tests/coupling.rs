@@ -380,14 +380,15 @@ t_end = 1.0e-6
 #[test]
 fn bem_regions_meeting_along_a_notch_end_on_twin_nodes_at_its_root() {
     let (model, sys) = notched_pair(1.0e6);
-    let corner = |b: usize| {
+    // the model node of BEM region b's boundary node at (x, y)
+    let bem_node = |b: usize, x: f64, y: f64| {
         let r = &model.bem[b];
         let k = (0..r.mesh.nodes.len())
-            .find(|&k| (r.mesh.nodes[k][0] - 0.05).abs() < 1e-12 && (r.mesh.nodes[k][1] - 0.02).abs() < 1e-12)
-            .expect("corner at the notch root");
+            .find(|&k| (r.mesh.nodes[k][0] - x).abs() < 1e-12 && (r.mesh.nodes[k][1] - y).abs() < 1e-12)
+            .expect("BEM boundary node");
         r.nodes[k]
     };
-    let (left, right) = (corner(0), corner(1));
+    let (left, right) = (bem_node(0, 0.05, 0.02), bem_node(1, 0.05, 0.02));
     assert_ne!(left, right, "the two BEM regions share their node at the notch root");
     assert_eq!(model.nodes[left], model.nodes[right]);
     // an edge node of the lattice (nodes on its edges) has Δx²/2; the
@@ -426,13 +427,7 @@ fn bem_regions_meeting_along_a_notch_end_on_twin_nodes_at_its_root() {
     // edge notch clamped 0.01 m below its tip).
     let s = static_solve(&model, &sys, Backend::Faer).unwrap();
     let ux = |n: usize| s.u_all[2 * n];
-    let mouth = |b: usize| {
-        let r = &model.bem[b];
-        let k = (0..r.mesh.nodes.len())
-            .find(|&k| (r.mesh.nodes[k][0] - 0.05).abs() < 1e-12 && (r.mesh.nodes[k][1] - 0.04).abs() < 1e-12)
-            .unwrap();
-        ux(r.nodes[k])
-    };
+    let mouth = |b: usize| ux(bem_node(b, 0.05, 0.04));
     let (root, mouth) = (ux(right) - ux(left), mouth(1) - mouth(0));
     assert!(mouth > 0.0);
     assert!(

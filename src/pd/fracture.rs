@@ -5,8 +5,9 @@
 
 use super::Bonds;
 
-/// Orientation of `c` relative to the line a → b (twice the signed area).
-fn orient(a: [f64; 2], b: [f64; 2], c: [f64; 2]) -> f64 {
+/// Orientation of `c` relative to the line a → b (twice the signed area;
+/// positive on its left).
+pub(crate) fn orient(a: [f64; 2], b: [f64; 2], c: [f64; 2]) -> f64 {
     (b[0] - a[0]) * (c[1] - a[1]) - (b[1] - a[1]) * (c[0] - a[0])
 }
 
