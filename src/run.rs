@@ -302,6 +302,7 @@ pub fn run(prep: &Prepared, settings: RunSettings, opts: &RunOptions) -> Result<
             low_rank_updates: stats.low_rank_updates,
             low_rank_s: stats.update_s,
             break_refactors: sim.break_refactors(),
+            break_refactored_bonds: sim.break_refactored_bonds(),
             symbolic_analyses: stats.symbolic_analyses,
             solves: stats.solves,
             factor_nnz: stats.factor_nnz,

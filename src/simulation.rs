@@ -189,6 +189,9 @@ struct FractureState {
     broken_energy: f64,
     /// Refactorizations of K* caused by breaks.
     refactors: usize,
+    /// Broken bonds whose change went into one of those refactorizations
+    /// instead of a rank-one update.
+    refactored_bonds: usize,
     /// Displacement over all DOFs (scratch).
     u_all: Vec<f64>,
     /// Bonds broken in the last step (scratch).
@@ -336,6 +339,7 @@ impl<'a> Simulation<'a> {
             first_break: None,
             broken_energy: 0.0,
             refactors: 0,
+            refactored_bonds: 0,
             u_all: vec![0.0; model.n_dofs()],
             new: Vec::new(),
             rechecks: 0,
@@ -546,8 +550,9 @@ impl<'a> Simulation<'a> {
 
     /// Breaks the bonds whose stretch has reached s0 in the new state (SPEC
     /// §1.1): their stiffness leaves K, and K* gets one rank-one correction
-    /// each (or is refactored, with `low_rank = false` or when the
-    /// corrections have become dearer than a factorization). The new
+    /// each (or is refactored instead, with `low_rank = false` or when the
+    /// corrections would cost more than a factorization,
+    /// `LowRankSolver::wants_refactor`). The new
     /// stiffness acts from the next step on: the state's acceleration is
     /// re-evaluated with it (one mass solve per step with a break). Bonds
     /// are checked once per step; a bond that reaches s0 only through the
@@ -576,15 +581,15 @@ impl<'a> Simulation<'a> {
                 updates.push((w, n, ck * model.bonds.stiffness[b]));
             }
         }
-        if let (Some(k), true) = (self.kstar.as_mut(), self.settings.low_rank) {
-            // the step's bonds together: one solve with all their columns
-            let terms: Vec<(&[(usize, f64)], f64)> = updates.iter().map(|(w, n, d)| (&w[..*n], *d)).collect();
-            k.add_rank_ones(&terms)?;
-        }
         if let Some(k) = self.kstar.as_mut() {
-            if !self.settings.low_rank || k.wants_refactor() {
+            if !self.settings.low_rank || k.wants_refactor(updates.len()) {
                 k.factorize(&sys.combination(self.kstar_coef))?;
                 fr.refactors += 1;
+                fr.refactored_bonds += updates.len();
+            } else {
+                // the step's bonds together: one solve with all their columns
+                let terms: Vec<(&[(usize, f64)], f64)> = updates.iter().map(|(w, n, d)| (&w[..*n], *d)).collect();
+                k.add_rank_ones(&terms)?;
             }
         }
         // A broken bond carries no force from now on: the acceleration of
@@ -626,6 +631,12 @@ impl<'a> Simulation<'a> {
     /// K* refactorizations caused by bond breaks.
     pub fn break_refactors(&self) -> usize {
         self.fracture.as_ref().map_or(0, |f| f.refactors)
+    }
+
+    /// Broken bonds taken into K* by a refactorization rather than a
+    /// rank-one update.
+    pub fn break_refactored_bonds(&self) -> usize {
+        self.fracture.as_ref().map_or(0, |f| f.refactored_bonds)
     }
 
     fn check_divergence(&self) -> Result<(), Error> {

@@ -240,16 +240,18 @@ fn rigid_acceleration_carries_the_total_mass() {
 /// The K* of a BEM-PD glass plate (the notched plate at Δx = 2 mm: BEM
 /// strips 8 mm high with 24 × 1 internal nodes, PD core; Newmark at 40 ns).
 /// Its rows span ~1 (internal BEM rows) to ~1e14 (BEM traction rows times
-/// 1/(βΔt²)), and faer's partially pivoted LU leaves a componentwise
-/// backward error of ~1e-6 on it (scipy's SuperLU the same): enough to make
-/// the plate's response drift unsymmetric and grow (validation/fracture.md).
-/// The faer LU backend measures that on a probe solve after factorizing and
-/// then refines every solve (two steps), which must bring an arbitrary
-/// solve to round-off; the coupled cantilevers (probe ~2e-13) are not
-/// refined.
+/// 1/(βΔt²)), and faer's partially pivoted LU of K* as it is leaves a
+/// componentwise backward error of ~1e-6 on it (scipy's SuperLU the same):
+/// enough to make the plate's response drift unsymmetric and grow
+/// (validation/fracture.md). The faer LU backend scales the rows by powers
+/// of two before factoring, which must bring the probe solve to round-off
+/// with no refinement; without the scaling it measures the error on its
+/// probe solve and refines every solve (two steps), which must bring an
+/// arbitrary solve to round-off just the same.
 #[test]
-fn ill_scaled_coupled_kstar_is_solved_to_round_off_by_refinement() {
-    use bempd::linsolve::{new_solver, MatrixKind};
+fn ill_scaled_coupled_kstar_is_solved_to_round_off_by_row_scaling_or_refinement() {
+    use bempd::linsolve::faer::FaerLu;
+    use bempd::linsolve::{new_solver, LinearSolver, MatrixKind};
     let text = r#"name = "bem_pd_glass"
 [material]
 young = 65.0e9
@@ -293,23 +295,37 @@ t_end = 4.0e-7
     let c = bempd::integrate::effective_matrix(case.time.integrator, &case.time).unwrap();
     let kstar = sys.combination(c);
     let n = sys.n();
-    let mut lu = new_solver(Backend::Faer, MatrixKind::General).unwrap();
-    lu.factorize(&kstar).unwrap();
-    let st = lu.stats().clone();
-    println!(
-        "n = {n}: probe backward error {:e}, refinement steps {}",
-        st.probe_backward_error, st.refinement_steps
-    );
-    assert!(st.probe_backward_error > 1e-11, "{:e}", st.probe_backward_error);
-    assert_eq!(st.refinement_steps, 2);
-    // an unrelated right-hand side, solved with the refinement
     let b: Vec<f64> = (0..n).map(|i| ((i * 7919) % 1000) as f64 / 500.0 - 1.0).collect();
-    let mut x = b.clone();
-    lu.solve_in_place(&mut x).unwrap();
-    let omega = bempd::linsolve::backward_error(&kstar, &x, &b);
-    println!("refined solve: backward error {omega:e}");
     // round-off of a sparse product: a few ulps times the row length
-    assert!(omega < 1e-13, "{omega:e}");
+    let round_off = 1e-13;
+    let solve = |lu: &mut dyn LinearSolver| {
+        lu.factorize(&kstar).unwrap();
+        let mut x = b.clone();
+        lu.solve_in_place(&mut x).unwrap();
+        let st = lu.stats().clone();
+        let omega = bempd::linsolve::backward_error(&kstar, &x, &b);
+        println!(
+            "n = {n}: probe backward error {:e}, refinement steps {}, solve's backward error {omega:e}",
+            st.probe_backward_error, st.refinement_steps
+        );
+        (st, omega)
+    };
+    let (scaled, omega) = solve(new_solver(Backend::Faer, MatrixKind::General).unwrap().as_mut());
+    assert!(
+        scaled.probe_backward_error < round_off,
+        "{:e}",
+        scaled.probe_backward_error
+    );
+    assert_eq!(scaled.refinement_steps, 0);
+    assert!(omega < round_off, "{omega:e}");
+    let (unscaled, omega) = solve(&mut FaerLu::without_row_scaling());
+    assert!(
+        unscaled.probe_backward_error > 1e-11,
+        "{:e}",
+        unscaled.probe_backward_error
+    );
+    assert_eq!(unscaled.refinement_steps, 2);
+    assert!(omega < round_off, "{omega:e}");
 }
 
 /// Two BEM regions over a PD strip, meeting along a notch x = 0.05 that

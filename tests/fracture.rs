@@ -95,10 +95,14 @@ fn low_rank_updates_and_refactoring_give_the_same_run() {
     assert!(broken > 20, "the bar must break: {broken}");
     assert_eq!(sr.bonds.broken, broken);
     // One rank-one correction per broken bond (every bond here joins two
-    // free nodes); the refactor path factors once plus once per step with
-    // a break, the low-rank path far less often.
-    assert_eq!(sl.solver.low_rank_updates, broken);
+    // free nodes), except the bonds of a step that refactors instead (the
+    // new factors include them); the refactor path factors once plus once
+    // per step with a break, the low-rank path far less often.
+    assert!(sl.solver.low_rank_updates > 0);
+    assert_eq!(sl.solver.low_rank_updates + sl.solver.break_refactored_bonds, broken);
+    assert_eq!(sl.solver.factorizations, 1 + sl.solver.break_refactors);
     assert_eq!(sr.solver.low_rank_updates, 0);
+    assert_eq!(sr.solver.break_refactored_bonds, broken);
     assert_eq!(sr.solver.factorizations, 1 + sr.solver.break_refactors);
     assert!(
         sl.solver.factorizations < sr.solver.factorizations,

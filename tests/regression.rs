@@ -32,7 +32,8 @@ fn short_cases_match_stored_histories() {
         // A linear implicit run factors its K* exactly once; a model with a
         // non-diagonal mass (BEM) also factors M once, for a0 = M⁻¹(F0 − K u0);
         // a run that breaks bonds refactors K* only where the low-rank rule
-        // asks, and corrects it once per broken bond otherwise.
+        // asks (those steps' bonds go into the new factors), and corrects it
+        // once per broken bond otherwise.
         let mass_factorizations = usize::from(prep.system.mass_diagonal.is_none());
         let s = &report.summary.solver;
         assert_eq!(
@@ -41,7 +42,12 @@ fn short_cases_match_stored_histories() {
             "{}",
             prep.case.name
         );
-        assert_eq!(s.low_rank_updates, report.summary.bonds.broken, "{}", prep.case.name);
+        assert_eq!(
+            s.low_rank_updates + s.break_refactored_bonds,
+            report.summary.bonds.broken,
+            "{}",
+            prep.case.name
+        );
         let t = &prep.case.time;
         assert_eq!(report.summary.steps, (t.t_end / t.dt).round() as usize);
         let stored = History::read_csv(&root.join(&entry.history)).unwrap();

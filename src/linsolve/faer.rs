@@ -151,6 +151,13 @@ pub struct FaerLu {
     /// Right-hand sides `solve_mem` has room for.
     solve_cols: usize,
     factored: bool,
+    /// Row scales `R` (powers of two): faer factors `R A`, whose rows all
+    /// have their largest entry in [1/√2, √2).
+    row_scale: Vec<f64>,
+    /// `R A`, the matrix handed to faer.
+    scaled: Option<CsMat<f64>>,
+    /// False to factor A itself ([`FaerLu::without_row_scaling`]).
+    unscaled: bool,
     /// The factored matrix, kept when its solves are refined: after each
     /// factorization, when a probe solve's backward error exceeds
     /// [`REFINE_ABOVE`].
@@ -171,6 +178,40 @@ const REFINE_ABOVE: f64 = 1e-11;
 /// Refinement steps when refining (two take the glass plate's probe from
 /// 1e-5 to round-off; each costs one product with A and one solve).
 const REFINE_STEPS: usize = 2;
+
+/// Scales every row of `a` by a power of two that brings its largest entry
+/// into [1/√2, √2) (exact: only exponents change), into `scaled` (allocated
+/// on the first call, its values overwritten after), and the scales into
+/// `scale`. Partial pivoting compares the entries of a column: without the
+/// scaling, the BEM-PD K*'s traction rows (entries ~1e14, times 1/(βΔt²))
+/// win every pivot against its internal BEM rows (~1e0), and the probe's
+/// backward error is 6e-6 (Kalthoff–Winkler at 2 mm); UMFPACK scales its
+/// rows by default for the same reason.
+fn equilibrate_rows<'a>(a: &CsMat<f64>, scale: &mut Vec<f64>, scaled: &'a mut Option<CsMat<f64>>) -> &'a CsMat<f64> {
+    scale.clear();
+    scale.resize(a.rows(), 0.0);
+    for (&i, &v) in a.indices().iter().zip(a.data()) {
+        scale[i] = scale[i].max(v.abs());
+    }
+    for s in scale.iter_mut() {
+        *s = if *s > 0.0 && s.is_finite() {
+            (-s.log2().round()).exp2()
+        } else {
+            1.0
+        };
+    }
+    let same = scaled
+        .as_ref()
+        .is_some_and(|m| m.indptr() == a.indptr() && m.indices() == a.indices());
+    if !same {
+        *scaled = Some(a.clone());
+    }
+    let m = scaled.as_mut().expect("set above");
+    for ((d, &v), &i) in m.data_mut().iter_mut().zip(a.data()).zip(a.indices()) {
+        *d = v * scale[i];
+    }
+    m
+}
 
 impl LinearSolver for FaerLu {
     fn name(&self) -> &'static str {
@@ -199,9 +240,24 @@ impl LinearSolver for FaerLu {
         }
         let (sym, mem) = (self.symbolic.as_ref().unwrap(), self.factor_mem.as_mut().unwrap());
         let numeric = &mut self.numeric;
+        let (row_scale, scaled) = (&mut self.row_scale, &mut self.scaled);
+        let unscaled = self.unscaled;
         let result = timed(&mut self.stats.factor_s, || {
-            sym.factorize_numeric_lu::<f64>(numeric, matrix_ref(a), Par::Seq, MemStack::new(mem), Default::default())
-                .map(|_| ())
+            let scaled = if unscaled {
+                row_scale.clear();
+                row_scale.resize(a.rows(), 1.0);
+                a
+            } else {
+                equilibrate_rows(a, row_scale, scaled)
+            };
+            sym.factorize_numeric_lu::<f64>(
+                numeric,
+                matrix_ref(scaled),
+                Par::Seq,
+                MemStack::new(mem),
+                Default::default(),
+            )
+            .map(|_| ())
         });
         self.factored = result.is_ok();
         result.map_err(|e| solver_err("LU (matrix singular?)", e))?;
@@ -266,6 +322,15 @@ impl LinearSolver for FaerLu {
 }
 
 impl FaerLu {
+    /// An LU that factors A as it is, without the row scaling (to measure
+    /// what the scaling does; the refinement then has to make up for it).
+    pub fn without_row_scaling() -> Self {
+        Self {
+            unscaled: true,
+            ..Self::default()
+        }
+    }
+
     /// Refinement steps per solve: [`REFINE_STEPS`] while the matrix is
     /// kept for refining, else 0.
     fn refine_steps(&self) -> usize {
@@ -287,7 +352,13 @@ impl FaerLu {
         });
         let lu = LuRef::new_unchecked(sym, &self.numeric);
         let n = rhs.len() / ncols;
+        let row_scale = &self.row_scale;
         timed(&mut self.stats.solve_s, || {
+            for col in rhs.chunks_exact_mut(n) {
+                for (b, r) in col.iter_mut().zip(row_scale) {
+                    *b *= r;
+                }
+            }
             lu.solve_in_place_with_conj(
                 Conj::No,
                 MatMut::from_column_major_slice_mut(rhs, n, ncols),
@@ -297,5 +368,51 @@ impl FaerLu {
         });
         self.stats.solves += ncols;
         Ok(())
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use sprs::TriMat;
+
+    #[test]
+    fn row_scaling_is_exact_and_leaves_the_solution_alone() {
+        // rows scaled by 1e14, 1 and 3e-5: the scales are powers of two,
+        // so R A holds A's mantissas, and solves return A⁻¹ b
+        let mut t = TriMat::new((3, 3));
+        for (i, j, v) in [
+            (0, 0, 4.0e14),
+            (0, 1, 1.0e14),
+            (1, 0, 1.0),
+            (1, 1, 3.0),
+            (1, 2, 1.0),
+            (2, 1, 3.0e-5),
+            (2, 2, 6.0e-5),
+        ] {
+            t.add_triplet(i, j, v);
+        }
+        let a: CsMat<f64> = t.to_csc();
+        let (mut scale, mut scaled) = (Vec::new(), None);
+        let m = equilibrate_rows(&a, &mut scale, &mut scaled).clone();
+        for (&i, (&s, &v)) in a.indices().iter().zip(m.data().iter().zip(a.data())) {
+            assert_eq!(s / scale[i], v, "exact");
+        }
+        for i in 0..3 {
+            let big = m
+                .outer_iterator()
+                .flat_map(|c| c.iter().filter(|e| e.0 == i).map(|e| e.1.abs()).collect::<Vec<_>>())
+                .fold(0.0, f64::max);
+            assert!((0.5f64.sqrt()..2f64.sqrt()).contains(&big), "row {i}: {big}");
+        }
+        let mut lu = FaerLu::default();
+        lu.factorize(&a).unwrap();
+        let x_true = [1.0, -2.0, 0.5];
+        let mut b = vec![0.0; 3];
+        super::super::csc_mul_acc(&a, 1.0, &x_true, &mut b);
+        lu.solve_in_place(&mut b).unwrap();
+        for (x, e) in b.iter().zip(x_true) {
+            assert!((x - e).abs() < 1e-14, "{x} against {e}");
+        }
     }
 }

@@ -9,11 +9,21 @@
 //! Adding a term costs one solve with A (its column of Z); each later solve
 //! costs one solve with A plus `O(k)` for `Uᵀ y` (the update vectors are
 //! sparse), `O(k²)` for the capacitance solve and `O(nk)` for `Z c`. It works
-//! with any backend's factors, LU or Cholesky. When the time spent on
-//! corrections since the last factorization exceeds that factorization's
-//! own time (the rent-or-buy rule: never more than twice the better of
-//! "always correct" and "refactor at once"), or the rank reaches a cap, the
-//! owner refactors ([`LowRankSolver::wants_refactor`]).
+//! with any backend's factors, LU or Cholesky.
+//!
+//! When to refactor instead ([`LowRankSolver::wants_refactor`], asked by the
+//! owner before it adds a step's terms): a column of Z is paid for once,
+//! whether the factors are old or new (after a refactor the next break needs
+//! its own column just the same), so what a refactor saves is the carrying
+//! cost, the extra work of every later solve with k columns, and the columns
+//! of the breaks at hand, which the new factors include. The rule is rent or
+//! buy on that: refactor when the carrying cost since the last factorization
+//! plus the estimated cost of the new columns exceeds that factorization's
+//! own time (never more than twice the better of "always correct" and
+//! "refactor at once"), or when the rank would pass a cap. Charging the
+//! columns' solves as rent as well (the rule before) refactored 3–4× as
+//! often for nothing: 72 factorizations against 19 on Kalthoff–Winkler
+//! BEM-PD at 2 mm, the same 1116 breaks.
 //!
 //! A backend that modifies its factors in place
 //! ([`LinearSolver::supports_updown`]: CHOLMOD's update/downdate) takes the
@@ -35,6 +45,13 @@ use sprs::CsMat;
 use super::{LinearSolver, SolverStats};
 use crate::error::Error;
 
+/// The refactor rule: the rank after the new terms would exceed the cap,
+/// or the cost a refactor saves (`avoidable_s`: carrying cost so far plus
+/// the new columns) exceeds a factorization (`factor_s`).
+fn refactor_pays(rank_after: usize, max_rank: usize, avoidable_s: f64, factor_s: f64) -> bool {
+    rank_after > max_rank || avoidable_s > factor_s
+}
+
 /// A factored matrix with accumulated rank-one changes.
 pub struct LowRankSolver {
     base: Box<dyn LinearSolver>,
@@ -51,8 +68,12 @@ pub struct LowRankSolver {
     small: nalgebra::DVector<f64>,
     /// Time of the last factorization, s.
     last_factor_s: f64,
-    /// Time spent on corrections since then, s.
+    /// Carrying cost since then: time of the corrections in the solves and
+    /// of the capacitance matrices, s.
     overhead_s: f64,
+    /// Time of one column of Z in the last block added, s (an estimate of
+    /// the next block's cost per column).
+    column_s: f64,
     /// Largest rank before a refactor is asked for.
     max_rank: usize,
     stats: SolverStats,
@@ -72,6 +93,7 @@ impl LowRankSolver {
             small: nalgebra::DVector::zeros(0),
             last_factor_s: 0.0,
             overhead_s: 0.0,
+            column_s: 0.0,
             max_rank: max_rank.max(1),
             stats: SolverStats::default(),
         }
@@ -124,20 +146,35 @@ impl LowRankSolver {
         Ok(())
     }
 
-    /// Counts `count` changes that took the time since `t0`.
+    /// Counts `count` changes that took the time since `t0` (the column
+    /// solves: not carrying cost, see the module doc).
     fn count_update(&mut self, count: usize, t0: Instant) {
         self.stats.low_rank_updates += count;
         let dt = t0.elapsed().as_secs_f64();
-        self.overhead_s += dt;
+        self.column_s = dt / count as f64;
         self.stats.update_s += dt;
         self.sync();
     }
 
-    /// True when the owner should refactor the changed matrix: the
-    /// corrections have cost more than a factorization, or the rank cap is
-    /// reached.
-    pub fn wants_refactor(&self) -> bool {
-        self.rank() >= self.max_rank || (self.rank() > 0 && self.overhead_s > self.last_factor_s)
+    /// True when the owner should refactor the changed matrix instead of
+    /// adding the `count` changes of a step (the rule of the module doc).
+    /// Never for a backend that updates its factors in place.
+    pub fn wants_refactor(&self, count: usize) -> bool {
+        if self.base.supports_updown() || count == 0 {
+            return false;
+        }
+        let column_s = if self.column_s > 0.0 {
+            self.column_s
+        } else {
+            let s = self.base.stats();
+            s.solve_s / s.solves.max(1) as f64
+        };
+        refactor_pays(
+            self.rank() + count,
+            self.max_rank,
+            self.overhead_s + count as f64 * column_s,
+            self.last_factor_s,
+        )
     }
 
     fn build_capacitance(&mut self) -> Result<(), Error> {
@@ -359,29 +396,43 @@ pub(crate) mod tests {
             let mut s = LowRankSolver::new(new_solver(backend, kind).unwrap(), n, 8);
             s.factorize(&assemble(&intact)).unwrap();
             let mut refactors = 0;
-            for (i, &k) in broken(bonds.len(), 20).iter().enumerate() {
-                s.add_rank_one(&bonds[k].0, bonds[k].1).unwrap();
+            for &k in &broken(bonds.len(), 20) {
                 intact[k] = false;
                 // the owner's loop: refactor the changed matrix when asked
-                // (a backend that updates in place never asks; it is
-                // refactored at the same breaks all the same)
-                if (i + 1) % 8 == 0 {
-                    assert_eq!(s.wants_refactor(), !s.updates_in_place(), "{backend:?}");
+                // (at the cap, or earlier when the measured times say so),
+                // else add the bond's term
+                if s.wants_refactor(1) {
                     s.factorize(&assemble(&intact)).unwrap();
                     refactors += 1;
+                } else {
+                    s.add_rank_one(&bonds[k].0, bonds[k].1).unwrap();
                 }
+                assert!(s.rank() <= 8, "{backend:?}: the cap holds");
                 let mut x = b.clone();
                 s.solve_in_place(&mut x).unwrap();
                 let d = rel_diff(&x, &fresh_solve(kind, &assemble(&intact), &b));
                 assert!(d < 1e-10, "{backend:?} {kind:?} after bond {k}: {d:e}");
             }
-            // 20 breaks with a cap of 8: refactors after the 8th and 16th
-            assert_eq!(refactors, 2);
-            assert_eq!(s.stats().factorizations, 3);
+            assert_eq!(s.stats().factorizations, refactors + 1);
             assert_eq!(s.stats().symbolic_analyses, 1);
-            assert_eq!(s.stats().low_rank_updates, 20);
-            assert_eq!(s.rank(), if s.updates_in_place() { 0 } else { 4 });
+            assert_eq!(s.stats().low_rank_updates + refactors, 20);
+            if s.updates_in_place() {
+                assert_eq!((refactors, s.rank()), (0, 0), "{backend:?} never asks");
+            } else {
+                // 20 breaks with a cap of 8: at least the 9th and 18th refactor
+                assert!(refactors >= 2, "{backend:?}: {refactors} refactors");
+            }
         }
+    }
+
+    #[test]
+    fn the_refactor_rule_is_rent_or_buy_on_the_avoidable_cost() {
+        // below the cap, refactor once what a refactor saves exceeds it
+        assert!(!refactor_pays(5, 8, 0.9, 1.0));
+        assert!(refactor_pays(5, 8, 1.1, 1.0));
+        // the cap: a rank of 8 is allowed, 9 is not, whatever the times
+        assert!(!refactor_pays(8, 8, 0.0, 1.0));
+        assert!(refactor_pays(9, 8, 0.0, 1.0));
     }
 
     #[test]

@@ -28,7 +28,7 @@
 //! CHOLMOD) takes the rank-one changes of broken bonds directly
 //! ([`LinearSolver::updown`]); the others get Woodbury corrections.
 
-mod faer;
+pub mod faer;
 pub mod lowrank;
 #[cfg(feature = "suitesparse")]
 pub mod suitesparse;

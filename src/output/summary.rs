@@ -39,12 +39,17 @@ pub struct SolverSummary {
     pub backend: String,
     /// Numeric factorizations.
     pub factorizations: usize,
-    /// Low-rank factor updates (one per broken bond on the low-rank path).
+    /// Low-rank factor updates (one per broken bond on the low-rank path,
+    /// except the bonds of `break_refactored_bonds`).
     pub low_rank_updates: usize,
     /// Time in low-rank corrections, s.
     pub low_rank_s: f64,
     /// Refactorizations of K* caused by bond breaks.
     pub break_refactors: usize,
+    /// Broken bonds whose change entered K* through one of those
+    /// refactorizations (the step's bonds when the low-rank rule refactors
+    /// instead of updating; every bond with `solver.low_rank = false`).
+    pub break_refactored_bonds: usize,
     /// Symbolic analyses.
     pub symbolic_analyses: usize,
     /// Solves.
