@@ -1,6 +1,6 @@
 //! Benchmark: fracture runs with the low-rank path (Woodbury corrections of
-//! K*, refactored by the rent-or-buy rule; CHOLMOD's rank-k downdate of
-//! the factor) and with a refactorization at every step with a break, side
+//! K*, in the split form with faer's supernodal LLᵀ, refactored by the
+//! rent-or-buy rule; CHOLMOD's rank-k downdate of the factor) and with a refactorization at every step with a break, side
 //! by side in one process. Prints factorizations, rank-one updates and the
 //! time in each. Outputs are not written.
 //!
@@ -57,7 +57,7 @@ fn bench_case(root: &Path, case: &str) {
         "total [s]"
     );
     for &(name, backend) in &variants {
-        let mut times = [0.0; 2];
+        let (mut times, mut breaks) = ([0.0; 2], [0.0; 2]);
         for (k, low_rank) in [true, false].into_iter().enumerate() {
             let t0 = Instant::now();
             let mut prep = Prepared::from_file(&path).expect("case");
@@ -83,7 +83,14 @@ fn bench_case(root: &Path, case: &str) {
                 t0.elapsed().as_secs_f64()
             );
             times[k] = step;
+            // the cost of handling the breaks: every factorization (the
+            // first included) and every correction
+            breaks[k] = st.factor_s + st.analyze_s + st.update_s;
         }
-        println!("  {name}: stepping, refactor / low-rank: {:.2}×", times[1] / times[0]);
+        println!(
+            "  {name}: refactor / low-rank: stepping {:.2}×, break handling (factorizations + updates) {:.1}×",
+            times[1] / times[0],
+            breaks[1] / breaks[0]
+        );
     }
 }

@@ -507,8 +507,10 @@ pub struct SolverSettings {
     pub low_rank: bool,
     /// Largest rank of the accumulated correction before K* is refactored
     /// (default: 1000, or fewer so that the n × rank correction columns
-    /// stay under 400 MB). Below it, K* is refactored when the corrections
-    /// have cost more time than one factorization.
+    /// stay under 400 MB). Below it, K* is refactored instead of corrected
+    /// when what a refactor saves (the corrections' extra work in the
+    /// solves since the last factorization, and the new bonds' columns)
+    /// would cost more time than one factorization.
     #[serde(default)]
     pub max_rank: Option<usize>,
     /// UMFPACK's iterative-refinement steps per solve, wherever UMFPACK

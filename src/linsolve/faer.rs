@@ -12,10 +12,15 @@
 
 use faer::dyn_stack::{MemBuffer, MemStack, StackReq};
 use faer::linalg::cholesky::llt::factor::LltRegularization;
-use faer::sparse::linalg::cholesky::{factorize_symbolic_cholesky, LltRef, SymbolicCholesky, SymmetricOrdering};
+use faer::linalg::matmul::matmul;
+use faer::linalg::triangular_solve::solve_lower_triangular_in_place;
+use faer::sparse::linalg::cholesky::supernodal::SupernodalLltRef;
+use faer::sparse::linalg::cholesky::{
+    factorize_symbolic_cholesky, LltRef, SymbolicCholesky, SymbolicCholeskyRaw, SymmetricOrdering,
+};
 use faer::sparse::linalg::lu::{factorize_symbolic_lu, LuRef, NumericLu, SymbolicLu};
 use faer::sparse::{SparseColMatRef, SymbolicSparseColMatRef};
-use faer::{Conj, MatMut, Par, Side};
+use faer::{Accum, Conj, MatMut, MatRef, Par, Side};
 use sprs::CsMat;
 
 use super::{timed, LinearSolver, SolverStats};
@@ -60,6 +65,15 @@ pub struct FaerCholesky {
     /// Right-hand sides `solve_mem` has room for.
     solve_cols: usize,
     factored: bool,
+    /// For the split solves (supernodal factors only): the supernode of
+    /// each row of L, a scratch vector of length n, a zeroed one for the
+    /// sparse forward solves, and their visited marks and reach.
+    super_of: Vec<usize>,
+    tmp: Vec<f64>,
+    work: Vec<f64>,
+    mark: Vec<bool>,
+    reach: Vec<usize>,
+    below: Vec<f64>,
     stats: SolverStats,
 }
 
@@ -80,6 +94,18 @@ impl LinearSolver for FaerCholesky {
         ));
         self.solve_mem = Some(MemBuffer::new(sym.solve_in_place_scratch::<f64>(1, Par::Seq)));
         self.solve_cols = 1;
+        let n = a.rows();
+        self.super_of.clear();
+        if let SymbolicCholeskyRaw::Supernodal(sn) = sym.raw() {
+            let (begin, end) = (sn.supernode_begin(), sn.supernode_end());
+            self.super_of.resize(n, 0);
+            for s in 0..sn.n_supernodes() {
+                self.super_of[begin[s]..end[s]].fill(s);
+            }
+            self.mark = vec![false; sn.n_supernodes()];
+        }
+        self.tmp = vec![0.0; n];
+        self.work = vec![0.0; n];
         self.symbolic = Some(sym);
         self.factored = false;
         self.stats.symbolic_analyses += 1;
@@ -138,6 +164,140 @@ impl LinearSolver for FaerCholesky {
 
     fn stats(&self) -> &SolverStats {
         &self.stats
+    }
+
+    fn supports_split(&self) -> bool {
+        self.factored && !self.super_of.is_empty()
+    }
+
+    fn forward_in_place(&mut self, rhs: &mut [f64]) -> Result<(), Error> {
+        let (sym, sn) = split_parts(&self.symbolic, self.factored).ok_or_else(|| self.no_split())?;
+        let n = rhs.len();
+        let tmp = &mut self.tmp;
+        match sym.perm() {
+            Some(p) => {
+                for (t, &f) in tmp.iter_mut().zip(p.arrays().0) {
+                    *t = rhs[f];
+                }
+            }
+            None => tmp.copy_from_slice(rhs),
+        }
+        let llt = SupernodalLltRef::new(sn, &self.l_values);
+        let mem = self.solve_mem.as_mut().expect("allocated by analyze");
+        timed(&mut self.stats.solve_s, || {
+            llt.l_solve_with_conj(
+                Conj::No,
+                MatMut::from_column_major_slice_mut(tmp, n, 1),
+                Par::Seq,
+                MemStack::new(mem),
+            )
+        });
+        rhs.copy_from_slice(tmp);
+        Ok(())
+    }
+
+    fn backward_in_place(&mut self, rhs: &mut [f64]) -> Result<(), Error> {
+        let (sym, sn) = split_parts(&self.symbolic, self.factored).ok_or_else(|| self.no_split())?;
+        let n = rhs.len();
+        let tmp = &mut self.tmp;
+        tmp.copy_from_slice(rhs);
+        let llt = SupernodalLltRef::new(sn, &self.l_values);
+        let mem = self.solve_mem.as_mut().expect("allocated by analyze");
+        timed(&mut self.stats.solve_s, || {
+            llt.l_transpose_solve_with_conj(
+                Conj::No,
+                MatMut::from_column_major_slice_mut(tmp, n, 1),
+                Par::Seq,
+                MemStack::new(mem),
+            )
+        });
+        match sym.perm() {
+            Some(p) => {
+                for (r, &i) in rhs.iter_mut().zip(p.arrays().1) {
+                    *r = tmp[i];
+                }
+            }
+            None => rhs.copy_from_slice(tmp),
+        }
+        self.stats.solves += 1;
+        Ok(())
+    }
+
+    /// The supernodes u reaches are those on the paths from the supernodes
+    /// of its rows (permuted) to the root of the supernodal elimination
+    /// tree, whose parent is the supernode of the first row below the
+    /// diagonal block; only their blocks of L are read, in ascending order
+    /// (a parent comes after its children).
+    fn forward_sparse(&mut self, u: &[(usize, f64)], idx: &mut Vec<usize>, val: &mut Vec<f64>) -> Result<(), Error> {
+        let (sym, sn) = split_parts(&self.symbolic, self.factored).ok_or_else(|| self.no_split())?;
+        let llt = SupernodalLltRef::new(sn, &self.l_values);
+        let inv = sym.perm().map(|p| p.arrays().1);
+        let (w, mark, reach) = (&mut self.work, &mut self.mark, &mut self.reach);
+        reach.clear();
+        for &(i, v) in u {
+            let p = inv.map_or(i, |inv| inv[i]);
+            w[p] += v;
+            let mut s = self.super_of[p];
+            while !mark[s] {
+                mark[s] = true;
+                reach.push(s);
+                match llt.supernode(s).pattern().first() {
+                    Some(&r) => s = self.super_of[r],
+                    None => break,
+                }
+            }
+        }
+        reach.sort_unstable();
+        for &s in reach.iter() {
+            let node = llt.supernode(s);
+            let (start, pattern, ls) = (node.start(), node.pattern(), node.val());
+            let size = ls.ncols();
+            let (top, bottom) = ls.split_at_row(size);
+            let (head, tail) = w.split_at_mut(start + size);
+            let x = &mut head[start..];
+            solve_lower_triangular_in_place(top, MatMut::from_column_major_slice_mut(x, size, 1), Par::Seq);
+            self.below.clear();
+            self.below.resize(pattern.len(), 0.0);
+            matmul(
+                MatMut::from_column_major_slice_mut(&mut self.below, pattern.len(), 1),
+                Accum::Replace,
+                bottom,
+                MatRef::from_column_major_slice(x, size, 1),
+                1.0,
+                Par::Seq,
+            );
+            // the pattern's rows lie below the block (in `tail`)
+            for (&r, b) in pattern.iter().zip(&self.below) {
+                tail[r - start - size] -= b;
+            }
+        }
+        for &s in reach.iter() {
+            let node = llt.supernode(s);
+            let start = node.start();
+            for (r, x) in w.iter_mut().enumerate().skip(start).take(node.val().ncols()) {
+                if *x != 0.0 {
+                    idx.push(r);
+                    val.push(*x);
+                }
+                *x = 0.0;
+            }
+            mark[s] = false;
+        }
+        Ok(())
+    }
+}
+
+/// The symbolic factorization and its supernodal part, for the split
+/// solves (None before a factorization or for simplicial factors).
+type Supernodal = faer::sparse::linalg::cholesky::supernodal::SymbolicSupernodalCholesky<usize>;
+fn split_parts(
+    sym: &Option<SymbolicCholesky<usize>>,
+    factored: bool,
+) -> Option<(&SymbolicCholesky<usize>, &Supernodal)> {
+    let sym = sym.as_ref().filter(|_| factored)?;
+    match sym.raw() {
+        SymbolicCholeskyRaw::Supernodal(sn) => Some((sym, sn)),
+        SymbolicCholeskyRaw::Simplicial(_) => None,
     }
 }
 

@@ -11,6 +11,20 @@
 //! sparse), `O(k²)` for the capacitance solve and `O(nk)` for `Z c`. It works
 //! with any backend's factors, LU or Cholesky.
 //!
+//! With a Cholesky factorization whose halves can be solved separately,
+//! `A = Pᵀ L Lᵀ P` ([`LinearSolver::supports_split`]: faer's supernodal
+//! LLᵀ), the correction sits between them:
+//!
+//! `(A − U D Uᵀ)⁻¹ b = Pᵀ L⁻ᵀ (z + W S⁻¹ Wᵀ z)`, `z = L⁻¹ P b`,
+//! `W = L⁻¹ P U`, `S = D⁻¹ − Wᵀ W`.
+//!
+//! A column of W is a forward solve with a right-hand side of four
+//! nonzeros, which reads only the supernodes on their paths to the root of
+//! the elimination tree, and it stays sparse (stored so); measured on the
+//! notched plate, full PD (8000 DOFs, 1426 breaks), the corrections took
+//! 0.45 s against 2.39 s with the columns of Z (one full solve each), the
+//! same run to 1e-10.
+//!
 //! When to refactor instead ([`LowRankSolver::wants_refactor`], asked by the
 //! owner before it adds a step's terms): a column of Z is paid for once,
 //! whether the factors are old or new (after a refactor the next break needs
@@ -60,8 +74,19 @@ pub struct LowRankSolver {
     u: Vec<Vec<(usize, f64)>>,
     /// Their coefficients `d_k` (the change is `−d_k u_k u_kᵀ`).
     d: Vec<f64>,
-    /// `Z = A⁻¹ U`, column-major, n × k.
+    /// `Z = A⁻¹ U`, column-major, n × k (general factors).
     z: Vec<f64>,
+    /// With a split Cholesky base (`A = Pᵀ L Lᵀ P`,
+    /// [`LinearSolver::supports_split`]): `W = L⁻¹ P U` instead of Z,
+    /// sparse by columns (CSC: `w_ptr`, `w_idx`, `w_val`), and the Gram
+    /// matrix `Wᵀ W` (k × k, column-major, grown as columns come).
+    split: bool,
+    w_ptr: Vec<usize>,
+    w_idx: Vec<usize>,
+    w_val: Vec<f64>,
+    gram: Vec<f64>,
+    /// A zeroed scratch vector of length n.
+    dense: Vec<f64>,
     /// LU of the capacitance matrix, rebuilt when terms were added.
     capacitance: Option<nalgebra::LU<f64, nalgebra::Dyn, nalgebra::Dyn>>,
     /// Scratch of length k.
@@ -89,6 +114,12 @@ impl LowRankSolver {
             u: Vec::new(),
             d: Vec::new(),
             z: Vec::new(),
+            split: false,
+            w_ptr: vec![0],
+            w_idx: Vec::new(),
+            w_val: Vec::new(),
+            gram: Vec::new(),
+            dense: Vec::new(),
             capacitance: None,
             small: nalgebra::DVector::zeros(0),
             last_factor_s: 0.0,
@@ -125,6 +156,18 @@ impl LowRankSolver {
         let t0 = Instant::now();
         if self.base.supports_updown() {
             self.base.updown(terms)?;
+            self.count_update(terms.len(), t0);
+            return Ok(());
+        }
+        if self.split {
+            for (u, d) in terms {
+                self.base.forward_sparse(u, &mut self.w_idx, &mut self.w_val)?;
+                self.w_ptr.push(self.w_idx.len());
+                self.u.push(u.to_vec());
+                self.d.push(*d);
+                self.extend_gram();
+            }
+            self.capacitance = None;
             self.count_update(terms.len(), t0);
             return Ok(());
         }
@@ -177,14 +220,47 @@ impl LowRankSolver {
         )
     }
 
+    /// Column range of W's column k in `w_idx` / `w_val`.
+    fn w_col(&self, k: usize) -> std::ops::Range<usize> {
+        self.w_ptr[k]..self.w_ptr[k + 1]
+    }
+
+    /// Grows the Gram matrix `Wᵀ W` by W's last column: its products with
+    /// every column (one scatter of it, one sparse dot each).
+    fn extend_gram(&mut self) {
+        let k = self.rank();
+        let last = self.w_col(k - 1);
+        self.dense.resize(self.n, 0.0);
+        for p in last.clone() {
+            self.dense[self.w_idx[p]] = self.w_val[p];
+        }
+        let mut g = vec![0.0; k * k];
+        for c in 0..k - 1 {
+            g[c * k..c * k + k - 1].copy_from_slice(&self.gram[c * (k - 1)..(c + 1) * (k - 1)]);
+        }
+        for r in 0..k {
+            let dot: f64 = self.w_col(r).map(|p| self.w_val[p] * self.dense[self.w_idx[p]]).sum();
+            g[(k - 1) * k + r] = dot;
+            g[r * k + k - 1] = dot;
+        }
+        for p in last {
+            self.dense[self.w_idx[p]] = 0.0;
+        }
+        self.gram = g;
+    }
+
     fn build_capacitance(&mut self) -> Result<(), Error> {
         let k = self.rank();
-        // S = D⁻¹ − Uᵀ Z
+        // S = D⁻¹ − Uᵀ Z, or with a split base D⁻¹ − Wᵀ W
         let mut S = DMatrix::<f64>::zeros(k, k);
         for (r, ur) in self.u.iter().enumerate() {
             for c in 0..k {
-                let zc = &self.z[c * self.n..(c + 1) * self.n];
-                S[(r, c)] = -ur.iter().map(|&(i, v)| v * zc[i]).sum::<f64>();
+                S[(r, c)] = if self.split {
+                    -self.gram[c * k + r]
+                } else {
+                    let zc = &self.z[c * self.n..(c + 1) * self.n];
+                    -ur.iter().map(|&(i, v)| v * zc[i]).sum::<f64>()
+                };
             }
             S[(r, r)] += 1.0 / self.d[r];
         }
@@ -219,6 +295,11 @@ impl LinearSolver for LowRankSolver {
         self.u.clear();
         self.d.clear();
         self.z.clear();
+        self.split = self.base.supports_split();
+        self.w_ptr.truncate(1);
+        self.w_idx.clear();
+        self.w_val.clear();
+        self.gram.clear();
         self.capacitance = None;
         self.overhead_s = 0.0;
         self.sync();
@@ -226,6 +307,9 @@ impl LinearSolver for LowRankSolver {
     }
 
     fn solve_in_place(&mut self, rhs: &mut [f64]) -> Result<(), Error> {
+        if self.split && !self.d.is_empty() {
+            return self.split_solve(rhs);
+        }
         self.base.solve_in_place(rhs)?;
         if self.d.is_empty() {
             self.sync();
@@ -262,6 +346,35 @@ impl LinearSolver for LowRankSolver {
 }
 
 impl LowRankSolver {
+    /// `x = Pᵀ L⁻ᵀ (z + W S⁻¹ Wᵀ z)`, `z = L⁻¹ P b`, `S = D⁻¹ − Wᵀ W`: the
+    /// Woodbury identity for `Pᵀ L (I − W D Wᵀ) Lᵀ P`, the changed matrix.
+    fn split_solve(&mut self, rhs: &mut [f64]) -> Result<(), Error> {
+        self.base.forward_in_place(rhs)?;
+        let t0 = Instant::now();
+        if self.capacitance.is_none() {
+            self.build_capacitance()?;
+        }
+        for k in 0..self.rank() {
+            self.small[k] = self.w_col(k).map(|p| self.w_val[p] * rhs[self.w_idx[p]]).sum::<f64>();
+        }
+        self.capacitance
+            .as_ref()
+            .expect("built above")
+            .solve_mut(&mut self.small);
+        for k in 0..self.rank() {
+            let ck = self.small[k];
+            for p in self.w_col(k) {
+                rhs[self.w_idx[p]] += ck * self.w_val[p];
+            }
+        }
+        let dt = t0.elapsed().as_secs_f64();
+        self.overhead_s += dt;
+        self.stats.update_s += dt;
+        self.base.backward_in_place(rhs)?;
+        self.sync();
+        Ok(())
+    }
+
     /// Copies the base solver's counters into `stats`, keeping this layer's.
     fn sync(&mut self) {
         let (updates, update_s) = (self.stats.low_rank_updates, self.stats.update_s);
@@ -283,8 +396,15 @@ pub(crate) mod tests {
     /// the symmetric part, hence invertibility, unchanged. Returns the
     /// bonds' update vectors and coefficients too.
     #[allow(clippy::type_complexity)]
-    pub(crate) fn system(skew: f64) -> (usize, Vec<(Vec<(usize, f64)>, f64)>, impl Fn(&[bool]) -> CsMat<f64>) {
-        let (nx, ny) = (15, 10);
+    /// Bonds of a test system: update vector and stiffness.
+    pub(crate) type Bonds = Vec<(Vec<(usize, f64)>, f64)>;
+
+    pub(crate) fn system(skew: f64) -> (usize, Bonds, impl Fn(&[bool]) -> CsMat<f64>) {
+        grid_system(15, 10, skew)
+    }
+
+    /// [`system`] on an nx × ny grid.
+    pub(crate) fn grid_system(nx: usize, ny: usize, skew: f64) -> (usize, Bonds, impl Fn(&[bool]) -> CsMat<f64>) {
         let pts: Vec<[f64; 2]> = (0..ny)
             .flat_map(|j| (0..nx).map(move |i| [i as f64, j as f64]))
             .collect();
@@ -384,6 +504,49 @@ pub(crate) mod tests {
                 assert_eq!(s.stats().low_rank_updates, count);
                 assert_eq!(s.stats().factorizations, 1);
             }
+        }
+    }
+
+    #[test]
+    fn split_cholesky_corrections_equal_a_fresh_factorization() {
+        // faer factors this grid's matrix (2400 DOFs) supernodally, so the
+        // corrections take the split form (W = L⁻¹ P U from sparse forward
+        // solves); the 15 × 10 grid of the tests above is simplicial
+        let (n, bonds, assemble) = grid_system(40, 30, 0.0);
+        let b = rhs(n);
+        for count in [1, 10, 100] {
+            let mut intact = vec![true; bonds.len()];
+            let mut s = LowRankSolver::new(new_solver(Backend::Faer, MatrixKind::Spd).unwrap(), n, 1000);
+            s.factorize(&assemble(&intact)).unwrap();
+            assert!(s.split, "supernodal factors");
+            // first one at a time, then the rest in one block
+            let picked = broken(bonds.len(), count);
+            let (one, block) = picked.split_at(count / 2);
+            for &k in one {
+                s.add_rank_one(&bonds[k].0, bonds[k].1).unwrap();
+                intact[k] = false;
+            }
+            let terms: Vec<(&[(usize, f64)], f64)> =
+                block.iter().map(|&k| (bonds[k].0.as_slice(), bonds[k].1)).collect();
+            s.add_rank_ones(&terms).unwrap();
+            for &k in block {
+                intact[k] = false;
+            }
+            let mut x = b.clone();
+            s.solve_in_place(&mut x).unwrap();
+            let d = rel_diff(&x, &fresh_solve(MatrixKind::Spd, &assemble(&intact), &b));
+            // as above: two backward-stable solves of one matrix (~1e-14)
+            assert!(d < 1e-10, "{count} bonds: {d:e}");
+            assert_eq!(
+                (s.rank(), s.stats().low_rank_updates, s.stats().factorizations),
+                (count, count, 1)
+            );
+            // a refactor drops the columns and solves plainly again
+            s.factorize(&assemble(&intact)).unwrap();
+            assert_eq!(s.rank(), 0);
+            let mut y = b.clone();
+            s.solve_in_place(&mut y).unwrap();
+            assert!(rel_diff(&x, &y) < 1e-10);
         }
     }
 

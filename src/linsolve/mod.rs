@@ -141,6 +141,33 @@ pub trait LinearSolver {
             self.name()
         )))
     }
+    /// True when the factors are a Cholesky factorization `A = Pᵀ L Lᵀ P`
+    /// whose halves the three methods below solve with separately (faer's
+    /// supernodal LLᵀ); the low-rank layer then keeps its columns as
+    /// `L⁻¹ P u`, which a sparse u reaches cheaply ([`lowrank`]).
+    fn supports_split(&self) -> bool {
+        false
+    }
+    /// `rhs ← L⁻¹ P rhs` (the forward half of a solve).
+    fn forward_in_place(&mut self, rhs: &mut [f64]) -> Result<(), Error> {
+        let _ = rhs;
+        Err(self.no_split())
+    }
+    /// `rhs ← Pᵀ L⁻ᵀ rhs` (the backward half; counts as the solve).
+    fn backward_in_place(&mut self, rhs: &mut [f64]) -> Result<(), Error> {
+        let _ = rhs;
+        Err(self.no_split())
+    }
+    /// Appends the nonzeros of `L⁻¹ P u` (u sparse: (index, value)) to
+    /// `idx` and `val`, visiting only the part of L that u reaches.
+    fn forward_sparse(&mut self, u: &[(usize, f64)], idx: &mut Vec<usize>, val: &mut Vec<f64>) -> Result<(), Error> {
+        let _ = (u, idx, val);
+        Err(self.no_split())
+    }
+    #[doc(hidden)]
+    fn no_split(&self) -> Error {
+        Error::Solver(format!("{} has no split Cholesky solves", self.name()))
+    }
 }
 
 /// A backend with its options.
