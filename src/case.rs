@@ -425,21 +425,17 @@ impl Default for OutputSettings {
 /// - with it, an unsymmetric matrix (a BEM region is present): UMFPACK,
 ///   which analyses and factors the coupled K* 1.8–3.1× faster than faer's
 ///   LU on four of the six shipped ones;
-/// - with it, the SPD K* of a run whose bonds can break and whose breaks
-///   update the factors (`solver.low_rank`, the default): CHOLMOD, whose
-///   downdates took the notched plate's stepping in 4.51 s against 7.43 s
-///   with faer's Woodbury corrections;
-/// - any other SPD matrix (no bond can break; `low_rank = false`, where
-///   every break refactors and faer took 17.9 s against CHOLMOD's 37.0 s;
-///   the mass matrix; `static`, `modes`): faer, whose LLᵀ factors fastest
-///   and solves within 1.07–1.23× of CHOLMOD.
+/// - an SPD matrix (PD-only models): faer, whose LLᵀ factors fastest,
+///   solves within 1.07–1.23× of CHOLMOD and, with its split Woodbury
+///   corrections, took the breaks of the full-PD fracture benchmarks as
+///   fast as CHOLMOD's downdates (4.40 against 4.53 s of stepping on the
+///   notched plate, 30.7 against 32.3 s on Kalthoff–Winkler).
 #[derive(Debug, Clone, Copy, PartialEq, Eq, Default, Serialize, Deserialize, clap::ValueEnum)]
 #[serde(rename_all = "lowercase")]
 pub enum Backend {
     /// The fastest built-in backend for the matrix: UMFPACK when a BEM
-    /// region is present, CHOLMOD for the K* of a run whose bonds can break,
-    /// faer otherwise (always faer without the `suitesparse` feature); the
-    /// summary names the one used.
+    /// region is present, faer otherwise (always faer without the
+    /// `suitesparse` feature); the summary names the one used.
     #[default]
     Auto,
     /// Pure-Rust faer (always built): Cholesky for SPD, LU otherwise.

@@ -325,8 +325,7 @@ impl<'a> Simulation<'a> {
         let kstar = match integrator.effective_matrix(dt) {
             Some(c) => {
                 let max_rank = settings.max_rank.unwrap_or_else(|| default_max_rank(n));
-                // the breaks reach K*'s factors only on the low-rank path
-                let choice = settings.solver().resolved(kind, breakable && settings.low_rank);
+                let choice = settings.solver().resolved(kind);
                 let mut s = LowRankSolver::new(new_solver_with(choice, kind)?, n, max_rank);
                 s.factorize(&sys.combination(c))?;
                 Some(s)

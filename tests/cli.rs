@@ -549,15 +549,11 @@ fn backend_auto_picks_the_fastest_for_the_matrix_kind() {
     let ss = cfg!(feature = "suitesparse");
     let dir = scratch("backend-auto");
     std::fs::create_dir_all(&dir).unwrap();
-    // the notched plate with its breaks refactoring K*: no downdates to use
-    let refactoring = dir.join("refactoring.toml");
-    let text = mutated_case(NOTCHED_SHORT, "[time]", "[solver]\nlow_rank = false\n\n[time]");
-    std::fs::write(&refactoring, text).unwrap();
+    // unsymmetric (BEM present), SPD, and SPD with bonds that break
     let cases = [
         (COUPLED_SHORT, "2e-3", if ss { "umfpack-lu" } else { "faer-lu" }),
         (SHORT, "5e-3", "faer-llt"),
-        (NOTCHED_SHORT, "4e-7", if ss { "cholmod-llt" } else { "faer-llt" }),
-        (refactoring.to_str().unwrap(), "4e-7", "faer-llt"),
+        (NOTCHED_SHORT, "4e-7", "faer-llt"),
     ];
     for (case, t_end, want) in cases {
         for backend in [&["--backend", "auto"][..], &[]] {

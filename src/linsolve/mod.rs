@@ -7,18 +7,18 @@
 //! | `faer` (always built) | faer sparse LLᵀ | faer sparse LU | Woodbury ([`lowrank`]) |
 //! | `umfpack` (feature `suitesparse`) | UMFPACK LU | UMFPACK LU | Woodbury |
 //! | `cholmod` (feature `suitesparse`) | CHOLMOD supernodal LLᵀ | refused (input error) | CHOLMOD update/downdate |
-//! | `auto` (the default) | faer; CHOLMOD¹ when bonds can break | UMFPACK¹ | as the backend it picks |
+//! | `auto` (the default) | faer | UMFPACK¹ | as the backend it picks |
 //!
 //! ¹ with the feature `suitesparse`; without it `auto` is faer throughout.
-//! [`SolverChoice::resolve`] makes the choice, from the matrix kind and
-//! whether the matrix takes the rank-one changes of breaking bonds, after
+//! [`SolverChoice::resolve`] makes the choice, from the matrix kind, after
 //! the figures measured here (PERFORMANCE.md §2 and §2b): UMFPACK analyses
 //! and factors the coupled (unsymmetric) K* 1.8–3.1× faster than faer's LU
 //! on four of the six shipped ones and solves 2.3× faster on one; on SPD
 //! matrices faer's LLᵀ factors fastest and solves within 1.07–1.23× of
-//! CHOLMOD, but over the notched plate's 1426 breaks CHOLMOD's downdates
-//! took the stepping in 4.51 s against 7.43 s with faer's Woodbury
-//! corrections.
+//! CHOLMOD, and over the breaks of the two full-PD fracture benchmarks its
+//! split Woodbury corrections stepped as fast as CHOLMOD's downdates (4.40
+//! against 4.53 s on the notched plate, 30.7 against 32.3 s on
+//! Kalthoff–Winkler, one process).
 //!
 //! faer is always built. UMFPACK and CHOLMOD come from the system's
 //! SuiteSparse (Debian's `libsuitesparse-dev`, with OpenBLAS) behind the
@@ -181,26 +181,19 @@ pub struct SolverChoice {
 
 impl SolverChoice {
     /// The backend that solves a matrix of `kind`: the chosen one, or for
-    /// [`Backend::Auto`] the fastest built-in one (module docs). `breakable`:
-    /// the matrix takes the rank-one changes of breaking bonds through its
-    /// factors (K* of a run whose bonds can break, with `solver.low_rank`);
-    /// false for a matrix that keeps its values (M, `static`, `modes`).
-    pub fn resolve(&self, kind: MatrixKind, breakable: bool) -> Backend {
-        match self.backend {
-            Backend::Auto if cfg!(feature = "suitesparse") => match (kind, breakable) {
-                (MatrixKind::General, _) => Backend::Umfpack,
-                (MatrixKind::Spd, true) => Backend::Cholmod,
-                (MatrixKind::Spd, false) => Backend::Faer,
-            },
-            Backend::Auto => Backend::Faer,
-            b => b,
+    /// [`Backend::Auto`] the fastest built-in one (module docs).
+    pub fn resolve(&self, kind: MatrixKind) -> Backend {
+        match (self.backend, kind) {
+            (Backend::Auto, MatrixKind::General) if cfg!(feature = "suitesparse") => Backend::Umfpack,
+            (Backend::Auto, _) => Backend::Faer,
+            (b, _) => b,
         }
     }
 
     /// This choice with [`resolve`](Self::resolve)'s backend.
-    pub fn resolved(self, kind: MatrixKind, breakable: bool) -> Self {
+    pub fn resolved(self, kind: MatrixKind) -> Self {
         Self {
-            backend: self.resolve(kind, breakable),
+            backend: self.resolve(kind),
             ..self
         }
     }
@@ -221,13 +214,11 @@ pub fn new_solver(backend: Backend, kind: MatrixKind) -> Result<Box<dyn LinearSo
     new_solver_with(backend.into(), kind)
 }
 
-/// Builds the solver of `choice` for matrices of `kind`. [`Backend::Auto`]
-/// resolves as for a matrix that keeps its values; a matrix that will take
-/// the changes of breaking bonds resolves first
-/// ([`SolverChoice::resolved`] with `breakable = true`).
+/// Builds the solver of `choice` for matrices of `kind` ([`Backend::Auto`]
+/// resolved by [`SolverChoice::resolve`]).
 pub fn new_solver_with(choice: SolverChoice, kind: MatrixKind) -> Result<Box<dyn LinearSolver>, Error> {
     match choice.backend {
-        Backend::Auto => new_solver_with(choice.resolved(kind, false), kind),
+        Backend::Auto => new_solver_with(choice.resolved(kind), kind),
         Backend::Faer => Ok(match kind {
             MatrixKind::Spd => Box::new(faer::FaerCholesky::default()),
             MatrixKind::General => Box::new(faer::FaerLu::default()),
@@ -458,43 +449,34 @@ mod tests {
         }
     }
 
-    /// `resolve` for every (kind, breakable) of `Auto`, in the order
-    /// (Spd, false), (Spd, true), (General, false), (General, true).
-    fn auto_resolutions() -> [Backend; 4] {
+    /// `resolve` of `Auto` for (Spd, General).
+    fn auto_resolutions() -> [Backend; 2] {
         let auto = SolverChoice::from(Backend::Auto);
-        [
-            auto.resolve(MatrixKind::Spd, false),
-            auto.resolve(MatrixKind::Spd, true),
-            auto.resolve(MatrixKind::General, false),
-            auto.resolve(MatrixKind::General, true),
-        ]
+        [auto.resolve(MatrixKind::Spd), auto.resolve(MatrixKind::General)]
     }
 
     #[cfg(feature = "suitesparse")]
     #[test]
     fn auto_picks_the_measured_fastest_backend() {
-        use Backend::*;
-        assert_eq!(auto_resolutions(), [Faer, Cholmod, Umfpack, Umfpack]);
+        assert_eq!(auto_resolutions(), [Backend::Faer, Backend::Umfpack]);
     }
 
     #[cfg(not(feature = "suitesparse"))]
     #[test]
     fn auto_is_faer_without_suitesparse() {
-        assert_eq!(auto_resolutions(), [Backend::Faer; 4]);
+        assert_eq!(auto_resolutions(), [Backend::Faer; 2]);
     }
 
     #[test]
     fn a_named_backend_resolves_to_itself() {
         for b in [Backend::Faer, Backend::Umfpack, Backend::Cholmod] {
             for kind in [MatrixKind::Spd, MatrixKind::General] {
-                for breakable in [false, true] {
-                    let c = SolverChoice {
-                        backend: b,
-                        umfpack_refinement_steps: 3,
-                    };
-                    assert_eq!(c.resolve(kind, breakable), b);
-                    assert_eq!(c.resolved(kind, breakable), c);
-                }
+                let c = SolverChoice {
+                    backend: b,
+                    umfpack_refinement_steps: 3,
+                };
+                assert_eq!(c.resolve(kind), b);
+                assert_eq!(c.resolved(kind), c);
             }
         }
         // the options survive the resolution of Auto
@@ -502,13 +484,13 @@ mod tests {
             backend: Backend::Auto,
             umfpack_refinement_steps: 3,
         };
-        assert_eq!(c.resolved(MatrixKind::General, false).umfpack_refinement_steps, 3);
+        assert_eq!(c.resolved(MatrixKind::General).umfpack_refinement_steps, 3);
     }
 
     #[test]
     fn auto_builds_the_solver_it_resolves_to() {
-        // a matrix built without `breakable`: faer LLᵀ for SPD in both
-        // builds; UMFPACK LU (feature) or faer LU for a general one
+        // faer LLᵀ for SPD in both builds; UMFPACK LU (feature) or faer LU
+        // for a general one
         let spd = new_solver(Backend::Auto, MatrixKind::Spd).unwrap();
         assert_eq!(spd.name(), "faer-llt");
         let general = new_solver(Backend::Auto, MatrixKind::General).unwrap();
