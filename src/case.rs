@@ -423,10 +423,10 @@ impl Default for OutputSettings {
 ///
 /// - built without the `suitesparse` feature: faer, always;
 /// - with it, an unsymmetric matrix (a BEM region is present): UMFPACK,
-///   which analyses and factors the coupled K* 1.8–3.1× faster than faer's
-///   LU on four of the six shipped ones;
+///   which analyses and factors the coupled K* 1.5–2.8× faster than faer's
+///   LU on six of the eight shipped ones;
 /// - an SPD matrix (PD-only models): faer, whose LLᵀ factors fastest,
-///   solves within 1.07–1.23× of CHOLMOD and, with its split Woodbury
+///   solves within 1.01–1.23× of CHOLMOD and, with its split Woodbury
 ///   corrections, took the breaks of the full-PD fracture benchmarks as
 ///   fast as CHOLMOD's downdates (4.40 against 4.53 s of stepping on the
 ///   notched plate, 30.7 against 32.3 s on Kalthoff–Winkler).

@@ -12,9 +12,10 @@
 //! ¹ with the feature `suitesparse`; without it `auto` is faer throughout.
 //! [`SolverChoice::resolve`] makes the choice, from the matrix kind, after
 //! the figures measured here (PERFORMANCE.md §2 and §2b): UMFPACK analyses
-//! and factors the coupled (unsymmetric) K* 1.8–3.1× faster than faer's LU
-//! on four of the six shipped ones and solves 2.3× faster on one; on SPD
-//! matrices faer's LLᵀ factors fastest and solves within 1.07–1.23× of
+//! and factors the coupled (unsymmetric) K* 1.5–2.8× faster than faer's LU
+//! on six of the eight shipped ones (faer's row-scaled LU solves faster, and
+//! the two step the BEM-PD fracture benchmarks in about the same time); on SPD
+//! matrices faer's LLᵀ factors fastest and solves within 1.01–1.23× of
 //! CHOLMOD, and over the breaks of the two full-PD fracture benchmarks its
 //! split Woodbury corrections stepped as fast as CHOLMOD's downdates (4.40
 //! against 4.53 s on the notched plate, 30.7 against 32.3 s on
