@@ -174,14 +174,7 @@ impl LinearSolver for FaerCholesky {
         let (sym, sn) = split_parts(&self.symbolic, self.factored).ok_or_else(|| self.no_split())?;
         let n = rhs.len();
         let tmp = &mut self.tmp;
-        match sym.perm() {
-            Some(p) => {
-                for (t, &f) in tmp.iter_mut().zip(p.arrays().0) {
-                    *t = rhs[f];
-                }
-            }
-            None => tmp.copy_from_slice(rhs),
-        }
+        gather(tmp, rhs, sym.perm().map(|p| p.arrays().0));
         let llt = SupernodalLltRef::new(sn, &self.l_values);
         let mem = self.solve_mem.as_mut().expect("allocated by analyze");
         timed(&mut self.stats.solve_s, || {
@@ -211,14 +204,7 @@ impl LinearSolver for FaerCholesky {
                 MemStack::new(mem),
             )
         });
-        match sym.perm() {
-            Some(p) => {
-                for (r, &i) in rhs.iter_mut().zip(p.arrays().1) {
-                    *r = tmp[i];
-                }
-            }
-            None => rhs.copy_from_slice(tmp),
-        }
+        gather(rhs, tmp, sym.perm().map(|p| p.arrays().1));
         self.stats.solves += 1;
         Ok(())
     }
@@ -284,6 +270,19 @@ impl LinearSolver for FaerCholesky {
             mark[s] = false;
         }
         Ok(())
+    }
+}
+
+/// `dst[i] = src[idx[i]]` (a copy without `idx`): the rows of a vector
+/// permuted into or out of the factor's order.
+fn gather(dst: &mut [f64], src: &[f64], idx: Option<&[usize]>) {
+    match idx {
+        Some(idx) => {
+            for (d, &i) in dst.iter_mut().zip(idx) {
+                *d = src[i];
+            }
+        }
+        None => dst.copy_from_slice(src),
     }
 }
 
