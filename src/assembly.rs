@@ -114,6 +114,10 @@ pub struct System {
     /// The BEM regions' part of K on the same pattern (None without BEM
     /// regions), for damping confined to them (`time.bem_rayleigh_beta`).
     pub K_bem: Option<CsMat<f64>>,
+    /// Row-major copies of M and of K_bem for the time loop's products
+    /// (coupled models only: a symmetric CSC matrix is its own CSR).
+    pub M_rows: Option<crate::linsolve::Rows>,
+    pub K_bem_rows: Option<crate::linsolve::Rows>,
     /// True when M and K are symmetric (PD-only models).
     pub symmetric: bool,
     /// The diagonal of M when M is diagonal (lumped PD mass), else None.
@@ -305,10 +309,14 @@ impl System {
         let M = CsMat::new_csc((n, n), indptr.clone(), indices.clone(), m_vals);
         let K_bem = has_bem.then(|| CsMat::new_csc((n, n), indptr.clone(), indices.clone(), kb_vals));
         let K = CsMat::new_csc((n, n), indptr, indices, k_vals);
+        let M_rows = has_bem.then(|| crate::linsolve::Rows::from_csc(&M));
+        let K_bem_rows = K_bem.as_ref().map(crate::linsolve::Rows::from_csc);
         Ok(Self {
             M,
             K,
             K_bem,
+            M_rows,
+            K_bem_rows,
             symmetric: !has_bem,
             mass_diagonal: (!has_bem).then_some(diag),
             bond_slots,

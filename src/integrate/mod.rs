@@ -29,7 +29,7 @@ use sprs::CsMat;
 
 use crate::case::TimeSettings;
 use crate::error::Error;
-use crate::linsolve::{csc_mul_acc, mul_acc, mul_into, LinearSolver};
+use crate::linsolve::{mul_acc, mul_acc_rows, mul_into_rows, LinearSolver};
 
 /// The integration schemes a case or the CLI can ask for.
 #[derive(Debug, Clone, Copy, PartialEq, Eq, Hash, Default, Serialize, Deserialize, clap::ValueEnum)]
@@ -191,6 +191,10 @@ pub struct StepCx<'a> {
     pub K: &'a CsMat<f64>,
     /// The BEM regions' blocks of K (None without BEM regions).
     pub K_bem: Option<&'a CsMat<f64>>,
+    /// Row-major copies of M and K_bem for faster products (None: the CSC
+    /// products).
+    pub M_rows: Option<&'a crate::linsolve::Rows>,
+    pub K_bem_rows: Option<&'a crate::linsolve::Rows>,
     /// True when M and K are symmetric (faster products).
     pub symmetric: bool,
     /// The factored effective matrix of an implicit scheme.
@@ -218,7 +222,9 @@ impl StepCx<'_> {
                     *r = x / mi;
                 }
             }
-            MassSolver::Factored(_) => mul_into(self.M, self.symmetric, &self.ws.tmp, &mut self.ws.rhs),
+            MassSolver::Factored(_) => {
+                mul_into_rows(self.M_rows, self.M, self.symmetric, &self.ws.tmp, &mut self.ws.rhs)
+            }
         }
     }
 
@@ -232,14 +238,21 @@ impl StepCx<'_> {
                         *r += alpha * x / mi;
                     }
                 }
-                MassSolver::Factored(_) => mul_acc(self.M, self.symmetric, alpha, &self.ws.damp, &mut self.ws.rhs),
+                MassSolver::Factored(_) => mul_acc_rows(
+                    self.M_rows,
+                    self.M,
+                    self.symmetric,
+                    alpha,
+                    &self.ws.damp,
+                    &mut self.ws.rhs,
+                ),
             }
         }
         if beta != 0.0 {
             mul_acc(self.K, self.symmetric, beta, &self.ws.damp, &mut self.ws.rhs);
         }
         if let (Some(kb), true) = (self.K_bem, beta_bem != 0.0) {
-            csc_mul_acc(kb, beta_bem, &self.ws.damp, &mut self.ws.rhs);
+            mul_acc_rows(self.K_bem_rows, kb, false, beta_bem, &self.ws.damp, &mut self.ws.rhs);
         }
     }
 
@@ -249,7 +262,7 @@ impl StepCx<'_> {
         damped_acceleration_into(
             self.mass,
             self.K,
-            self.K_bem,
+            self.K_bem.map(|kb| (kb, self.K_bem_rows)),
             self.symmetric,
             self.damping,
             f,
@@ -378,7 +391,7 @@ pub fn explicit_stability_limit(xi: f64) -> f64 {
 pub(crate) fn damped_acceleration_into(
     M_solver: &mut MassSolver,
     K: &CsMat<f64>,
-    K_bem: Option<&CsMat<f64>>,
+    K_bem: Option<(&CsMat<f64>, Option<&crate::linsolve::Rows>)>,
     symmetric: bool,
     damping: Damping,
     f: &[f64],
@@ -397,8 +410,8 @@ pub(crate) fn damped_acceleration_into(
         }
         mul_acc(K, symmetric, -1.0, tmp, a);
     }
-    if let (Some(kb), true) = (K_bem, beta_bem != 0.0) {
-        csc_mul_acc(kb, -beta_bem, v, a);
+    if let (Some((kb, rows)), true) = (K_bem, beta_bem != 0.0) {
+        mul_acc_rows(rows, kb, false, -beta_bem, v, a);
     }
     M_solver.solve_in_place(a)?;
     if alpha != 0.0 {

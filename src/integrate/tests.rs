@@ -103,7 +103,7 @@ pub(super) fn run_oscillator_with_bem(
     damped_acceleration_into(
         &mut mass,
         &K,
-        K_bem.as_ref(),
+        K_bem.as_ref().map(|kb| (kb, None)),
         true,
         Damping::of(t),
         &f0,
@@ -121,6 +121,8 @@ pub(super) fn run_oscillator_with_bem(
             M: &M,
             K: &K,
             K_bem: K_bem.as_ref(),
+            M_rows: None,
+            K_bem_rows: None,
             symmetric: true,
             kstar: kstar.as_deref_mut(),
             mass: &mut mass,

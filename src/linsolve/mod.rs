@@ -311,6 +311,91 @@ pub fn mul_into(a: &CsMat<f64>, symmetric: bool, x: &[f64], y: &mut [f64]) {
     mul_acc(a, symmetric, 1.0, x, y);
 }
 
+/// A row-major copy of a matrix's nonzero entries (CSR, 32-bit column
+/// indices) for the products of the time loop with matrices that do not
+/// change: M and the BEM part of K of a coupled model. Its product gathers
+/// each row into four accumulators and writes y once per row, where the CSC
+/// product scatters into y; and it skips the entries the shared pattern
+/// holds as zeros (M's and the BEM part's PD bond entries). On
+/// Kalthoff–Winkler BEM-PD's M (2 mm, 1.03e6 stored entries) the gather
+/// alone, with the zeros kept, took 0.96 ms against the CSC product's 1.81.
+#[derive(Debug, Clone)]
+pub struct Rows {
+    ptr: Vec<usize>,
+    col: Vec<u32>,
+    val: Vec<f64>,
+}
+
+impl Rows {
+    /// The nonzero entries of the CSC matrix `a`, by rows.
+    pub fn from_csc(a: &CsMat<f64>) -> Self {
+        assert!(a.cols() <= u32::MAX as usize);
+        let n = a.rows();
+        let mut ptr = vec![0usize; n + 1];
+        for (&i, &v) in a.indices().iter().zip(a.data()) {
+            if v != 0.0 {
+                ptr[i + 1] += 1;
+            }
+        }
+        for i in 0..n {
+            ptr[i + 1] += ptr[i];
+        }
+        let nnz = ptr[n];
+        let (mut col, mut val) = (vec![0u32; nnz], vec![0.0; nnz]);
+        let mut next = ptr[..n].to_vec();
+        for (j, c) in a.outer_iterator().enumerate() {
+            for (i, &v) in c.iter() {
+                if v != 0.0 {
+                    col[next[i]] = j as u32;
+                    val[next[i]] = v;
+                    next[i] += 1;
+                }
+            }
+        }
+        Self { ptr, col, val }
+    }
+
+    /// Stored (nonzero) entries.
+    pub fn nnz(&self) -> usize {
+        self.val.len()
+    }
+
+    /// `y += alpha A x`.
+    pub fn mul_acc(&self, alpha: f64, x: &[f64], y: &mut [f64]) {
+        for (i, yi) in y.iter_mut().enumerate() {
+            let (lo, hi) = (self.ptr[i], self.ptr[i + 1]);
+            let (cols, vals) = (self.col[lo..hi].chunks_exact(4), self.val[lo..hi].chunks_exact(4));
+            let (rc, rv) = (cols.remainder(), vals.remainder());
+            let mut s = [0.0f64; 4];
+            for (c, v) in cols.zip(vals) {
+                for k in 0..4 {
+                    s[k] += v[k] * x[c[k] as usize];
+                }
+            }
+            let mut t = (s[0] + s[1]) + (s[2] + s[3]);
+            for (&c, &v) in rc.iter().zip(rv) {
+                t += v * x[c as usize];
+            }
+            *yi += alpha * t;
+        }
+    }
+}
+
+/// `y += alpha A x` with the row-major copy of A when there is one, else as
+/// [`mul_acc`].
+pub fn mul_acc_rows(rows: Option<&Rows>, a: &CsMat<f64>, symmetric: bool, alpha: f64, x: &[f64], y: &mut [f64]) {
+    match rows {
+        Some(r) => r.mul_acc(alpha, x, y),
+        None => mul_acc(a, symmetric, alpha, x, y),
+    }
+}
+
+/// `y = A x`, see [`mul_acc_rows`].
+pub fn mul_into_rows(rows: Option<&Rows>, a: &CsMat<f64>, symmetric: bool, x: &[f64], y: &mut [f64]) {
+    y.fill(0.0);
+    mul_acc_rows(rows, a, symmetric, 1.0, x, y);
+}
+
 /// `y += alpha A x` for a CSC matrix.
 pub fn csc_mul_acc(a: &CsMat<f64>, alpha: f64, x: &[f64], y: &mut [f64]) {
     let ptr = a.indptr();
@@ -415,6 +500,29 @@ mod tests {
         csc_mul_acc(&a, -2.0, &x, &mut y1);
         mul_acc(&a, true, -2.0, &x, &mut y2);
         // Same products summed in another order: round-off only.
+        for (a, b) in y1.iter().zip(&y2) {
+            assert!((a - b).abs() < 1e-13, "{a} {b}");
+        }
+    }
+
+    #[test]
+    fn row_major_copy_multiplies_as_the_csc_matrix_and_drops_its_zeros() {
+        // unsymmetric, with some stored entries set to zero
+        let mut a = test_matrix(60, 0.3);
+        let stored = a.nnz();
+        for (k, v) in a.data_mut().iter_mut().enumerate() {
+            if k % 7 == 3 {
+                *v = 0.0;
+            }
+        }
+        let zeros = a.data().iter().filter(|v| **v == 0.0).count();
+        let rows = Rows::from_csc(&a);
+        assert_eq!(rows.nnz(), stored - zeros);
+        let x: Vec<f64> = (0..60).map(|i| (i as f64).cos()).collect();
+        let (mut y1, mut y2) = (vec![0.5; 60], vec![0.5; 60]);
+        csc_mul_acc(&a, -2.0, &x, &mut y1);
+        mul_acc_rows(Some(&rows), &a, false, -2.0, &x, &mut y2);
+        // the same products summed in another order: round-off only
         for (a, b) in y1.iter().zip(&y2) {
             assert!((a - b).abs() < 1e-13, "{a} {b}");
         }
