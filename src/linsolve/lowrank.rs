@@ -35,9 +35,9 @@
 //! plus the estimated cost of the new columns exceeds that factorization's
 //! own time (never more than twice the better of "always correct" and
 //! "refactor at once"), or when the rank would pass a cap. Charging the
-//! columns' solves as rent as well (the rule before) refactored 3–4× as
-//! often for nothing: 72 factorizations against 19 on Kalthoff–Winkler
-//! BEM-PD at 2 mm, the same 1116 breaks.
+//! columns' solves as rent as well (the rule before) refactored 3× as
+//! often for nothing: 19 factorizations against 6 on Kalthoff–Winkler
+//! BEM-PD at 2 mm (faer LU, rows scaled), the same 1116 breaks.
 //!
 //! A backend that modifies its factors in place
 //! ([`LinearSolver::supports_updown`]: CHOLMOD's update/downdate) takes the
