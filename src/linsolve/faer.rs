@@ -328,11 +328,13 @@ pub struct FaerLu {
 }
 
 /// Componentwise backward error `max_i |b − A x|_i / (|A||x| + |b|)_i` of a
-/// probe solve above which every solve is refined. Partial pivoting leaves
-/// ~1e-16 on well-scaled matrices and the coupled cantilevers (measured
-/// 2e-13); the BEM-PD glass plate, whose rows span 1e0 (internal BEM rows)
-/// to 1e14 (traction rows times 1/(βΔt²)), leaves 1e-5, enough to make its
-/// response drift unsymmetric and grow.
+/// probe solve above which every solve is refined. Without the row
+/// scaling, partial pivoting left ~1e-16 on well-scaled matrices, 2e-13 to
+/// 1.1e-11 on the coupled cantilevers and 1e-5 on the BEM-PD glass plate,
+/// whose rows span 1e0 (internal BEM rows) to 1e14 (traction rows times
+/// 1/(βΔt²)): enough to make its response drift unsymmetric and grow. With
+/// it, every shipped case's probe is 4e-16 to 1.3e-14 and nothing is
+/// refined; the refinement stays for matrices the scaling does not cure.
 const REFINE_ABOVE: f64 = 1e-11;
 /// Refinement steps when refining (two take the glass plate's probe from
 /// 1e-5 to round-off; each costs one product with A and one solve).
