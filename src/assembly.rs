@@ -114,9 +114,9 @@ pub struct System {
     /// The BEM regions' part of K on the same pattern (None without BEM
     /// regions), for damping confined to them (`time.bem_rayleigh_beta`).
     pub K_bem: Option<CsMat<f64>>,
-    /// Row-major copies of M and of K_bem for the time loop's products
-    /// (coupled models only: a symmetric CSC matrix is its own CSR).
-    pub M_rows: Option<crate::linsolve::Rows>,
+    /// Row-major copies of M and of K_bem, for the products of the time
+    /// loop and of the energies (neither matrix changes after assembly).
+    pub M_rows: crate::linsolve::Rows,
     pub K_bem_rows: Option<crate::linsolve::Rows>,
     /// True when M and K are symmetric (PD-only models).
     pub symmetric: bool,
@@ -309,7 +309,7 @@ impl System {
         let M = CsMat::new_csc((n, n), indptr.clone(), indices.clone(), m_vals);
         let K_bem = has_bem.then(|| CsMat::new_csc((n, n), indptr.clone(), indices.clone(), kb_vals));
         let K = CsMat::new_csc((n, n), indptr, indices, k_vals);
-        let M_rows = has_bem.then(|| crate::linsolve::Rows::from_csc(&M));
+        let M_rows = crate::linsolve::Rows::from_csc(&M);
         let K_bem_rows = K_bem.as_ref().map(crate::linsolve::Rows::from_csc);
         Ok(Self {
             M,

@@ -12,7 +12,7 @@ use crate::case::{Backend, TimeSettings};
 use crate::error::{Error, InputError};
 use crate::integrate::{self, Damping, Integrator, MassSolver, Method, State, StepCx, Workspace};
 use crate::linsolve::lowrank::LowRankSolver;
-use crate::linsolve::{mul_into, mul_into_rows, new_solver_with, LinearSolver, MatrixKind, SolverChoice, SolverStats};
+use crate::linsolve::{mul_into, new_solver_with, LinearSolver, MatrixKind, SolverChoice, SolverStats};
 use crate::model::Model;
 
 /// The explicit stable step estimate `Δt < 2/ω_max`.
@@ -489,7 +489,7 @@ impl<'a> Simulation<'a> {
         integrate::damped_acceleration_into(
             &mut self.mass,
             &self.sys.K,
-            self.sys.K_bem.as_ref().map(|kb| (kb, self.sys.K_bem_rows.as_ref())),
+            self.sys.K_bem_rows.as_ref(),
             self.sys.symmetric,
             self.damping,
             &self.f_n,
@@ -514,11 +514,9 @@ impl<'a> Simulation<'a> {
         }
         {
             let mut cx = StepCx {
-                M: &self.sys.M,
+                M: &self.sys.M_rows,
                 K: &self.sys.K,
-                K_bem: self.sys.K_bem.as_ref(),
-                M_rows: self.sys.M_rows.as_ref(),
-                K_bem_rows: self.sys.K_bem_rows.as_ref(),
+                K_bem: self.sys.K_bem_rows.as_ref(),
                 symmetric: self.sys.symmetric,
                 kstar: self.kstar.as_mut().map(|k| k as &mut (dyn LinearSolver + 'static)),
                 mass: &mut self.mass,
@@ -694,21 +692,15 @@ impl<'a> Simulation<'a> {
         let v = &self.ws.damp;
         let mut p = 0.0;
         if alpha != 0.0 {
-            mul_into_rows(
-                self.sys.M_rows.as_ref(),
-                &self.sys.M,
-                self.sys.symmetric,
-                v,
-                &mut self.ws.tmp,
-            );
+            self.sys.M_rows.mul_into(v, &mut self.ws.tmp);
             p += alpha * dot(&self.ws.tmp, v);
         }
         if beta != 0.0 {
             mul_into(&self.sys.K, self.sys.symmetric, v, &mut self.ws.tmp);
             p += beta * dot(&self.ws.tmp, v);
         }
-        if let (Some(kb), true) = (&self.sys.K_bem, beta_bem != 0.0) {
-            mul_into_rows(self.sys.K_bem_rows.as_ref(), kb, false, v, &mut self.ws.tmp);
+        if let (Some(kb), true) = (&self.sys.K_bem_rows, beta_bem != 0.0) {
+            kb.mul_into(v, &mut self.ws.tmp);
             p += beta_bem * dot(&self.ws.tmp, v);
         }
         p
@@ -717,13 +709,7 @@ impl<'a> Simulation<'a> {
     /// Energies now.
     pub fn energy(&mut self) -> Energy {
         let s = &self.state;
-        mul_into_rows(
-            self.sys.M_rows.as_ref(),
-            &self.sys.M,
-            self.sys.symmetric,
-            &s.v,
-            &mut self.ws.tmp,
-        );
+        self.sys.M_rows.mul_into(&s.v, &mut self.ws.tmp);
         let mut kinetic = 0.5 * dot(&self.ws.tmp, &s.v);
         mul_into(&self.sys.K, self.sys.symmetric, &s.u, &mut self.ws.tmp);
         let mut strain = 0.5 * dot(&self.ws.tmp, &s.u);

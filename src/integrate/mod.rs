@@ -29,7 +29,7 @@ use sprs::CsMat;
 
 use crate::case::TimeSettings;
 use crate::error::Error;
-use crate::linsolve::{mul_acc, mul_acc_rows, mul_into_rows, LinearSolver};
+use crate::linsolve::{mul_acc, LinearSolver, Rows};
 
 /// The integration schemes a case or the CLI can ask for.
 #[derive(Debug, Clone, Copy, PartialEq, Eq, Hash, Default, Serialize, Deserialize, clap::ValueEnum)]
@@ -185,16 +185,12 @@ pub struct State {
 /// implicit schemes) or mass solver, the loads at both ends of the step and
 /// scratch vectors. Nothing in a step allocates.
 pub struct StepCx<'a> {
-    /// Mass matrix.
-    pub M: &'a CsMat<f64>,
+    /// Mass matrix (row-major, for its products).
+    pub M: &'a Rows,
     /// Stiffness matrix.
     pub K: &'a CsMat<f64>,
-    /// The BEM regions' blocks of K (None without BEM regions).
-    pub K_bem: Option<&'a CsMat<f64>>,
-    /// Row-major copies of M and K_bem for faster products (None: the CSC
-    /// products).
-    pub M_rows: Option<&'a crate::linsolve::Rows>,
-    pub K_bem_rows: Option<&'a crate::linsolve::Rows>,
+    /// The BEM regions' blocks of K (None without BEM regions; row-major).
+    pub K_bem: Option<&'a Rows>,
     /// True when M and K are symmetric (faster products).
     pub symmetric: bool,
     /// The factored effective matrix of an implicit scheme.
@@ -222,9 +218,7 @@ impl StepCx<'_> {
                     *r = x / mi;
                 }
             }
-            MassSolver::Factored(_) => {
-                mul_into_rows(self.M_rows, self.M, self.symmetric, &self.ws.tmp, &mut self.ws.rhs)
-            }
+            MassSolver::Factored(_) => self.M.mul_into(&self.ws.tmp, &mut self.ws.rhs),
         }
     }
 
@@ -238,21 +232,14 @@ impl StepCx<'_> {
                         *r += alpha * x / mi;
                     }
                 }
-                MassSolver::Factored(_) => mul_acc_rows(
-                    self.M_rows,
-                    self.M,
-                    self.symmetric,
-                    alpha,
-                    &self.ws.damp,
-                    &mut self.ws.rhs,
-                ),
+                MassSolver::Factored(_) => self.M.mul_acc(alpha, &self.ws.damp, &mut self.ws.rhs),
             }
         }
         if beta != 0.0 {
             mul_acc(self.K, self.symmetric, beta, &self.ws.damp, &mut self.ws.rhs);
         }
         if let (Some(kb), true) = (self.K_bem, beta_bem != 0.0) {
-            mul_acc_rows(self.K_bem_rows, kb, false, beta_bem, &self.ws.damp, &mut self.ws.rhs);
+            kb.mul_acc(beta_bem, &self.ws.damp, &mut self.ws.rhs);
         }
     }
 
@@ -262,7 +249,7 @@ impl StepCx<'_> {
         damped_acceleration_into(
             self.mass,
             self.K,
-            self.K_bem.map(|kb| (kb, self.K_bem_rows)),
+            self.K_bem,
             self.symmetric,
             self.damping,
             f,
@@ -391,7 +378,7 @@ pub fn explicit_stability_limit(xi: f64) -> f64 {
 pub(crate) fn damped_acceleration_into(
     M_solver: &mut MassSolver,
     K: &CsMat<f64>,
-    K_bem: Option<(&CsMat<f64>, Option<&crate::linsolve::Rows>)>,
+    K_bem: Option<&Rows>,
     symmetric: bool,
     damping: Damping,
     f: &[f64],
@@ -410,8 +397,8 @@ pub(crate) fn damped_acceleration_into(
         }
         mul_acc(K, symmetric, -1.0, tmp, a);
     }
-    if let (Some((kb, rows)), true) = (K_bem, beta_bem != 0.0) {
-        mul_acc_rows(rows, kb, false, -beta_bem, v, a);
+    if let (Some(kb), true) = (K_bem, beta_bem != 0.0) {
+        kb.mul_acc(-beta_bem, v, a);
     }
     M_solver.solve_in_place(a)?;
     if alpha != 0.0 {

@@ -68,6 +68,7 @@ pub(super) fn run_oscillator_with_bem(
     let n = m.len();
     let (M, K) = (dense_to_csc(m), dense_to_csc(k));
     let K_bem = k_bem.map(dense_to_csc);
+    let (M_rows, K_bem_rows) = (Rows::from_csc(&M), K_bem.as_ref().map(Rows::from_csc));
     let diagonal = (0..n).all(|i| (0..n).all(|j| i == j || m[i][j] == 0.0));
     let mut mass = if diagonal {
         MassSolver::Diagonal((0..n).map(|i| 1.0 / m[i][i]).collect())
@@ -103,7 +104,7 @@ pub(super) fn run_oscillator_with_bem(
     damped_acceleration_into(
         &mut mass,
         &K,
-        K_bem.as_ref().map(|kb| (kb, None)),
+        K_bem_rows.as_ref(),
         true,
         Damping::of(t),
         &f0,
@@ -118,11 +119,9 @@ pub(super) fn run_oscillator_with_bem(
     for step in 0..n_steps {
         let (f_n, f_np1) = (f(step as f64 * dt), f((step + 1) as f64 * dt));
         let mut cx = StepCx {
-            M: &M,
+            M: &M_rows,
             K: &K,
-            K_bem: K_bem.as_ref(),
-            M_rows: None,
-            K_bem_rows: None,
+            K_bem: K_bem_rows.as_ref(),
             symmetric: true,
             kstar: kstar.as_deref_mut(),
             mass: &mut mass,

@@ -171,40 +171,11 @@ impl LinearSolver for FaerCholesky {
     }
 
     fn forward_in_place(&mut self, rhs: &mut [f64]) -> Result<(), Error> {
-        let (sym, sn) = split_parts(&self.symbolic, self.factored).ok_or_else(|| self.no_split())?;
-        let n = rhs.len();
-        let tmp = &mut self.tmp;
-        gather(tmp, rhs, sym.perm().map(|p| p.arrays().0));
-        let llt = SupernodalLltRef::new(sn, &self.l_values);
-        let mem = self.solve_mem.as_mut().expect("allocated by analyze");
-        timed(&mut self.stats.solve_s, || {
-            llt.l_solve_with_conj(
-                Conj::No,
-                MatMut::from_column_major_slice_mut(tmp, n, 1),
-                Par::Seq,
-                MemStack::new(mem),
-            )
-        });
-        rhs.copy_from_slice(tmp);
-        Ok(())
+        self.half_solve(rhs, false)
     }
 
     fn backward_in_place(&mut self, rhs: &mut [f64]) -> Result<(), Error> {
-        let (sym, sn) = split_parts(&self.symbolic, self.factored).ok_or_else(|| self.no_split())?;
-        let n = rhs.len();
-        let tmp = &mut self.tmp;
-        tmp.copy_from_slice(rhs);
-        let llt = SupernodalLltRef::new(sn, &self.l_values);
-        let mem = self.solve_mem.as_mut().expect("allocated by analyze");
-        timed(&mut self.stats.solve_s, || {
-            llt.l_transpose_solve_with_conj(
-                Conj::No,
-                MatMut::from_column_major_slice_mut(tmp, n, 1),
-                Par::Seq,
-                MemStack::new(mem),
-            )
-        });
-        gather(rhs, tmp, sym.perm().map(|p| p.arrays().1));
+        self.half_solve(rhs, true)?;
         self.stats.solves += 1;
         Ok(())
     }
@@ -215,7 +186,7 @@ impl LinearSolver for FaerCholesky {
     /// diagonal block; only their blocks of L are read, in ascending order
     /// (a parent comes after its children).
     fn forward_sparse(&mut self, u: &[(usize, f64)], idx: &mut Vec<usize>, val: &mut Vec<f64>) -> Result<(), Error> {
-        let (sym, sn) = split_parts(&self.symbolic, self.factored).ok_or_else(|| self.no_split())?;
+        let (sym, sn) = split_parts(&self.symbolic, self.factored).ok_or_else(|| super::no_split(self.name()))?;
         let llt = SupernodalLltRef::new(sn, &self.l_values);
         let inv = sym.perm().map(|p| p.arrays().1);
         let (w, mark, reach) = (&mut self.work, &mut self.mark, &mut self.reach);
@@ -273,6 +244,41 @@ impl LinearSolver for FaerCholesky {
     }
 }
 
+impl FaerCholesky {
+    /// `rhs ← L⁻¹ P rhs`, or with `backward` `rhs ← Pᵀ L⁻ᵀ rhs`.
+    fn half_solve(&mut self, rhs: &mut [f64], backward: bool) -> Result<(), Error> {
+        let (sym, sn) = split_parts(&self.symbolic, self.factored).ok_or_else(|| super::no_split(self.name()))?;
+        let (fwd, inv) = match sym.perm() {
+            Some(p) => (Some(p.arrays().0), Some(p.arrays().1)),
+            None => (None, None),
+        };
+        let n = rhs.len();
+        let tmp = &mut self.tmp;
+        if backward {
+            tmp.copy_from_slice(rhs);
+        } else {
+            gather(tmp, rhs, fwd);
+        }
+        let llt = SupernodalLltRef::new(sn, &self.l_values);
+        let mem = self.solve_mem.as_mut().expect("allocated by analyze");
+        timed(&mut self.stats.solve_s, || {
+            let x = MatMut::from_column_major_slice_mut(tmp, n, 1);
+            let stack = MemStack::new(mem);
+            if backward {
+                llt.l_transpose_solve_with_conj(Conj::No, x, Par::Seq, stack)
+            } else {
+                llt.l_solve_with_conj(Conj::No, x, Par::Seq, stack)
+            }
+        });
+        if backward {
+            gather(rhs, tmp, inv);
+        } else {
+            rhs.copy_from_slice(tmp);
+        }
+        Ok(())
+    }
+}
+
 /// `dst[i] = src[idx[i]]` (a copy without `idx`): the rows of a vector
 /// permuted into or out of the factor's order.
 fn gather(dst: &mut [f64], src: &[f64], idx: Option<&[usize]>) {
@@ -311,7 +317,7 @@ pub struct FaerLu {
     solve_cols: usize,
     factored: bool,
     /// Row scales `R` (powers of two): faer factors `R A`, whose rows all
-    /// have their largest entry in [1/√2, √2).
+    /// have their largest entry in [1/√2, √2) (empty: unscaled).
     row_scale: Vec<f64>,
     /// `R A`, the matrix handed to faer.
     scaled: Option<CsMat<f64>>,
@@ -404,9 +410,9 @@ impl LinearSolver for FaerLu {
         let (row_scale, scaled) = (&mut self.row_scale, &mut self.scaled);
         let unscaled = self.unscaled;
         let result = timed(&mut self.stats.factor_s, || {
+            // no scales: the solves multiply by none
             let scaled = if unscaled {
                 row_scale.clear();
-                row_scale.resize(a.rows(), 1.0);
                 a
             } else {
                 equilibrate_rows(a, row_scale, scaled)

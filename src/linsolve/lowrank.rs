@@ -79,7 +79,8 @@ pub struct LowRankSolver {
     /// With a split Cholesky base (`A = Pᵀ L Lᵀ P`,
     /// [`LinearSolver::supports_split`]): `W = L⁻¹ P U` instead of Z,
     /// sparse by columns (CSC: `w_ptr`, `w_idx`, `w_val`), and the Gram
-    /// matrix `Wᵀ W` (k × k, column-major, grown as columns come).
+    /// matrix `Wᵀ W` (its upper triangle packed by columns: column c holds
+    /// rows 0..=c, so a new column of W appends one column).
     split: bool,
     w_ptr: Vec<usize>,
     w_idx: Vec<usize>,
@@ -228,25 +229,24 @@ impl LowRankSolver {
     /// Grows the Gram matrix `Wᵀ W` by W's last column: its products with
     /// every column (one scatter of it, one sparse dot each).
     fn extend_gram(&mut self) {
-        let k = self.rank();
-        let last = self.w_col(k - 1);
+        let last = self.w_col(self.rank() - 1);
         self.dense.resize(self.n, 0.0);
         for p in last.clone() {
             self.dense[self.w_idx[p]] = self.w_val[p];
         }
-        let mut g = vec![0.0; k * k];
-        for c in 0..k - 1 {
-            g[c * k..c * k + k - 1].copy_from_slice(&self.gram[c * (k - 1)..(c + 1) * (k - 1)]);
-        }
-        for r in 0..k {
-            let dot: f64 = self.w_col(r).map(|p| self.w_val[p] * self.dense[self.w_idx[p]]).sum();
-            g[(k - 1) * k + r] = dot;
-            g[r * k + k - 1] = dot;
+        for r in 0..self.rank() {
+            let dot = self.w_col(r).map(|p| self.w_val[p] * self.dense[self.w_idx[p]]).sum();
+            self.gram.push(dot);
         }
         for p in last {
             self.dense[self.w_idx[p]] = 0.0;
         }
-        self.gram = g;
+    }
+
+    /// `(Wᵀ W)_rc` from the packed upper triangle.
+    fn gram_at(&self, r: usize, c: usize) -> f64 {
+        let (r, c) = (r.min(c), r.max(c));
+        self.gram[c * (c + 1) / 2 + r]
     }
 
     fn build_capacitance(&mut self) -> Result<(), Error> {
@@ -256,7 +256,7 @@ impl LowRankSolver {
         for (r, ur) in self.u.iter().enumerate() {
             for c in 0..k {
                 S[(r, c)] = if self.split {
-                    -self.gram[c * k + r]
+                    -self.gram_at(r, c)
                 } else {
                     let zc = &self.z[c * self.n..(c + 1) * self.n];
                     -ur.iter().map(|&(i, v)| v * zc[i]).sum::<f64>()
@@ -390,15 +390,14 @@ pub(crate) mod tests {
     use crate::case::Backend;
     use crate::linsolve::{backends_for, new_solver, MatrixKind};
 
+    /// Bonds of a test system: update vector and stiffness.
+    pub(crate) type Bonds = Vec<(Vec<(usize, f64)>, f64)>;
+
     /// A PD-like test system on a 15 × 10 grid of nodes (2 DOFs each):
     /// `A = I + Σ_b k_b w_b w_bᵀ` over bonds to neighbours closer than 2.5,
     /// `k_b = 1/|ξ|`, plus (for `skew ≠ 0`) an antisymmetric part that leaves
     /// the symmetric part, hence invertibility, unchanged. Returns the
     /// bonds' update vectors and coefficients too.
-    #[allow(clippy::type_complexity)]
-    /// Bonds of a test system: update vector and stiffness.
-    pub(crate) type Bonds = Vec<(Vec<(usize, f64)>, f64)>;
-
     pub(crate) fn system(skew: f64) -> (usize, Bonds, impl Fn(&[bool]) -> CsMat<f64>) {
         grid_system(15, 10, skew)
     }

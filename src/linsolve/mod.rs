@@ -152,23 +152,24 @@ pub trait LinearSolver {
     /// `rhs ← L⁻¹ P rhs` (the forward half of a solve).
     fn forward_in_place(&mut self, rhs: &mut [f64]) -> Result<(), Error> {
         let _ = rhs;
-        Err(self.no_split())
+        Err(no_split(self.name()))
     }
     /// `rhs ← Pᵀ L⁻ᵀ rhs` (the backward half; counts as the solve).
     fn backward_in_place(&mut self, rhs: &mut [f64]) -> Result<(), Error> {
         let _ = rhs;
-        Err(self.no_split())
+        Err(no_split(self.name()))
     }
     /// Appends the nonzeros of `L⁻¹ P u` (u sparse: (index, value)) to
     /// `idx` and `val`, visiting only the part of L that u reaches.
     fn forward_sparse(&mut self, u: &[(usize, f64)], idx: &mut Vec<usize>, val: &mut Vec<f64>) -> Result<(), Error> {
         let _ = (u, idx, val);
-        Err(self.no_split())
+        Err(no_split(self.name()))
     }
-    #[doc(hidden)]
-    fn no_split(&self) -> Error {
-        Error::Solver(format!("{} has no split Cholesky solves", self.name()))
-    }
+}
+
+/// The error of a split solve asked of a solver without one.
+pub(crate) fn no_split(name: &str) -> Error {
+    Error::Solver(format!("{name} has no split Cholesky solves"))
 }
 
 /// A backend with its options.
@@ -313,10 +314,11 @@ pub fn mul_into(a: &CsMat<f64>, symmetric: bool, x: &[f64], y: &mut [f64]) {
 
 /// A row-major copy of a matrix's nonzero entries (CSR, 32-bit column
 /// indices) for the products of the time loop with matrices that do not
-/// change: M and the BEM part of K of a coupled model. Its product gathers
+/// change: M, and the BEM part of K of a coupled model. Its product gathers
 /// each row into four accumulators and writes y once per row, where the CSC
 /// product scatters into y; and it skips the entries the shared pattern
-/// holds as zeros (M's and the BEM part's PD bond entries). On
+/// holds as zeros (M's off-diagonal PD entries, the BEM part's PD bond
+/// entries). On
 /// Kalthoff–Winkler BEM-PD's M (2 mm, 1.03e6 stored entries) the gather
 /// alone, with the zeros kept, took 0.96 ms against the CSC product's 1.81.
 #[derive(Debug, Clone)]
@@ -379,21 +381,12 @@ impl Rows {
             *yi += alpha * t;
         }
     }
-}
 
-/// `y += alpha A x` with the row-major copy of A when there is one, else as
-/// [`mul_acc`].
-pub fn mul_acc_rows(rows: Option<&Rows>, a: &CsMat<f64>, symmetric: bool, alpha: f64, x: &[f64], y: &mut [f64]) {
-    match rows {
-        Some(r) => r.mul_acc(alpha, x, y),
-        None => mul_acc(a, symmetric, alpha, x, y),
+    /// `y = A x`.
+    pub fn mul_into(&self, x: &[f64], y: &mut [f64]) {
+        y.fill(0.0);
+        self.mul_acc(1.0, x, y);
     }
-}
-
-/// `y = A x`, see [`mul_acc_rows`].
-pub fn mul_into_rows(rows: Option<&Rows>, a: &CsMat<f64>, symmetric: bool, x: &[f64], y: &mut [f64]) {
-    y.fill(0.0);
-    mul_acc_rows(rows, a, symmetric, 1.0, x, y);
 }
 
 /// `y += alpha A x` for a CSC matrix.
@@ -521,7 +514,7 @@ mod tests {
         let x: Vec<f64> = (0..60).map(|i| (i as f64).cos()).collect();
         let (mut y1, mut y2) = (vec![0.5; 60], vec![0.5; 60]);
         csc_mul_acc(&a, -2.0, &x, &mut y1);
-        mul_acc_rows(Some(&rows), &a, false, -2.0, &x, &mut y2);
+        rows.mul_acc(-2.0, &x, &mut y2);
         // the same products summed in another order: round-off only
         for (a, b) in y1.iter().zip(&y2) {
             assert!((a - b).abs() < 1e-13, "{a} {b}");
