@@ -122,6 +122,11 @@ pub struct System {
     pub symmetric: bool,
     /// The diagonal of M when M is diagonal (lumped PD mass), else None.
     pub mass_diagonal: Option<Vec<f64>>,
+    /// `1/M_jj` for each free DOF j whose column of M holds only its
+    /// diagonal (a PD node outside every BEM region), 0 elsewhere: there
+    /// `M⁻¹ e_j = e_j / M_jj`, so a force change on such DOFs changes the
+    /// acceleration there alone.
+    pub mass_inverse_columns: Vec<f64>,
     /// Positions in the value arrays of each bond's 4×4 block entries
     /// (`NONE` where a DOF is prescribed), order `[ix, iy, jx, jy]²`.
     pub bond_slots: Vec<[u32; 16]>,
@@ -136,8 +141,8 @@ pub struct System {
     /// Known loads on the prescribed rows, (prescribed index, value, time
     /// function), e.g. BEM corner tractions carried by S.
     pub loads_p: Vec<(usize, f64, usize)>,
-    /// Load vectors as dense arrays over the free DOFs, with their time
-    /// function index.
+    /// Load vectors as dense arrays over the free DOFs, one per time
+    /// function (with its index).
     pub loads: Vec<(usize, Vec<f64>)>,
     /// Time spent building the BEM matrices (H, G, M_B, condensation), s.
     pub bem_matrices_s: f64,
@@ -302,6 +307,7 @@ impl System {
                 loads.push((sl.time, f));
             }
         }
+        let loads = merge_by_time(loads);
         let has_bem = !blocks.is_empty();
         let bem_stages_s = blocks.iter().fold([0.0; 3], |acc, b| {
             [acc[0] + b.stages_s[0], acc[1] + b.stages_s[1], acc[2] + b.stages_s[2]]
@@ -309,6 +315,7 @@ impl System {
         let M = CsMat::new_csc((n, n), indptr.clone(), indices.clone(), m_vals);
         let K_bem = has_bem.then(|| CsMat::new_csc((n, n), indptr.clone(), indices.clone(), kb_vals));
         let K = CsMat::new_csc((n, n), indptr, indices, k_vals);
+        let mass_inverse_columns = inverse_diagonal_columns(&M);
         let M_rows = crate::linsolve::Rows::from_csc(&M);
         let K_bem_rows = K_bem.as_ref().map(crate::linsolve::Rows::from_csc);
         Ok(Self {
@@ -319,6 +326,7 @@ impl System {
             K_bem_rows,
             symmetric: !has_bem,
             mass_diagonal: (!has_bem).then_some(diag),
+            mass_inverse_columns,
             bond_slots,
             bond_prescribed,
             K_fp,
@@ -416,6 +424,43 @@ impl System {
             }
         }
     }
+}
+
+/// `1/A_jj` where column j of `a` holds no nonzero but its diagonal (and
+/// that is positive), 0 elsewhere.
+fn inverse_diagonal_columns(a: &CsMat<f64>) -> Vec<f64> {
+    a.outer_iterator()
+        .enumerate()
+        .map(|(j, col)| {
+            let mut d = 0.0;
+            for (i, &v) in col.iter() {
+                if i == j {
+                    d = v;
+                } else if v != 0.0 {
+                    return 0.0;
+                }
+            }
+            if d > 0.0 {
+                1.0 / d
+            } else {
+                0.0
+            }
+        })
+        .collect()
+}
+
+/// One load vector per time function: `F(t)` is then a pass over the DOFs
+/// per function, not per load (a BEM edge load is one vector per traction
+/// slot — the notched plate's strips made 1.4 s of its 31 s in `load_into`).
+fn merge_by_time(loads: Vec<(usize, Vec<f64>)>) -> Vec<(usize, Vec<f64>)> {
+    let mut merged: Vec<(usize, Vec<f64>)> = Vec::new();
+    for (time, f) in loads {
+        match merged.iter_mut().find(|(t, _)| *t == time) {
+            Some((_, acc)) => acc.iter_mut().zip(&f).for_each(|(a, v)| *a += v),
+            None => merged.push((time, f)),
+        }
+    }
+    merged
 }
 
 /// Global DOFs `[ix, iy, jx, jy]` of bond b.

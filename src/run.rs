@@ -93,6 +93,7 @@ impl Prepared {
             low_rank: self.case.solver.low_rank,
             max_rank: self.case.solver.max_rank,
             recheck: self.case.fracture.recheck,
+            local_acceleration: true,
         }
     }
 
@@ -295,6 +296,7 @@ pub fn run(prep: &Prepared, settings: RunSettings, opts: &RunOptions) -> Result<
             initial: model.bonds.len(),
             broken: sim.broken_bonds(),
             rechecks: sim.rechecks(),
+            acceleration_evaluations: sim.acceleration_evaluations(),
         },
         solver: SolverSummary {
             backend: sim.backend_name().to_string(),

@@ -155,6 +155,11 @@ pub struct RunSettings {
     pub max_rank: Option<usize>,
     /// Take a step again while it breaks new bonds (`fracture.recheck`).
     pub recheck: bool,
+    /// After a step with breaks, correct the acceleration at the broken
+    /// bonds' DOFs where that is exact (Newmark; bonds between free nodes
+    /// whose mass is diagonal) instead of evaluating it afresh with a solve
+    /// with M. On by default; off only to compare the two.
+    pub local_acceleration: bool,
 }
 
 impl RunSettings {
@@ -198,6 +203,10 @@ struct FractureState {
     new: Vec<usize>,
     /// Steps taken again because they broke bonds (`fracture.recheck`).
     rechecks: usize,
+    /// Steps with breaks whose acceleration was evaluated afresh (a product
+    /// with K and a solve with M) rather than corrected at the broken bonds'
+    /// DOFs ([`Simulation::break_bonds`]).
+    acceleration_evaluations: usize,
     /// The step's start for re-taking it: u, v, a, external, damping and
     /// prescribed-motion work.
     saved: (Vec<f64>, Vec<f64>, Vec<f64>, f64, f64, f64),
@@ -342,6 +351,7 @@ impl<'a> Simulation<'a> {
             u_all: vec![0.0; model.n_dofs()],
             new: Vec::new(),
             rechecks: 0,
+            acceleration_evaluations: 0,
             saved: Default::default(),
         });
         // a run that breaks bonds changes K: it works on its own copy
@@ -570,6 +580,11 @@ impl<'a> Simulation<'a> {
         let sys = self.sys.to_mut();
         let ck = self.kstar_coef.k;
         let mut updates: Vec<BondUpdate> = Vec::with_capacity(fr.new.len());
+        // Bond b leaves K as `K − k_b w wᵀ`, so `M a = F − K u − C v` gains
+        // `k_b w (wᵀ (u + β v))` (β the Rayleigh factor of K; K_B keeps its
+        // bonds). Where every DOF of w is free and M-diagonal and the end
+        // state is balanced, that is the whole change of a.
+        let mut local = self.settings.local_acceleration && self.integrator.balanced_at_step_end();
         for &b in &fr.new {
             fr.intact[b] = false;
             fr.broken += 1;
@@ -579,6 +594,7 @@ impl<'a> Simulation<'a> {
             if n > 0 {
                 updates.push((w, n, ck * model.bonds.stiffness[b]));
             }
+            local &= n == 4 && w.iter().all(|&(d, _)| sys.mass_inverse_columns[d] != 0.0);
         }
         if let Some(k) = self.kstar.as_mut() {
             if !self.settings.low_rank || k.wants_refactor(updates.len()) {
@@ -592,10 +608,31 @@ impl<'a> Simulation<'a> {
             }
         }
         // A broken bond carries no force from now on: the acceleration of
-        // the current state is re-evaluated with the new K, so the next step
-        // starts from a consistent (u, v, a) (f_n holds the current load).
-        self.update_acceleration()?;
+        // the current state is corrected (or re-evaluated) with the new K,
+        // so the next step starts from a consistent (u, v, a) (f_n holds the
+        // current load).
+        if local {
+            debug_assert_eq!(updates.len(), fr.new.len());
+            let (s, beta) = (&mut self.state, self.damping.beta);
+            for (&b, (w, _, _)) in fr.new.iter().zip(&updates) {
+                let ext: f64 = w.iter().map(|&(d, e)| e * (s.u[d] + beta * s.v[d])).sum();
+                let force = model.bonds.stiffness[b] * ext;
+                for &(d, e) in w {
+                    s.a[d] += force * e * self.sys.mass_inverse_columns[d];
+                }
+            }
+        } else {
+            fr.acceleration_evaluations += 1;
+            self.update_acceleration()?;
+        }
         Ok(true)
+    }
+
+    /// Steps with breaks whose acceleration was evaluated afresh, with a
+    /// product with K and a solve with M (0 without fracture); the other
+    /// steps with breaks corrected it at the broken bonds' DOFs.
+    pub fn acceleration_evaluations(&self) -> usize {
+        self.fracture.as_ref().map_or(0, |f| f.acceleration_evaluations)
     }
 
     /// Steps taken again because they broke bonds (`fracture.recheck`).

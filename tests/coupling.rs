@@ -451,3 +451,40 @@ fn bem_regions_meeting_along_a_notch_end_on_twin_nodes_at_its_root() {
         "opening at the root {root:e}, at the mouth {mouth:e}"
     );
 }
+
+/// The DOFs where a broken bond's force change may be taken into the
+/// acceleration locally (`System::mass_inverse_columns`, used after breaks
+/// by `Simulation::break_bonds`): exactly the free DOFs of nodes that no
+/// BEM region holds, and there `M e_j = M_jj e_j`, so `M⁻¹ e_j = e_j/M_jj`.
+/// On the coupled bar the interface nodes are BEM application points as
+/// well as PD nodes: they must be excluded (their columns carry M_B).
+#[test]
+fn mass_columns_of_pd_nodes_outside_the_bem_regions_are_diagonal() {
+    let (model, sys) = build(Bar::Coupled, "", CONSISTENT);
+    let mut in_bem = vec![false; model.nodes.len()];
+    for r in &model.bem {
+        for &node in &r.nodes {
+            in_bem[node] = true;
+        }
+    }
+    let (mut local, mut bem) = (0, 0);
+    for (j, &inv) in sys.mass_inverse_columns.iter().enumerate() {
+        let node = model.dofs.global_of[j] / 2;
+        if in_bem[node] {
+            assert_eq!(inv, 0.0, "free DOF {j} of BEM node {node}");
+            bem += 1;
+            continue;
+        }
+        local += 1;
+        let mut e = vec![0.0; sys.n()];
+        e[j] = 1.0;
+        let mut y = vec![0.0; sys.n()];
+        bempd::linsolve::csc_mul_into(&sys.M, &e, &mut y);
+        // the node's lumped mass ρV, nothing elsewhere (exact: no sums)
+        assert_eq!(inv, 1.0 / model.mass[node], "free DOF {j}");
+        for (i, &yi) in y.iter().enumerate() {
+            assert_eq!(yi, if i == j { model.mass[node] } else { 0.0 }, "M[{i}, {j}]");
+        }
+    }
+    assert!(local > 0 && bem > 0, "{local} local, {bem} BEM DOFs");
+}

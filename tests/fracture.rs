@@ -222,3 +222,50 @@ fn rechecked_steps_break_until_no_bond_is_due_and_keep_the_energy_balance() {
     assert!(sim.broken_bonds() > 20 && sim.rechecks() > 0);
     assert!(balance.abs() < 1e-9, "{balance:e}");
 }
+
+/// After a step with breaks the acceleration must be that of the new K.
+/// Newmark's end state satisfies the equation of motion, and the bar's
+/// breakable bonds join free nodes of diagonal mass, so the run adds each
+/// broken bond's force `k_b w (wᵀ u)` to `a` at its four DOFs instead of
+/// evaluating `M⁻¹ (F − K u)` afresh: it must take that path at every step
+/// with a break (no fresh evaluation), give the state of the run that
+/// evaluates afresh at every step, and leave Wilson-θ, whose end state is
+/// not balanced, on the fresh evaluation.
+#[test]
+fn breaks_correct_the_acceleration_locally_as_a_fresh_evaluation_would() {
+    let prep = bar("");
+    let model = &prep.model;
+    let simulation = |method: Method, local: bool| {
+        let mut settings = prep.settings(Some(method), None, None, None);
+        settings.local_acceleration = local;
+        Simulation::new(model, &prep.system, settings).unwrap()
+    };
+    let (mut local, mut fresh) = (simulation(Method::Newmark, true), simulation(Method::Newmark, false));
+    let (mut steps_with_breaks, mut worst) = (0, 0.0f64);
+    while local.step < local.n_steps {
+        let before = local.broken_bonds();
+        local.advance().unwrap();
+        fresh.advance().unwrap();
+        assert_eq!(local.broken_bonds(), fresh.broken_bonds(), "step {}", local.step);
+        steps_with_breaks += usize::from(local.broken_bonds() > before);
+        let peak = fresh.state.a.iter().map(|v| v.abs()).fold(0.0, f64::max);
+        for (x, y) in local.state.a.iter().zip(&fresh.state.a) {
+            worst = worst.max((x - y).abs() / peak);
+        }
+    }
+    println!("{steps_with_breaks} steps with breaks; largest difference in a: {worst:e} of its peak");
+    assert!(steps_with_breaks > 5, "{steps_with_breaks}");
+    assert_eq!(local.acceleration_evaluations(), 0);
+    assert_eq!(fresh.acceleration_evaluations(), steps_with_breaks);
+    // The same equations: the two differ by the round-off of K u against
+    // the sum of the bond forces (each ~1e-16 of the peak), accumulated
+    // over the 200 steps and fed back through the breaking test, as for the
+    // low-rank and refactoring paths above (1e-10).
+    assert!(worst <= 1e-10, "{worst:e}");
+    let mut wilson = simulation(Method::Wilson, true);
+    while wilson.step < wilson.n_steps {
+        wilson.advance().unwrap();
+    }
+    assert!(wilson.broken_bonds() > 0);
+    assert!(wilson.acceleration_evaluations() > 0);
+}

@@ -305,6 +305,18 @@ pub(crate) trait Integrator {
     fn save(&mut self) {}
     /// Returns the history to the last [`Integrator::save`].
     fn restore(&mut self) {}
+    /// True when the state a step ends in satisfies the equation of motion
+    /// at the step's end, `M a + C v + K u = F(t_{n+1})` (Newmark: it is the
+    /// equation K* solves). A change of K after the step then changes `a` by
+    /// `M⁻¹ ΔK u` alone, which the time loop may add locally instead of
+    /// solving with M again. False (the default) for the other schemes,
+    /// whose acceleration is evaluated afresh after a break: Wilson-θ's end
+    /// state is interpolated from t + θΔt, generalized-α balances at an
+    /// intermediate time, and Houbolt and the explicit schemes keep the
+    /// full evaluation they had.
+    fn balanced_at_step_end(&self) -> bool {
+        false
+    }
 }
 
 /// Newmark parameters (γ, β) of a Newmark-family method, with the case's

@@ -26,6 +26,10 @@ impl Integrator for Newmark {
     fn step(&mut self, cx: &mut StepCx<'_>, s: &mut State) -> Result<(), Error> {
         newmark_step(self.gamma, self.beta, cx, s)
     }
+
+    fn balanced_at_step_end(&self) -> bool {
+        true
+    }
 }
 
 /// One Newmark step (shared with Houbolt's starter).

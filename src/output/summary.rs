@@ -30,6 +30,11 @@ pub struct BondCounts {
     pub broken: usize,
     /// Steps taken again because they broke bonds (`fracture.recheck`).
     pub rechecks: usize,
+    /// Steps with breaks after which the acceleration was evaluated afresh
+    /// (a product with K and a solve with M); in the others (Newmark, bonds
+    /// between free PD nodes outside the BEM regions) it was corrected at
+    /// the broken bonds' DOFs.
+    pub acceleration_evaluations: usize,
 }
 
 /// Solver work counters.
