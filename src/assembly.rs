@@ -24,7 +24,7 @@ use sprs::CsMat;
 
 use crate::bem::condense::condense;
 use crate::bem::inertia::inertia_matrix;
-use crate::bem::matrices::boundary_matrices;
+use crate::bem::matrices::{boundary_matrices, BoundaryMatrices};
 use crate::case::TractionWeight;
 use crate::model::{BemRegionModel, Model, PRESCRIBED};
 
@@ -41,21 +41,68 @@ struct BemBlock {
     weight: Vec<f64>,
     /// Wall time of H and G, of M_B (RIM), and of the condensation, s.
     stages_s: [f64; 3],
+    /// The earlier region whose H, G and M_B this one took, being its
+    /// translate (None: computed).
+    copy_of: Option<usize>,
 }
 
-fn bem_block(r: &BemRegionModel) -> Result<BemBlock, String> {
+/// H, G and M_B of one region, with the time each took, s.
+type RegionMatrices = (BoundaryMatrices, DMatrix<f64>, [f64; 2]);
+
+fn region_matrices(r: &BemRegionModel) -> Result<RegionMatrices, String> {
     let t0 = Instant::now();
     let bm = boundary_matrices(&r.mesh, &r.kelvin);
     let t1 = Instant::now();
     let m_b = inertia_matrix(&r.mesh, &r.kelvin, r.density, r.support)
         .ok_or("the RBF interpolation system of the region is singular (change rbf_support)")?;
+    Ok((bm, m_b, [(t1 - t0).as_secs_f64(), t1.elapsed().as_secs_f64()]))
+}
+
+/// The blocks of all BEM regions. A region that is a translate of an
+/// earlier one with the same material and RBF support
+/// ([`RectangleMesh::is_translate_of`](crate::bem::mesh::RectangleMesh::is_translate_of))
+/// takes that region's H, G and M_B instead of computing them again (the
+/// notched plate's two strips, Kalthoff–Winkler's outer rectangles); each
+/// condenses them with its own loads and interfaces.
+fn bem_blocks(regions: &[BemRegionModel]) -> Result<Vec<BemBlock>, String> {
+    let mut computed: Vec<(usize, RegionMatrices)> = Vec::new();
+    let mut blocks = Vec::with_capacity(regions.len());
+    for (i, r) in regions.iter().enumerate() {
+        // the reference length ℓ of ln(ℓ/r) (by default twice the region's
+        // diagonal) and the RBF support (from the spacings) come from the
+        // corners: equal for translates up to their round-off
+        let close = |a: f64, b: f64| (a - b).abs() <= 1e-12 * a.abs().max(b.abs());
+        let same = |q: &BemRegionModel| {
+            let (a, b) = (&q.kelvin, &r.kelvin);
+            a.shear_modulus == b.shear_modulus
+                && a.nu == b.nu
+                && close(a.ref_length, b.ref_length)
+                && q.density == r.density
+                && close(q.support, r.support)
+                && r.mesh.is_translate_of(&q.mesh)
+        };
+        let block = match computed.iter().find(|(j, _)| same(&regions[*j])) {
+            Some((j, m)) => bem_block(r, m, Some(*j))?,
+            None => {
+                let m = region_matrices(r)?;
+                let block = bem_block(r, &m, None)?;
+                computed.push((i, m));
+                block
+            }
+        };
+        blocks.push(block);
+    }
+    Ok(blocks)
+}
+
+fn bem_block(r: &BemRegionModel, matrices: &RegionMatrices, copy_of: Option<usize>) -> Result<BemBlock, String> {
+    let (bm, m_b, times) = matrices;
     let t2 = Instant::now();
-    let c = condense(&bm, &m_b, &r.split)?;
-    let stages_s = [
-        (t1 - t0).as_secs_f64(),
-        (t2 - t1).as_secs_f64(),
-        t2.elapsed().as_secs_f64(),
-    ];
+    let c = condense(bm, m_b, &r.split)?;
+    let stages_s = match copy_of {
+        None => [times[0], times[1], t2.elapsed().as_secs_f64()],
+        Some(_) => [0.0, 0.0, t2.elapsed().as_secs_f64()],
+    };
     let nb = r.mesh.nodes.len();
     let n = r.n_nodes();
     let h = r.spacing;
@@ -98,6 +145,7 @@ fn bem_block(r: &BemRegionModel) -> Result<BemBlock, String> {
         S: scale(c.S),
         weight,
         stages_s,
+        copy_of,
     })
 }
 
@@ -148,6 +196,9 @@ pub struct System {
     pub bem_matrices_s: f64,
     /// The same split into H and G, M_B (RIM) and condensation, s.
     pub bem_stages_s: [f64; 3],
+    /// Per BEM region: the earlier region whose H, G and M_B it took, being
+    /// a translate of it (None: computed from its own points).
+    pub bem_copy_of: Vec<Option<usize>>,
 }
 
 impl System {
@@ -157,7 +208,7 @@ impl System {
         let n = model.dofs.n_free();
         let free = &model.dofs.free_of;
         let t_bem = Instant::now();
-        let blocks = model.bem.iter().map(bem_block).collect::<Result<Vec<_>, _>>()?;
+        let blocks = bem_blocks(&model.bem)?;
         let bem_matrices_s = t_bem.elapsed().as_secs_f64();
         // 1. the pattern: every free diagonal, each bond's entries, and the
         //    free rows × free columns of every BEM block.
@@ -309,6 +360,7 @@ impl System {
         }
         let loads = merge_by_time(loads);
         let has_bem = !blocks.is_empty();
+        let bem_copy_of = blocks.iter().map(|b| b.copy_of).collect();
         let bem_stages_s = blocks.iter().fold([0.0; 3], |acc, b| {
             [acc[0] + b.stages_s[0], acc[1] + b.stages_s[1], acc[2] + b.stages_s[2]]
         });
@@ -335,6 +387,7 @@ impl System {
             loads,
             bem_matrices_s,
             bem_stages_s,
+            bem_copy_of,
         })
     }
 
@@ -473,4 +526,103 @@ fn bond_dofs(model: &Model, b: usize) -> [usize; 4] {
 fn bond_w(model: &Model, b: usize) -> [f64; 4] {
     let e = model.bonds.e[b];
     [-e[0], -e[1], e[0], e[1]]
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use crate::case::Case;
+
+    /// A glass plate 20 × 16 mm: BEM strips of `bottom` and `top` height
+    /// (mm) with 9 × 2 internal nodes, a PD core between them (Δx = 1 mm).
+    fn strips(bottom: f64, top: f64) -> Model {
+        let (b, t) = (bottom * 1e-3, 0.016 - top * 1e-3);
+        let text = format!(
+            r#"name = "strips"
+[material]
+young = 65.0e9
+poisson = 0.3333333333333333
+density = 2235.0
+plane = "stress"
+
+[[region]]
+kind = "bem"
+min = [0.0, 0.0]
+max = [0.02, {b}]
+spacing = 0.001
+internal = [9, 2]
+
+[[region]]
+kind = "pd"
+min = [0.0, {b}]
+max = [0.02, {t}]
+spacing = 0.001
+nodes_on_edges = ["left", "right", "bottom", "top"]
+
+[[region]]
+kind = "bem"
+min = [0.0, {t}]
+max = [0.02, 0.016]
+spacing = 0.001
+internal = [9, 2]
+
+[[load]]
+segment = [[0.0, 0.016], [0.02, 0.016]]
+traction = [0.0, 1.0e6]
+
+[time]
+dt = 4e-8
+t_end = 4e-7
+"#
+        );
+        Model::build(&Case::from_toml_str(&text).unwrap()).unwrap()
+    }
+
+    fn max_abs(a: &DMatrix<f64>) -> f64 {
+        a.iter().fold(0.0, |m, v| m.max(v.abs()))
+    }
+
+    /// The top strip is the bottom one moved up: it takes the bottom
+    /// strip's H, G and M_B, and its condensed block (with its own
+    /// interface on the other edge and its own load) equals the one
+    /// computed from its own points, to the round-off of the points'
+    /// coordinates (~1e-16 of the offsets). H and G move by that alone
+    /// (measured 4e-16 of their largest entry; 1e-14 allowed). The RIM's
+    /// rays and support tests are more sensitive (M_B measured 4.4e-13,
+    /// the condensed M 2.6e-12, K 1.3e-15); 1e-10 allowed, four orders
+    /// below the RIM's own quadrature error (7e-9 to 1e-6, `bem::rim`).
+    #[test]
+    fn a_translated_bem_region_takes_the_matrices_of_the_first() {
+        let model = strips(4.0, 4.0);
+        let blocks = bem_blocks(&model.bem).unwrap();
+        assert_eq!(blocks[0].copy_of, None);
+        assert_eq!(blocks[1].copy_of, Some(0));
+        assert_eq!(blocks[1].stages_s[..2], [0.0, 0.0]);
+        let rel = |a: &DMatrix<f64>, b: &DMatrix<f64>| max_abs(&(a - b)) / max_abs(b);
+        let (bm0, mb0, _) = region_matrices(&model.bem[0]).unwrap();
+        let mine = region_matrices(&model.bem[1]).unwrap();
+        assert!(rel(&bm0.H, &mine.0.H) <= 1e-14, "H {:e}", rel(&bm0.H, &mine.0.H));
+        assert!(rel(&bm0.G, &mine.0.G) <= 1e-14, "G {:e}", rel(&bm0.G, &mine.0.G));
+        assert!(rel(&mb0, &mine.1) <= 1e-10, "M_B {:e}", rel(&mb0, &mine.1));
+        let own = bem_block(&model.bem[1], &mine, None).unwrap();
+        for (reused, fresh, name) in [
+            (&blocks[1].K, &own.K, "K"),
+            (&blocks[1].M, &own.M, "M"),
+            (&blocks[1].S, &own.S, "S"),
+        ] {
+            assert!(rel(reused, fresh) <= 1e-10, "{name}: {:e}", rel(reused, fresh));
+        }
+        // the copy condensed with its own split: its interface is its
+        // bottom edge, the first strip's its top edge, so the blocks differ
+        assert!(rel(&blocks[1].K, &blocks[0].K) > 1e-3);
+    }
+
+    /// Strips of different heights are not translates: each computes its own.
+    #[test]
+    fn bem_regions_of_different_shape_compute_their_own_matrices() {
+        let model = strips(4.0, 6.0);
+        let blocks = bem_blocks(&model.bem).unwrap();
+        assert_eq!(blocks.iter().map(|b| b.copy_of).collect::<Vec<_>>(), [None, None]);
+        assert!(!model.bem[1].mesh.is_translate_of(&model.bem[0].mesh));
+    }
 }

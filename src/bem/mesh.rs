@@ -202,6 +202,43 @@ impl RectangleMesh {
     }
 }
 
+impl RectangleMesh {
+    /// True when this mesh is `other` moved by a translation: the same
+    /// elements, slots and corners, and every boundary, element end and
+    /// internal point offset from `other`'s by the offset of the first
+    /// boundary node, to 1e-12 of the mesh's size. H, G and the RIM inertia
+    /// depend on the points only through their differences (the Kelvin
+    /// kernels of `x − y`, the rays from each source), so they are then
+    /// `other`'s matrices, to the round-off of the coordinates.
+    pub fn is_translate_of(&self, other: &RectangleMesh) -> bool {
+        if self.nodes.len() != other.nodes.len()
+            || self.internal.len() != other.internal.len()
+            || self.elements.len() != other.elements.len()
+            || self.traction_slots != other.traction_slots
+            || self.corners != other.corners
+        {
+            return false;
+        }
+        let (Some(p0), Some(q0)) = (self.nodes.first(), other.nodes.first()) else {
+            return false;
+        };
+        let shift = [p0[0] - q0[0], p0[1] - q0[1]];
+        let size = self.perimeter();
+        let moved = |p: &[f64; 2], q: &[f64; 2]| {
+            (p[0] - q[0] - shift[0]).abs() <= 1e-12 * size && (p[1] - q[1] - shift[1]).abs() <= 1e-12 * size
+        };
+        let points = |m: &RectangleMesh| -> Vec<[f64; 2]> {
+            let ends = m.elements.iter().flat_map(|e| [e.a, e.b]);
+            m.nodes.iter().chain(&m.internal).copied().chain(ends).collect()
+        };
+        self.elements
+            .iter()
+            .zip(&other.elements)
+            .all(|(a, b)| a.nodes == b.nodes && a.traction == b.traction && a.edge == b.edge)
+            && points(self).iter().zip(&points(other)).all(|(p, q)| moved(p, q))
+    }
+}
+
 #[cfg(test)]
 mod tests {
     use super::*;
