@@ -31,6 +31,7 @@
 
 pub mod faer;
 pub mod lowrank;
+pub mod schur;
 #[cfg(feature = "suitesparse")]
 pub mod suitesparse;
 
@@ -223,7 +224,7 @@ pub fn new_solver_with(choice: SolverChoice, kind: MatrixKind) -> Result<Box<dyn
         Backend::Auto => new_solver_with(choice.resolved(kind), kind),
         Backend::Faer => Ok(match kind {
             MatrixKind::Spd => Box::new(faer::FaerCholesky::default()),
-            MatrixKind::General => Box::new(faer::FaerLu::default()),
+            MatrixKind::General => Box::new(schur::FaerSchur::default()),
         }),
         #[cfg(feature = "suitesparse")]
         Backend::Umfpack => Ok(Box::new(suitesparse::UmfpackLu::new(choice.umfpack_refinement_steps))),

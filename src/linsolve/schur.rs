@@ -1,0 +1,649 @@
+//! Block elimination for coupled K*: a matrix whose unsymmetric part sits
+//! on a few DOFs (the BEM regions' application points) around a large
+//! symmetric positive definite part (the PD nodes outside them).
+//!
+//! The DOFs split into `p`, those whose row equals their column (every PD
+//! node not held by a BEM region: its entries are bond stiffnesses and its
+//! lumped mass), and `b`, the rest. With that order
+//!
+//! `K* = [A B; Bᵀ D]`, `A` SPD and sparse, `D` dense (the BEM blocks),
+//!
+//! because a `p` row equals its column, the lower-left block is exactly
+//! `Bᵀ`. faer factors `A = L Lᵀ` (sparse supernodal Cholesky) and the Schur
+//! complement `S = D − Bᵀ A⁻¹ B` (dense, rows scaled by powers of two,
+//! partial pivoting); a solve is
+//!
+//! `y = A⁻¹ b_p`, `x_b = S⁻¹ (b_b − Bᵀ y)`, `x_p = A⁻¹ (b_p − B x_b)`:
+//!
+//! two sparse Cholesky solves and one dense LU solve, where the sparse LU
+//! of the whole K* reads a factor 5× the size of UMFPACK's (faer's LU bounds
+//! its fill by the pattern of K*ᵀK*, whose dense BEM rows fill it). Only
+//! the columns of B that hold entries (the bonds from `p` nodes to the
+//! interface nodes) enter `A⁻¹ B`, one block solve at each factorization.
+//!
+//! [`FaerSchur`] takes this path when `b` is non-empty and small (at most
+//! [`MAX_DENSE`] DOFs and a third of the matrix), A factors, and a probe
+//! solve's componentwise backward error is below [`PROBE_LIMIT`];
+//! otherwise it is faer's sparse LU ([`super::faer::FaerLu`]) and says so
+//! in its name.
+
+#![allow(non_snake_case)]
+
+use faer::dyn_stack::{MemBuffer, MemStack};
+use faer::linalg::lu::partial_pivoting::{factor as lu_factor, solve as lu_solve};
+use faer::perm::PermRef;
+use faer::{Conj, Mat, Par};
+use sprs::CsMat;
+
+use super::faer::{FaerCholesky, FaerLu};
+use super::{LinearSolver, SolverStats};
+use crate::error::Error;
+
+/// Largest dense block: its LU takes `(2/3) n³` flops (0.1 s at 1240, the
+/// notched plate's; 2 s at 3000) and `8 n²` bytes, read by every solve.
+pub const MAX_DENSE: usize = 2500;
+
+/// Largest componentwise backward error of the probe solve (as faer's LU's
+/// refinement threshold): above it the sparse LU is used instead.
+pub const PROBE_LIMIT: f64 = 1e-11;
+
+/// Where each entry of K* goes.
+#[derive(Clone, Copy)]
+enum Slot {
+    /// Position in A's values.
+    A(usize),
+    /// Position in B's values.
+    B(usize),
+    /// (row, column) of D.
+    D(usize, usize),
+    /// The lower-left block (Bᵀ): not stored.
+    Skip,
+}
+
+/// The partition of one pattern and the blocks' storage.
+struct Blocks {
+    /// `p` and `b` DOFs in increasing order.
+    p: Vec<usize>,
+    b: Vec<usize>,
+    /// Where each stored entry of K* goes.
+    slots: Vec<Slot>,
+    A: CsMat<f64>,
+    /// `B`, n_p × n_b (CSC), and its columns that hold entries.
+    B: CsMat<f64>,
+    b_cols: Vec<usize>,
+    /// `D`, then `S = R (D − Bᵀ A⁻¹ B)` factored in place (L and U), with
+    /// its row scales R and pivots.
+    S: Mat<f64>,
+    row_scale: Vec<f64>,
+    perm: Vec<usize>,
+    perm_inv: Vec<usize>,
+    /// Scratch: the p and b parts of the right-hand sides, A⁻¹B's columns,
+    /// and faer's LU workspace.
+    xp: Vec<f64>,
+    tp: Vec<f64>,
+    xb: Mat<f64>,
+    lu_mem: MemBuffer,
+}
+
+/// Difference, relative to the column's largest entry, below which a row
+/// and a column count as equal. A PD row agrees with its column to the
+/// round-off of the bond sums, not bit for bit: the x–y entries of a
+/// node's own block cancel to ~1e-7 against bond entries of ~1e8 and keep
+/// different round-off. Taking one for the other perturbs K* by that much,
+/// which the probe solve's backward error covers.
+const SYMMETRIC_TO: f64 = 1e-13;
+
+/// True for each DOF whose row of `a` equals its column (to [`SYMMETRIC_TO`]
+/// of the column's largest entry).
+fn symmetric_dofs(a: &CsMat<f64>) -> Vec<bool> {
+    let t = a.transpose_view().to_csc();
+    (0..a.cols())
+        .map(|j| {
+            let (c, r) = (a.outer_view(j).expect("column"), t.outer_view(j).expect("row"));
+            let big = c.data().iter().fold(0.0f64, |m, v| m.max(v.abs()));
+            c.indices() == r.indices()
+                && c.data()
+                    .iter()
+                    .zip(r.data())
+                    .all(|(x, y)| (x - y).abs() <= SYMMETRIC_TO * big)
+        })
+        .collect()
+}
+
+impl Blocks {
+    /// The partition of `a` by [`symmetric_dofs`] and the blocks' patterns.
+    fn new(a: &CsMat<f64>, sym: &[bool]) -> Self {
+        let n = a.rows();
+        let (mut p, mut b, mut local) = (Vec::new(), Vec::new(), vec![0; n]);
+        for (j, &s) in sym.iter().enumerate() {
+            local[j] = if s { p.len() } else { b.len() };
+            if s {
+                p.push(j)
+            } else {
+                b.push(j)
+            }
+        }
+        let (np, nb) = (p.len(), b.len());
+        // patterns of A and B by columns, in increasing row order
+        let (mut a_ptr, mut a_idx, mut b_ptr, mut b_idx) = (vec![0], Vec::new(), vec![0; nb + 1], Vec::new());
+        let mut b_entries: Vec<Vec<usize>> = vec![Vec::new(); nb];
+        let mut slots = vec![Slot::Skip; a.nnz()];
+        let mut q = 0;
+        for (j, col) in a.outer_iterator().enumerate() {
+            for (i, _) in col.iter() {
+                slots[q] = match (sym[i], sym[j]) {
+                    (true, true) => {
+                        a_idx.push(local[i]);
+                        Slot::A(a_idx.len() - 1)
+                    }
+                    (true, false) => {
+                        b_entries[local[j]].push(q);
+                        b_idx.push(local[i]);
+                        Slot::B(0) // numbered below, by B's columns
+                    }
+                    (false, false) => Slot::D(local[i], local[j]),
+                    (false, true) => Slot::Skip,
+                };
+                q += 1;
+            }
+            if sym[j] {
+                a_ptr.push(a_idx.len());
+            }
+        }
+        // B's entries arrive in A's column order, which is B's column order
+        // too (b is increasing): number them so
+        let mut next = 0;
+        for (c, entries) in b_entries.iter().enumerate() {
+            for &q in entries {
+                slots[q] = Slot::B(next);
+                next += 1;
+            }
+            b_ptr[c + 1] = next;
+        }
+        let b_cols = (0..nb).filter(|&c| b_ptr[c + 1] > b_ptr[c]).collect();
+        Self {
+            A: CsMat::new_csc((np, np), a_ptr, a_idx.clone(), vec![0.0; a_idx.len()]),
+            B: CsMat::new_csc((np, nb), b_ptr, b_idx.clone(), vec![0.0; b_idx.len()]),
+            b_cols,
+            S: Mat::zeros(nb, nb),
+            row_scale: vec![1.0; nb],
+            perm: vec![0; nb],
+            perm_inv: vec![0; nb],
+            xp: vec![0.0; np],
+            tp: vec![0.0; np],
+            xb: Mat::zeros(nb, 1),
+            lu_mem: MemBuffer::new(
+                lu_factor::lu_in_place_scratch::<usize, f64>(nb, nb, Par::Seq, Default::default())
+                    .or(lu_solve::solve_in_place_scratch::<usize, f64>(nb, 1, Par::Seq)),
+            ),
+            p,
+            b,
+            slots,
+        }
+    }
+}
+
+/// faer's Cholesky of the symmetric part with a dense Schur complement
+/// for the rest (module doc), or faer's sparse LU where that does not
+/// apply.
+#[derive(Default)]
+pub struct FaerSchur {
+    /// The symmetric DOFs of the analysed matrix.
+    partition: Vec<bool>,
+    blocks: Option<Blocks>,
+    chol: FaerCholesky,
+    /// The sparse LU, when it is the one in use.
+    lu: Option<FaerLu>,
+    /// The path chosen for this partition (None: not yet raced).
+    chose_blocks: Option<bool>,
+    /// Time spent on the block path before the LU was chosen, s (kept in
+    /// the counters of the LU).
+    blocks_s: f64,
+    /// Take the block path wherever it applies, without the race (tests).
+    no_race: bool,
+    factored: bool,
+    stats: SolverStats,
+}
+
+impl FaerSchur {
+    /// A solver that takes the block path wherever it applies and is
+    /// accurate, without timing it against the sparse LU.
+    pub fn blocks_where_they_apply() -> Self {
+        Self {
+            no_race: true,
+            ..Self::default()
+        }
+    }
+
+    /// True when the block elimination is in use (else faer's LU).
+    pub fn uses_blocks(&self) -> bool {
+        self.blocks.is_some()
+    }
+
+    fn use_lu(&mut self, a: &CsMat<f64>) -> Result<(), Error> {
+        self.blocks = None;
+        let lu = self.lu.get_or_insert_with(FaerLu::default);
+        lu.factorize(a)?;
+        self.factored = true;
+        Ok(())
+    }
+
+    /// Fills the blocks from `a`, factors A and S; false when A is not
+    /// positive definite or S is singular.
+    fn factor_blocks(&mut self, a: &CsMat<f64>) -> Result<bool, Error> {
+        let bl = self.blocks.as_mut().expect("partitioned");
+        bl.S.fill(0.0);
+        {
+            let Blocks { slots, A, B, S, .. } = &mut *bl;
+            let (a_vals, b_vals) = (A.data_mut(), B.data_mut());
+            for (slot, &v) in slots.iter().zip(a.data()) {
+                match *slot {
+                    Slot::A(k) => a_vals[k] = v,
+                    Slot::B(k) => b_vals[k] = v,
+                    Slot::D(i, j) => S[(i, j)] = v,
+                    Slot::Skip => {}
+                }
+            }
+        }
+        if self.chol.factorize(&bl.A).is_err() {
+            return Ok(false);
+        }
+        // S = D − Bᵀ (A⁻¹ B) over the columns of B that hold entries
+        let (np, m) = (bl.p.len(), bl.b_cols.len());
+        let mut X = vec![0.0; np * m];
+        for (k, &c) in bl.b_cols.iter().enumerate() {
+            let col = bl.B.outer_view(c).expect("column");
+            for (i, &v) in col.iter() {
+                X[k * np + i] = v;
+            }
+        }
+        self.chol.solve_many_in_place(&mut X, m)?;
+        for (k, &c) in bl.b_cols.iter().enumerate() {
+            let x = &X[k * np..(k + 1) * np];
+            for &r in &bl.b_cols {
+                let col = bl.B.outer_view(r).expect("column");
+                let dot: f64 = col.iter().map(|(i, &v)| v * x[i]).sum();
+                bl.S[(r, c)] -= dot;
+            }
+        }
+        // rows scaled by powers of two (exact), as faer's sparse LU does
+        for i in 0..bl.b.len() {
+            let big = (0..bl.b.len()).fold(0.0f64, |m, j| m.max(bl.S[(i, j)].abs()));
+            let s = if big > 0.0 && big.is_finite() {
+                (-big.log2().round()).exp2()
+            } else {
+                1.0
+            };
+            bl.row_scale[i] = s;
+            for j in 0..bl.b.len() {
+                bl.S[(i, j)] *= s;
+            }
+        }
+        lu_factor::lu_in_place(
+            bl.S.as_mut(),
+            &mut bl.perm,
+            &mut bl.perm_inv,
+            Par::Seq,
+            MemStack::new(&mut bl.lu_mem),
+            Default::default(),
+        );
+        let nb = bl.b.len();
+        Ok((0..nb).all(|i| bl.S[(i, i)] != 0.0 && bl.S[(i, i)].is_finite()))
+    }
+
+    /// `ncols` right-hand sides (column-major) by the block elimination
+    /// (module doc); the scratch grows to the widest block (one column in
+    /// the time loop: no allocation after the first).
+    fn solve_blocks(&mut self, rhs: &mut [f64], ncols: usize) -> Result<(), Error> {
+        let bl = self.blocks.as_mut().expect("partitioned");
+        let (n, np, nb) = (rhs.len() / ncols, bl.p.len(), bl.b.len());
+        if bl.xb.ncols() < ncols {
+            bl.xp.resize(np * ncols, 0.0);
+            bl.tp.resize(np * ncols, 0.0);
+            bl.xb = Mat::zeros(nb, ncols);
+            bl.lu_mem = MemBuffer::new(lu_solve::solve_in_place_scratch::<usize, f64>(nb, ncols, Par::Seq));
+        }
+        let (xp, tp) = (&mut bl.xp[..np * ncols], &mut bl.tp[..np * ncols]);
+        for c in 0..ncols {
+            let r = &rhs[c * n..(c + 1) * n];
+            for (x, &g) in xp[c * np..(c + 1) * np].iter_mut().zip(&bl.p) {
+                *x = r[g];
+            }
+        }
+        tp.copy_from_slice(xp);
+        self.chol.solve_many_in_place(xp, ncols)?;
+        // x_b = S⁻¹ R (b_b − Bᵀ y)
+        for c in 0..ncols {
+            let (r, y) = (&rhs[c * n..(c + 1) * n], &xp[c * np..(c + 1) * np]);
+            for (k, &g) in bl.b.iter().enumerate() {
+                let col = bl.B.outer_view(k).expect("column");
+                let dot: f64 = col.iter().map(|(i, &v)| v * y[i]).sum();
+                bl.xb[(k, c)] = (r[g] - dot) * bl.row_scale[k];
+            }
+        }
+        let perm = PermRef::new_checked(&bl.perm, &bl.perm_inv, nb);
+        lu_solve::solve_in_place_with_conj(
+            bl.S.as_ref(),
+            bl.S.as_ref(),
+            perm,
+            Conj::No,
+            bl.xb.as_mut().subcols_mut(0, ncols),
+            Par::Seq,
+            MemStack::new(&mut bl.lu_mem),
+        );
+        // x_p = A⁻¹ (b_p − B x_b)
+        for c in 0..ncols {
+            let t = &mut tp[c * np..(c + 1) * np];
+            for (k, col) in bl.B.outer_iterator().enumerate() {
+                let xk = bl.xb[(k, c)];
+                for (i, &v) in col.iter() {
+                    t[i] -= v * xk;
+                }
+            }
+        }
+        self.chol.solve_many_in_place(tp, ncols)?;
+        for c in 0..ncols {
+            let r = &mut rhs[c * n..(c + 1) * n];
+            for (x, &g) in tp[c * np..(c + 1) * np].iter().zip(&bl.p) {
+                r[g] = *x;
+            }
+            for (k, &g) in bl.b.iter().enumerate() {
+                r[g] = bl.xb[(k, c)];
+            }
+        }
+        Ok(())
+    }
+
+    /// The counters of the solver in use.
+    fn sync(&mut self) {
+        if let (None, Some(lu)) = (&self.blocks, &self.lu) {
+            let blocks_s = self.blocks_s;
+            self.stats = lu.stats().clone();
+            self.stats.factor_s += blocks_s;
+        }
+    }
+}
+
+impl LinearSolver for FaerSchur {
+    fn name(&self) -> &'static str {
+        if self.blocks.is_some() {
+            "faer-schur"
+        } else {
+            "faer-lu"
+        }
+    }
+
+    fn analyze(&mut self, a: &CsMat<f64>) -> Result<(), Error> {
+        let t0 = std::time::Instant::now();
+        self.partition = symmetric_dofs(a);
+        self.chose_blocks = None;
+        self.factored = false;
+        let nb = self.partition.iter().filter(|&&s| !s).count();
+        if nb == 0 || nb > MAX_DENSE || 3 * nb > a.rows() {
+            self.blocks = None;
+            self.chose_blocks = Some(false);
+            let r = self.lu.get_or_insert_with(FaerLu::default).analyze(a);
+            self.sync();
+            return r;
+        }
+        let bl = Blocks::new(a, &self.partition);
+        self.chol.analyze(&bl.A)?;
+        self.stats.factor_nnz = Some(self.chol.stats().factor_nnz.unwrap_or(0) + nb * nb + bl.B.nnz());
+        self.blocks = Some(bl);
+        self.stats.symbolic_analyses += 1;
+        self.stats.analyze_s += t0.elapsed().as_secs_f64();
+        Ok(())
+    }
+
+    /// Factors `a` by the path chosen for its partition. The first time,
+    /// both: the block elimination (if its probe solve is accurate) and
+    /// the sparse LU, and keeps the one whose solve is faster (the better
+    /// of three timed probe solves each): which wins depends on the sizes
+    /// of the dense block and of the LU's fill, e.g. 1.7 against 4.1 ms on
+    /// the notched plate BEM-PD, 3.9 against 3.2 ms on Kalthoff–Winkler at
+    /// 2 mm.
+    fn factorize(&mut self, a: &CsMat<f64>) -> Result<(), Error> {
+        // the partition follows the values: analyse again when it moved
+        if symmetric_dofs(a) != self.partition || self.partition.len() != a.rows() {
+            self.analyze(a)?;
+        }
+        self.factored = false;
+        if self.chose_blocks == Some(false) {
+            let r = self.use_lu(a);
+            self.sync();
+            return r;
+        }
+        if self.blocks.is_none() {
+            self.analyze(a)?;
+        }
+        let t0 = std::time::Instant::now();
+        let n = a.rows();
+        let probe: Vec<f64> = (0..n).map(|i| (0.37 * i as f64 + 0.1).sin()).collect();
+        let mut x = probe.clone();
+        let mut omega = f64::INFINITY;
+        if self.factor_blocks(a)? {
+            self.solve_blocks(&mut x, 1)?;
+            omega = super::backward_error(a, &x, &probe);
+        }
+        self.stats.factor_s += t0.elapsed().as_secs_f64();
+        // NaN (a failed factorization) counts as too large
+        if omega.is_nan() || omega > PROBE_LIMIT {
+            self.blocks_s += t0.elapsed().as_secs_f64();
+            self.chose_blocks = Some(false);
+            self.blocks = None;
+            let r = self.use_lu(a);
+            self.sync();
+            return r;
+        }
+        if self.chose_blocks.is_none() && self.no_race {
+            self.chose_blocks = Some(true);
+        }
+        if self.chose_blocks.is_none() {
+            let blocks_s = {
+                let mut best = f64::INFINITY;
+                for _ in 0..3 {
+                    x.copy_from_slice(&probe);
+                    let t = std::time::Instant::now();
+                    self.solve_blocks(&mut x, 1)?;
+                    best = best.min(t.elapsed().as_secs_f64());
+                }
+                best
+            };
+            let lu = self.lu.get_or_insert_with(FaerLu::default);
+            let lu_s = match lu.factorize(a) {
+                Ok(()) => {
+                    let mut best = f64::INFINITY;
+                    for _ in 0..3 {
+                        x.copy_from_slice(&probe);
+                        let t = std::time::Instant::now();
+                        lu.solve_in_place(&mut x)?;
+                        best = best.min(t.elapsed().as_secs_f64());
+                    }
+                    best
+                }
+                Err(_) => f64::INFINITY,
+            };
+            self.chose_blocks = Some(blocks_s <= lu_s);
+            if lu_s < blocks_s {
+                self.blocks_s += t0.elapsed().as_secs_f64();
+                self.blocks = None;
+                self.factored = true;
+                self.sync();
+                return Ok(());
+            }
+            self.lu = None;
+        }
+        self.factored = true;
+        self.stats.factorizations += 1;
+        self.stats.probe_backward_error = self.stats.probe_backward_error.max(omega);
+        Ok(())
+    }
+
+    fn solve_in_place(&mut self, rhs: &mut [f64]) -> Result<(), Error> {
+        self.solve_many_in_place(rhs, 1)
+    }
+
+    fn solve_many_in_place(&mut self, rhs: &mut [f64], ncols: usize) -> Result<(), Error> {
+        if !super::solve_needed(self.factored, ncols)? {
+            return Ok(());
+        }
+        if self.blocks.is_none() {
+            let r = self.lu.as_mut().expect("factored").solve_many_in_place(rhs, ncols);
+            self.sync();
+            return r;
+        }
+        let t0 = std::time::Instant::now();
+        self.solve_blocks(rhs, ncols)?;
+        self.stats.solves += ncols;
+        self.stats.solve_s += t0.elapsed().as_secs_f64();
+        Ok(())
+    }
+
+    fn stats(&self) -> &SolverStats {
+        &self.stats
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use crate::linsolve::lowrank::tests::{broken, grid_system, rel_diff, rhs, Bonds};
+    use crate::linsolve::lowrank::LowRankSolver;
+
+    /// DOFs of the dense block (the first 12 nodes of the grid's bottom rows).
+    const NB: usize = 24;
+
+    /// The 15 × 10 grid system of the low-rank tests (`I + Σ k_b w_b w_bᵀ`)
+    /// plus a dense unsymmetric block on its first [`NB`] DOFs, as a BEM
+    /// region adds to K*; `scale` multiplies the symmetric part (−1 makes
+    /// it negative definite).
+    fn coupled(scale: f64) -> (usize, Bonds, impl Fn(&[bool]) -> CsMat<f64>) {
+        let (n, bonds, grid) = grid_system(15, 10, 0.0);
+        let assemble = move |intact: &[bool]| {
+            let g = grid(intact);
+            let mut tri = sprs::TriMat::new((n, n));
+            for (j, col) in g.outer_iterator().enumerate() {
+                for (i, &v) in col.iter() {
+                    tri.add_triplet(i, j, scale * v);
+                }
+            }
+            for i in 0..NB {
+                for j in 0..NB {
+                    let d = if i == j {
+                        4.0
+                    } else {
+                        0.3 * (1.3 * i as f64 + 0.7 * j as f64).sin()
+                    };
+                    tri.add_triplet(i, j, d);
+                }
+            }
+            tri.to_csc()
+        };
+        (n, bonds, assemble)
+    }
+
+    fn lu_solve(a: &CsMat<f64>, b: &[f64]) -> Vec<f64> {
+        let mut lu = FaerLu::default();
+        lu.factorize(a).unwrap();
+        let mut x = b.to_vec();
+        lu.solve_in_place(&mut x).unwrap();
+        x
+    }
+
+    /// The block DOFs are found from the values alone, and the block
+    /// elimination solves as the sparse LU does: both are backward stable
+    /// on this well-conditioned matrix, so they agree to ~1e-15 (1e-12
+    /// allowed); one and several right-hand sides alike.
+    #[test]
+    fn block_elimination_finds_the_dense_block_and_solves_as_the_lu() {
+        let (n, bonds, a) = coupled(1.0);
+        let a = a(&vec![true; bonds.len()]);
+        let mut s = FaerSchur::blocks_where_they_apply();
+        s.factorize(&a).unwrap();
+        assert!(s.uses_blocks());
+        assert_eq!(s.name(), "faer-schur");
+        let bl = s.blocks.as_ref().unwrap();
+        assert_eq!(bl.b, (0..NB).collect::<Vec<_>>());
+        let b = rhs(n);
+        let mut x = b.clone();
+        s.solve_in_place(&mut x).unwrap();
+        assert!(
+            rel_diff(&x, &lu_solve(&a, &b)) <= 1e-12,
+            "{:e}",
+            rel_diff(&x, &lu_solve(&a, &b))
+        );
+        let mut many: Vec<f64> = (0..3).flat_map(|c| b.iter().map(move |v| v * (c + 1) as f64)).collect();
+        s.solve_many_in_place(&mut many, 3).unwrap();
+        for c in 0..3 {
+            let want: Vec<f64> = x.iter().map(|v| v * (c + 1) as f64).collect();
+            assert!(rel_diff(&many[c * n..(c + 1) * n], &want) <= 1e-12);
+        }
+        assert_eq!(s.stats().solves, 4);
+        assert_eq!(s.stats().factorizations, 1);
+        assert!(s.stats().probe_backward_error < 1e-14);
+    }
+
+    /// Broken bonds on top of the block factorization (Woodbury columns,
+    /// then a refactor of the changed matrix): the solves equal a fresh LU
+    /// of the changed matrix to 1e-10, the bound of the low-rank tests, for
+    /// k = 1, 10 and 100 breaks, among them bonds of the block's nodes.
+    #[test]
+    fn corrections_of_the_block_factorization_equal_a_fresh_lu() {
+        let (n, bonds, a) = coupled(1.0);
+        let b = rhs(n);
+        for k in [1, 10, 100] {
+            let mut intact = vec![true; bonds.len()];
+            let mut s = LowRankSolver::new(Box::new(FaerSchur::blocks_where_they_apply()), n, 1000);
+            s.factorize(&a(&intact)).unwrap();
+            let gone = broken(bonds.len(), k);
+            let terms: Vec<(&[(usize, f64)], f64)> = gone.iter().map(|&i| (&bonds[i].0[..], bonds[i].1)).collect();
+            for &i in &gone {
+                intact[i] = false;
+            }
+            if k == 100 {
+                assert!(gone.iter().any(|&i| bonds[i].0.iter().any(|&(d, _)| d < NB)));
+            }
+            s.add_rank_ones(&terms).unwrap();
+            let changed = a(&intact);
+            let want = lu_solve(&changed, &b);
+            let mut x = b.clone();
+            s.solve_in_place(&mut x).unwrap();
+            assert!(rel_diff(&x, &want) <= 1e-10, "k = {k}: {:e}", rel_diff(&x, &want));
+            s.factorize(&changed).unwrap();
+            let mut x = b.clone();
+            s.solve_in_place(&mut x).unwrap();
+            assert!(
+                rel_diff(&x, &want) <= 1e-10,
+                "k = {k}, refactored: {:e}",
+                rel_diff(&x, &want)
+            );
+            assert_eq!(s.name(), "faer-schur");
+        }
+    }
+
+    /// Where the symmetric part is not positive definite the Cholesky fails
+    /// and the sparse LU takes over; where nearly every DOF is unsymmetric
+    /// (no small block) the LU is used from the start.
+    #[test]
+    fn without_an_spd_part_or_a_small_block_the_lu_solves() {
+        let (n, bonds, a) = coupled(-1.0);
+        let a = a(&vec![true; bonds.len()]);
+        let b = rhs(n);
+        let mut s = FaerSchur::blocks_where_they_apply();
+        s.factorize(&a).unwrap();
+        assert!(!s.uses_blocks());
+        assert_eq!(s.name(), "faer-lu");
+        let mut x = b.clone();
+        s.solve_in_place(&mut x).unwrap();
+        assert!(rel_diff(&x, &lu_solve(&a, &b)) <= 1e-14);
+        let (n, bonds, skewed) = grid_system(15, 10, 0.1);
+        let skewed = skewed(&vec![true; bonds.len()]);
+        let mut s = FaerSchur::blocks_where_they_apply();
+        s.factorize(&skewed).unwrap();
+        assert!(!s.uses_blocks());
+        let b = rhs(n);
+        let mut x = b.clone();
+        s.solve_in_place(&mut x).unwrap();
+        assert!(rel_diff(&x, &lu_solve(&skewed, &b)) <= 1e-14);
+    }
+}
