@@ -9,7 +9,14 @@
 //! `Backend` variant but `auto` (which picks one of the others): with the
 //! matrix's own kind (Cholesky for the SPD PD-only K*, LU for the coupled
 //! ones) and, on SPD matrices, also as a general matrix (LU); a backend that is not built in is skipped with its
-//! reason. Times are medians of a few repetitions (fewer for the big
+//! reason. faer's general solver is tried both ways it can go: its sparse
+//! LU (`faer-lu`) and its block elimination (`faer-schur`: Cholesky of the
+//! PD block, dense LU of the BEM Schur complement), which the solver
+//! itself races on the first factorization of a pattern; the block path's
+//! factor bytes are 16 B × its stored entries like the others', which
+//! counts the dense block's values twice and its Cholesky factor half as
+//! often as its two Cholesky solves read it (within ~15 % on the notched
+//! plate's K*). Times are medians of a few repetitions (fewer for the big
 //! matrices). Ratios are to the fastest backend on the same matrix.
 //!
 //! The bandwidth bound: the single-core streaming read bandwidth is measured
@@ -35,7 +42,9 @@ use std::sync::atomic::{AtomicIsize, Ordering};
 
 use bempd::case::Backend;
 use bempd::integrate::effective_matrix;
-use bempd::linsolve::{csc_mul_into, new_solver, MatrixKind};
+use bempd::linsolve::faer::FaerLu;
+use bempd::linsolve::schur::FaerSchur;
+use bempd::linsolve::{csc_mul_into, new_solver, LinearSolver, MatrixKind};
 use clap::ValueEnum;
 use common::{benchmark_cases, case_label, median, pd_lattice, prepared, stream_bandwidth, timed};
 use sprs::CsMat;
@@ -92,14 +101,17 @@ fn reps(n: usize, quick: bool) -> (usize, usize) {
     }
 }
 
-fn bench(a: &CsMat<f64>, backend: Backend, kind: MatrixKind, quick: bool) -> Result<Row, String> {
+/// Builds one solver of an attempt.
+type Make = Box<dyn Fn() -> Result<Box<dyn LinearSolver>, String>>;
+
+fn bench(a: &CsMat<f64>, make: &Make, quick: bool) -> Result<Row, String> {
     let n = a.rows();
     let (r_fact, r_solve) = reps(n, quick);
-    new_solver(backend, kind).map_err(|e| e.to_string())?;
+    make()?;
     let mut analyze = Vec::new();
     let mut analysed = Vec::new();
     for _ in 0..r_fact.max(2) {
-        let mut s = new_solver(backend, kind).map_err(|e| e.to_string())?;
+        let mut s = make()?;
         let (r, t) = timed(|| s.analyze(a));
         r.map_err(|e| e.to_string())?;
         analyze.push(t);
@@ -154,18 +166,37 @@ fn freed_by<T>(x: T) -> isize {
     before - LIVE.load(Ordering::SeqCst)
 }
 
-/// The backends and kinds to try on a matrix of `kind`.
-fn attempts(kind: MatrixKind) -> Vec<(Backend, MatrixKind)> {
+/// The solvers to try on a matrix of `kind`, each with its backend and
+/// kind: every backend with the matrix's kind and, on SPD matrices, as a
+/// general matrix; faer's general solver both ways, its sparse LU and its
+/// block elimination (`linsolve::schur`, without the race that picks one of
+/// them; a matrix it does not apply to gives the LU, whose row is kept once).
+fn attempts(kind: MatrixKind) -> Vec<(Backend, MatrixKind, Make)> {
     let kinds: &[MatrixKind] = match kind {
         MatrixKind::Spd => &[MatrixKind::Spd, MatrixKind::General],
         MatrixKind::General => &[MatrixKind::General],
     };
+    let mut out: Vec<(Backend, MatrixKind, Make)> = Vec::new();
     // `auto` is one of the others, not a solver of its own
-    Backend::value_variants()
-        .iter()
-        .filter(|&&b| b != Backend::Auto)
-        .flat_map(|&b| kinds.iter().map(move |&k| (b, k)))
-        .collect()
+    for &b in Backend::value_variants().iter().filter(|&&b| b != Backend::Auto) {
+        for &k in kinds {
+            if (b, k) == (Backend::Faer, MatrixKind::General) {
+                out.push((
+                    b,
+                    k,
+                    Box::new(|| Ok(Box::new(FaerLu::default()) as Box<dyn LinearSolver>)),
+                ));
+                out.push((
+                    b,
+                    k,
+                    Box::new(|| Ok(Box::new(FaerSchur::blocks_where_they_apply()) as Box<dyn LinearSolver>)),
+                ));
+            } else {
+                out.push((b, k, Box::new(move || new_solver(b, k).map_err(|e| e.to_string()))));
+            }
+        }
+    }
+    out
 }
 
 fn header() {
@@ -199,8 +230,8 @@ fn bench_matrix(
     skipped: &mut Vec<String>,
 ) -> Vec<Row> {
     let mut rows: Vec<Row> = Vec::new();
-    for (backend, k) in attempts(kind) {
-        match bench(a, backend, k, quick) {
+    for (backend, k, make) in attempts(kind) {
+        match bench(a, &make, quick) {
             // a backend may serve both kinds with one solver: keep one row
             Ok(r) if rows.iter().any(|o| o.backend == r.backend) => {}
             Ok(r) => rows.push(r),

@@ -433,12 +433,15 @@ impl Default for OutputSettings {
 #[derive(Debug, Clone, Copy, PartialEq, Eq, Default, Serialize, Deserialize, clap::ValueEnum)]
 #[serde(rename_all = "lowercase")]
 pub enum Backend {
-    /// The fastest built-in backend for the matrix: UMFPACK when a BEM
-    /// region is present, faer otherwise (always faer without the
-    /// `suitesparse` feature); the summary names the one used.
+    /// The fastest built-in backend for the matrix: faer, in every build
+    /// (PERFORMANCE.md §2); the summary names the solver used.
     #[default]
     Auto,
-    /// Pure-Rust faer (always built): Cholesky for SPD, LU otherwise.
+    /// Pure-Rust faer (always built): Cholesky for SPD; otherwise its
+    /// general solver, sparse LU or, where a BEM region sits on a large
+    /// symmetric PD block, Cholesky of that block with a dense Schur
+    /// complement (`linsolve::schur`, the faster of the two by a timed
+    /// probe).
     Faer,
     /// SuiteSparse UMFPACK LU, for any model (cargo feature `suitesparse`).
     Umfpack,

@@ -485,13 +485,9 @@ fn bem_static_and_run() {
     // 48/3 nodes on each long edge and 12/3 on each short one.
     assert_eq!(s["nodes"]["bem_boundary"], 40);
     assert_eq!(s["nodes"]["bem_internal"], 7);
-    // the default backend, auto: UMFPACK for unsymmetric matrices when built in
-    let lu = if cfg!(feature = "suitesparse") {
-        "umfpack-lu"
-    } else {
-        "faer-lu"
-    };
-    assert_eq!(s["solver"]["backend"], lu);
+    // the default backend, auto, is faer; a BEM-only K* has no symmetric
+    // block, so its general solver is the sparse LU
+    assert_eq!(s["solver"]["backend"], "faer-lu");
     // K* once, and the non-diagonal M̄ once for the initial acceleration.
     assert_eq!(s["solver"]["factorizations"], 2);
     assert!(s["timing_s"]["bem_matrices"].as_f64().unwrap() > 0.0);
@@ -539,19 +535,18 @@ fn unbuilt_backend_on_the_command_line() {
 const NOTCHED_SHORT: &str = "cases/notched_plate/pd_12mpa_short.toml";
 
 /// `--backend auto` (also the default) takes the backend measured fastest
-/// for the matrix kind: with SuiteSparse built in, UMFPACK for a coupled
-/// model's unsymmetric K* and M̄, CHOLMOD for the SPD K* of a run whose
-/// bonds can break (its downdates take the breaks), faer for any other SPD
-/// K*; without it faer throughout. The summary and the console line name the
-/// solver used.
+/// for the matrix kind: faer, with or without SuiteSparse built in (its LLᵀ
+/// for SPD K*; for the unsymmetric K* and M̄ of a coupled model its general
+/// solver, here the sparse LU: this small cantilever's BEM DOFs are half of
+/// its DOFs, too many for the block elimination). The summary and the
+/// console line name the solver used.
 #[test]
 fn backend_auto_picks_the_fastest_for_the_matrix_kind() {
-    let ss = cfg!(feature = "suitesparse");
     let dir = scratch("backend-auto");
     std::fs::create_dir_all(&dir).unwrap();
     // unsymmetric (BEM present), SPD, and SPD with bonds that break
     let cases = [
-        (COUPLED_SHORT, "2e-3", if ss { "umfpack-lu" } else { "faer-lu" }),
+        (COUPLED_SHORT, "2e-3", "faer-lu"),
         (SHORT, "5e-3", "faer-llt"),
         (NOTCHED_SHORT, "4e-7", "faer-llt"),
     ];

@@ -4,22 +4,28 @@
 //!
 //! | backend | SPD (`MatrixKind::Spd`) | general (`MatrixKind::General`) | rank-one changes |
 //! |---|---|---|---|
-//! | `faer` (always built) | faer sparse LLᵀ | faer sparse LU | Woodbury ([`lowrank`]) |
+//! | `faer` (always built) | faer sparse LLᵀ | faer sparse LU, or block elimination¹ | Woodbury ([`lowrank`]) |
 //! | `umfpack` (feature `suitesparse`) | UMFPACK LU | UMFPACK LU | Woodbury |
 //! | `cholmod` (feature `suitesparse`) | CHOLMOD supernodal LLᵀ | refused (input error) | CHOLMOD update/downdate |
-//! | `auto` (the default) | faer | UMFPACK¹ | as the backend it picks |
+//! | `auto` (the default) | faer | faer | as faer |
 //!
-//! ¹ with the feature `suitesparse`; without it `auto` is faer throughout.
-//! [`SolverChoice::resolve`] makes the choice, from the matrix kind, after
-//! the figures measured here (PERFORMANCE.md §2 and §2b): UMFPACK analyses
-//! and factors the coupled (unsymmetric) K* 1.5–2.8× faster than faer's LU
-//! on six of the eight shipped ones (faer's row-scaled LU solves faster, and
-//! the two step the BEM-PD fracture benchmarks in about the same time); on SPD
-//! matrices faer's LLᵀ factors fastest and solves within 1.01–1.23× of
-//! CHOLMOD, and over the breaks of the two full-PD fracture benchmarks its
-//! split Woodbury corrections stepped as fast as CHOLMOD's downdates (4.40
-//! against 4.53 s on the notched plate, 30.7 against 32.3 s on
-//! Kalthoff–Winkler, one process).
+//! ¹ [`schur::FaerSchur`]: where a BEM region's DOFs sit on a large
+//! symmetric PD block, Cholesky of that block and a dense LU of the BEM
+//! Schur complement; the first factorization of a pattern times it
+//! against the sparse LU and keeps the faster.
+//! [`SolverChoice::resolve`] makes the choice after the figures measured
+//! here (PERFORMANCE.md §2): faer solves fastest on every shipped K*
+//! (SPD or not; UMFPACK 1.35–5.9× slower; on SPD ones CHOLMOD's solves
+//! are at most 1.30× faster than faer's LLᵀ), and
+//! whole runs of the coupled cases are faster with faer than with UMFPACK
+//! (notched plate BEM-PD 13.9 against 20.5 s, Kalthoff–Winkler BEM-PD at
+//! 2 mm 12.3 against 17.5 s, the collocation cantilever 1.3 against 2.6 s),
+//! although UMFPACK analyses and factors five of the eight coupled K*
+//! faster (1.37–2.19×; faer 1.1–1.7× faster on the other three);
+//! on SPD matrices faer's LLᵀ factors fastest, and over the breaks of the
+//! two full-PD fracture benchmarks its split Woodbury corrections stepped
+//! as fast as CHOLMOD's downdates (4.40 against 4.53 s on the notched
+//! plate, 30.7 against 32.3 s on Kalthoff–Winkler, one process).
 //!
 //! faer is always built. UMFPACK and CHOLMOD come from the system's
 //! SuiteSparse (Debian's `libsuitesparse-dev`, with OpenBLAS) behind the
@@ -186,10 +192,10 @@ impl SolverChoice {
     /// The backend that solves a matrix of `kind`: the chosen one, or for
     /// [`Backend::Auto`] the fastest built-in one (module docs).
     pub fn resolve(&self, kind: MatrixKind) -> Backend {
-        match (self.backend, kind) {
-            (Backend::Auto, MatrixKind::General) if cfg!(feature = "suitesparse") => Backend::Umfpack,
-            (Backend::Auto, _) => Backend::Faer,
-            (b, _) => b,
+        let _ = kind;
+        match self.backend {
+            Backend::Auto => Backend::Faer,
+            b => b,
         }
     }
 
@@ -558,15 +564,11 @@ mod tests {
         [auto.resolve(MatrixKind::Spd), auto.resolve(MatrixKind::General)]
     }
 
-    #[cfg(feature = "suitesparse")]
+    /// faer for both kinds, with or without SuiteSparse built in (module
+    /// docs: it solves fastest on every shipped K*, and its whole runs beat
+    /// UMFPACK's on every coupled case).
     #[test]
-    fn auto_picks_the_measured_fastest_backend() {
-        assert_eq!(auto_resolutions(), [Backend::Faer, Backend::Umfpack]);
-    }
-
-    #[cfg(not(feature = "suitesparse"))]
-    #[test]
-    fn auto_is_faer_without_suitesparse() {
+    fn auto_is_faer_for_every_kind() {
         assert_eq!(auto_resolutions(), [Backend::Faer; 2]);
     }
 
@@ -592,17 +594,12 @@ mod tests {
 
     #[test]
     fn auto_builds_the_solver_it_resolves_to() {
-        // faer LLᵀ for SPD in both builds; UMFPACK LU (feature) or faer LU
-        // for a general one
+        // faer LLᵀ for SPD; faer's general solver (its sparse LU until a
+        // factorization finds a symmetric block worth eliminating) otherwise
         let spd = new_solver(Backend::Auto, MatrixKind::Spd).unwrap();
         assert_eq!(spd.name(), "faer-llt");
         let general = new_solver(Backend::Auto, MatrixKind::General).unwrap();
-        let want = if cfg!(feature = "suitesparse") {
-            "umfpack-lu"
-        } else {
-            "faer-lu"
-        };
-        assert_eq!(general.name(), want);
+        assert_eq!(general.name(), "faer-lu");
     }
 
     #[cfg(feature = "suitesparse")]
