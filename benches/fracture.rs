@@ -11,7 +11,8 @@
 //! `cases/kalthoff_winkler/bem_pd_2mm.toml,cases/notched_plate/bem_pd_12mpa.toml`
 //! (their refactor-every-break runs take many minutes). A PD-only (SPD)
 //! case runs faer LLᵀ and, with the `suitesparse` feature, CHOLMOD; a
-//! BEM-PD (LU) case runs faer LU and UMFPACK.
+//! BEM-PD case runs faer's general solver (sparse LU or block elimination,
+//! the faster by its own timed probe) and UMFPACK.
 //!
 //! `cargo bench --bench fracture [--features suitesparse]`
 
