@@ -19,6 +19,11 @@
 //! no bond broke in them. A step that breaks bonds may allocate (the
 //! Woodbury columns and the capacitance matrix grow with each broken bond).
 //!
+//! The same for the solves of faer's block elimination of a coupled K*
+//! (`linsolve::schur`), which a run takes where it solves faster than the
+//! sparse LU (on a synthetic coupled matrix, so that the path is sure to
+//! be taken).
+//!
 //! One test function: the counter is process-wide, so no other test may run
 //! in this binary at the same time.
 
@@ -28,6 +33,8 @@ use std::sync::atomic::{AtomicBool, AtomicUsize, Ordering};
 
 use bempd::case::Case;
 use bempd::integrate::{Damping, Method};
+use bempd::linsolve::schur::FaerSchur;
+use bempd::linsolve::LinearSolver;
 use bempd::run::Prepared;
 use bempd::simulation::{mass_solver, stable_step, Simulation};
 
@@ -153,6 +160,42 @@ fn steps_after_the_first_allocate_nothing() {
                 failures.push(format!("{name} {method}: {n} allocations ({bytes} bytes)"));
             }
         }
+    }
+    // faer's block elimination of a coupled K* (taken when it solves faster
+    // than the sparse LU, which the cases above may or may not hit): its
+    // solves after the first allocate nothing either. A chain of 200 DOFs
+    // (SPD tridiagonal) with a dense unsymmetric block on its first 20.
+    let n = 200;
+    let mut tri = sprs::TriMat::new((n, n));
+    for i in 0..n {
+        tri.add_triplet(i, i, 4.0);
+        if i + 1 < n {
+            tri.add_triplet(i, i + 1, -1.0);
+            tri.add_triplet(i + 1, i, -1.0);
+        }
+    }
+    for i in 0..20 {
+        for j in 0..20 {
+            tri.add_triplet(i, j, 0.1 * (1.3 * i as f64 + 0.7 * j as f64).sin());
+        }
+    }
+    let a: sprs::CsMat<f64> = tri.to_csc();
+    let mut s = FaerSchur::blocks_where_they_apply();
+    s.factorize(&a).expect("block factorization");
+    assert!(s.uses_blocks());
+    let mut x: Vec<f64> = (0..n).map(|i| (i as f64).sin()).collect();
+    s.solve_in_place(&mut x).expect("first solve");
+    let (k, bytes) = allocations(|| {
+        for _ in 0..STEPS {
+            s.solve_in_place(&mut x).expect("solve");
+        }
+    });
+    println!(
+        "faer-schur solves: {k} allocations ({bytes} bytes) in solves 2..={}",
+        STEPS + 1
+    );
+    if k > 0 {
+        failures.push(format!("faer-schur solve: {k} allocations ({bytes} bytes)"));
     }
     assert!(failures.is_empty(), "steps allocate:\n{}", failures.join("\n"));
 }

@@ -43,6 +43,9 @@ use crate::error::Error;
 /// notched plate's; 2 s at 3000) and `8 n²` bytes, read by every solve.
 pub const MAX_DENSE: usize = 2500;
 
+/// Columns of `A⁻¹ B` computed together at a factorization.
+const CHUNK: usize = 128;
+
 /// Largest componentwise backward error of the probe solve (as faer's LU's
 /// refinement threshold): above it the sparse LU is used instead.
 pub const PROBE_LIMIT: f64 = 1e-11;
@@ -201,6 +204,8 @@ pub struct FaerSchur {
     blocks_s: f64,
     /// Take the block path wherever it applies, without the race (tests).
     no_race: bool,
+    /// Columns of `A⁻¹ B` per block solve at a factorization (0: [`CHUNK`]).
+    chunk: usize,
     factored: bool,
     stats: SolverStats,
 }
@@ -248,22 +253,29 @@ impl FaerSchur {
         if self.chol.factorize(&bl.A).is_err() {
             return Ok(false);
         }
-        // S = D − Bᵀ (A⁻¹ B) over the columns of B that hold entries
-        let (np, m) = (bl.p.len(), bl.b_cols.len());
-        let mut X = vec![0.0; np * m];
-        for (k, &c) in bl.b_cols.iter().enumerate() {
-            let col = bl.B.outer_view(c).expect("column");
-            for (i, &v) in col.iter() {
-                X[k * np + i] = v;
+        // S = D − Bᵀ (A⁻¹ B) over the columns of B that hold entries, in
+        // blocks of CHUNK columns (the block solve reads A's factor once per
+        // block; the scratch stays n_p × CHUNK)
+        let np = bl.p.len();
+        let chunk = if self.chunk > 0 { self.chunk } else { CHUNK };
+        let mut X = vec![0.0; np * chunk.min(bl.b_cols.len())];
+        for cols in bl.b_cols.chunks(chunk) {
+            let X = &mut X[..np * cols.len()];
+            X.fill(0.0);
+            for (k, &c) in cols.iter().enumerate() {
+                let col = bl.B.outer_view(c).expect("column");
+                for (i, &v) in col.iter() {
+                    X[k * np + i] = v;
+                }
             }
-        }
-        self.chol.solve_many_in_place(&mut X, m)?;
-        for (k, &c) in bl.b_cols.iter().enumerate() {
-            let x = &X[k * np..(k + 1) * np];
-            for &r in &bl.b_cols {
-                let col = bl.B.outer_view(r).expect("column");
-                let dot: f64 = col.iter().map(|(i, &v)| v * x[i]).sum();
-                bl.S[(r, c)] -= dot;
+            self.chol.solve_many_in_place(X, cols.len())?;
+            for (k, &c) in cols.iter().enumerate() {
+                let x = &X[k * np..(k + 1) * np];
+                for &r in &bl.b_cols {
+                    let col = bl.B.outer_view(r).expect("column");
+                    let dot: f64 = col.iter().map(|(i, &v)| v * x[i]).sum();
+                    bl.S[(r, c)] -= dot;
+                }
             }
         }
         // rows scaled by powers of two (exact), as faer's sparse LU does
@@ -564,6 +576,8 @@ mod tests {
         assert_eq!(s.name(), "faer-schur");
         let bl = s.blocks.as_ref().unwrap();
         assert_eq!(bl.b, (0..NB).collect::<Vec<_>>());
+        // every block DOF is bonded to a PD node outside the block
+        assert_eq!(bl.b_cols.len(), NB);
         let b = rhs(n);
         let mut x = b.clone();
         s.solve_in_place(&mut x).unwrap();
@@ -581,6 +595,14 @@ mod tests {
         assert_eq!(s.stats().solves, 4);
         assert_eq!(s.stats().factorizations, 1);
         assert!(s.stats().probe_backward_error < 1e-14);
+        // the Schur complement built from A⁻¹B in blocks of 5 columns (the
+        // block's 24 columns in five solves) solves the same, to round-off
+        let mut chunked = FaerSchur::blocks_where_they_apply();
+        chunked.chunk = 5;
+        chunked.factorize(&a).unwrap();
+        let mut y = b.clone();
+        chunked.solve_in_place(&mut y).unwrap();
+        assert!(rel_diff(&y, &x) <= 1e-14, "{:e}", rel_diff(&y, &x));
     }
 
     /// Broken bonds on top of the block factorization (Woodbury columns,
