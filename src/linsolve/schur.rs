@@ -1,15 +1,17 @@
 //! Block elimination for coupled K*: a matrix whose unsymmetric part sits
 //! on a few DOFs (the BEM regions' application points) around a large
-//! symmetric positive definite part (the PD nodes outside them).
+//! symmetric positive definite part (the PD nodes outside them). It is
+//! faer's general solver: `new_solver(Backend::Faer, MatrixKind::General)`.
 //!
 //! The DOFs split into `p`, those whose row equals their column (every PD
 //! node not held by a BEM region: its entries are bond stiffnesses and its
-//! lumped mass), and `b`, the rest. With that order
+//! lumped mass; equal to round-off, [`SYMMETRIC_TO`]), and `b`, the rest.
+//! With that order
 //!
 //! `K* = [A B; Bᵀ D]`, `A` SPD and sparse, `D` dense (the BEM blocks),
 //!
-//! because a `p` row equals its column, the lower-left block is exactly
-//! `Bᵀ`. faer factors `A = L Lᵀ` (sparse supernodal Cholesky) and the Schur
+//! because a `p` row equals its column, the lower-left block is `Bᵀ`.
+//! faer factors `A = L Lᵀ` (sparse supernodal Cholesky) and the Schur
 //! complement `S = D − Bᵀ A⁻¹ B` (dense, rows scaled by powers of two,
 //! partial pivoting); a solve is
 //!
@@ -19,13 +21,17 @@
 //! of the whole K* reads a factor 5× the size of UMFPACK's (faer's LU bounds
 //! its fill by the pattern of K*ᵀK*, whose dense BEM rows fill it). Only
 //! the columns of B that hold entries (the bonds from `p` nodes to the
-//! interface nodes) enter `A⁻¹ B`, one block solve at each factorization.
+//! interface nodes) enter `A⁻¹ B`, by block solves at each factorization.
 //!
-//! [`FaerSchur`] takes this path when `b` is non-empty and small (at most
-//! [`MAX_DENSE`] DOFs and a third of the matrix), A factors, and a probe
-//! solve's componentwise backward error is below [`PROBE_LIMIT`];
+//! [`FaerSchur`] can take this path when `b` is non-empty and small (at
+//! most [`MAX_DENSE`] DOFs and a third of the matrix), A factors, and a
+//! probe solve's componentwise backward error is below [`PROBE_LIMIT`];
 //! otherwise it is faer's sparse LU ([`super::faer::FaerLu`]) and says so
-//! in its name.
+//! in its name. Where both apply, the first factorization of a pattern
+//! makes both and keeps the one whose solve is faster: the block path on
+//! the notched plate BEM-PD (1.6 against 3.9 ms), about even on
+//! Kalthoff–Winkler at 2 mm, the LU on the small collocation cantilevers
+//! whose factors sit in cache (PERFORMANCE.md §2).
 
 #![allow(non_snake_case)]
 
