@@ -513,7 +513,7 @@ pub struct SolverSettings {
     #[serde(default)]
     pub max_rank: Option<usize>,
     /// UMFPACK's iterative-refinement steps per solve, wherever UMFPACK
-    /// solves (`backend = "umfpack"`, or `"auto"` on an unsymmetric matrix);
+    /// solves (`backend = "umfpack"`);
     /// default 0: UMFPACK's own default of 2 made solves 3.6× slower for no
     /// gain on these systems. At most 10.
     #[serde(default)]

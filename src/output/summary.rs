@@ -59,8 +59,10 @@ pub struct SolverSummary {
     pub symbolic_analyses: usize,
     /// Solves.
     pub solves: usize,
-    /// Stored entries of the factors (the larger of K*'s and M's); null
-    /// for faer's LU, whose factor size faer 0.24 does not expose.
+    /// Stored entries of the factors (the larger of K*'s and M's; for
+    /// faer's block elimination the Cholesky factor, the dense block and
+    /// the coupling); null for faer's LU, whose factor size faer 0.24 does
+    /// not expose.
     pub factor_nnz: Option<usize>,
     /// Iterative-refinement steps per K* solve (faer LU refines when a probe
     /// solve after factorizing has a backward error above 1e-11).
