@@ -354,6 +354,16 @@ const REFINE_STEPS: usize = 2;
 /// win every pivot against its internal BEM rows (~1e0), and the probe's
 /// backward error is 6e-6 (Kalthoff–Winkler at 2 mm); UMFPACK scales its
 /// rows by default for the same reason.
+/// The power of two that brings `largest` (a row's largest magnitude)
+/// into [1/√2, √2); 1 for a zero or non-finite row.
+pub(crate) fn power_of_two_scale(largest: f64) -> f64 {
+    if largest > 0.0 && largest.is_finite() {
+        (-largest.log2().round()).exp2()
+    } else {
+        1.0
+    }
+}
+
 fn equilibrate_rows<'a>(a: &CsMat<f64>, scale: &mut Vec<f64>, scaled: &'a mut Option<CsMat<f64>>) -> &'a CsMat<f64> {
     scale.clear();
     scale.resize(a.rows(), 0.0);
@@ -361,11 +371,7 @@ fn equilibrate_rows<'a>(a: &CsMat<f64>, scale: &mut Vec<f64>, scaled: &'a mut Op
         scale[i] = scale[i].max(v.abs());
     }
     for s in scale.iter_mut() {
-        *s = if *s > 0.0 && s.is_finite() {
-            (-s.log2().round()).exp2()
-        } else {
-            1.0
-        };
+        *s = power_of_two_scale(*s);
     }
     let same = scaled
         .as_ref()
@@ -432,7 +438,7 @@ impl LinearSolver for FaerLu {
         // A probe solve decides whether this factorization needs refining;
         // the matrix is kept (for the residuals) only when it does.
         let n = a.rows();
-        let b: Vec<f64> = (0..n).map(|i| (0.37 * i as f64 + 0.1).sin()).collect();
+        let b = super::probe_rhs(n);
         let mut x = b.clone();
         self.solve_factors(&mut x, 1)?;
         self.stats.solves -= 1;

@@ -255,6 +255,12 @@ pub fn new_solver_with(choice: SolverChoice, kind: MatrixKind) -> Result<Box<dyn
     }
 }
 
+/// The right-hand side of the probe solve a backend makes after a
+/// factorization to measure its backward error.
+pub(crate) fn probe_rhs(n: usize) -> Vec<f64> {
+    (0..n).map(|i| (0.37 * i as f64 + 0.1).sin()).collect()
+}
+
 /// Componentwise backward error `max_i |b − A x|_i / (|A||x| + |b|)_i` of
 /// `x` for `A x = b` (CSC `A`): the relative perturbation of A and b that x
 /// solves exactly; ~1e-16 for a backward-stable solve.

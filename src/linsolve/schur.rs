@@ -41,7 +41,7 @@ use faer::perm::PermRef;
 use faer::{Conj, Mat, Par};
 use sprs::CsMat;
 
-use super::faer::{FaerCholesky, FaerLu};
+use super::faer::{power_of_two_scale, FaerCholesky, FaerLu};
 use super::{LinearSolver, SolverStats};
 use crate::error::Error;
 
@@ -192,6 +192,23 @@ impl Blocks {
     }
 }
 
+/// The shortest of three timed runs of `solve` on copies of `probe` (in
+/// `x`), s.
+fn fastest_of_three(
+    probe: &[f64],
+    x: &mut [f64],
+    mut solve: impl FnMut(&mut [f64]) -> Result<(), Error>,
+) -> Result<f64, Error> {
+    let mut best = f64::INFINITY;
+    for _ in 0..3 {
+        x.copy_from_slice(probe);
+        let t = std::time::Instant::now();
+        solve(x)?;
+        best = best.min(t.elapsed().as_secs_f64());
+    }
+    Ok(best)
+}
+
 /// faer's Cholesky of the symmetric part with a dense Schur complement
 /// for the rest (module doc), or faer's sparse LU where that does not
 /// apply.
@@ -287,11 +304,7 @@ impl FaerSchur {
         // rows scaled by powers of two (exact), as faer's sparse LU does
         for i in 0..bl.b.len() {
             let big = (0..bl.b.len()).fold(0.0f64, |m, j| m.max(bl.S[(i, j)].abs()));
-            let s = if big > 0.0 && big.is_finite() {
-                (-big.log2().round()).exp2()
-            } else {
-                1.0
-            };
+            let s = power_of_two_scale(big);
             bl.row_scale[i] = s;
             for j in 0..bl.b.len() {
                 bl.S[(i, j)] *= s;
@@ -372,6 +385,31 @@ impl FaerSchur {
         Ok(())
     }
 
+    /// Analyses `a` with its symmetric DOFs `partition` (from
+    /// [`symmetric_dofs`]): the blocks and the Cholesky symbolic of A, or
+    /// the sparse LU's where the block path does not apply.
+    fn analyze_partition(&mut self, a: &CsMat<f64>, partition: Vec<bool>) -> Result<(), Error> {
+        let t0 = std::time::Instant::now();
+        self.partition = partition;
+        self.chose_blocks = None;
+        self.factored = false;
+        let nb = self.partition.iter().filter(|&&s| !s).count();
+        if nb == 0 || nb > MAX_DENSE || 3 * nb > a.rows() {
+            self.blocks = None;
+            self.chose_blocks = Some(false);
+            let r = self.lu.get_or_insert_with(FaerLu::default).analyze(a);
+            self.sync();
+            return r;
+        }
+        let bl = Blocks::new(a, &self.partition);
+        self.chol.analyze(&bl.A)?;
+        self.stats.factor_nnz = Some(self.chol.stats().factor_nnz.unwrap_or(0) + nb * nb + bl.B.nnz());
+        self.blocks = Some(bl);
+        self.stats.symbolic_analyses += 1;
+        self.stats.analyze_s += t0.elapsed().as_secs_f64();
+        Ok(())
+    }
+
     /// The counters of the solver in use.
     fn sync(&mut self) {
         if let (None, Some(lu)) = (&self.blocks, &self.lu) {
@@ -392,25 +430,7 @@ impl LinearSolver for FaerSchur {
     }
 
     fn analyze(&mut self, a: &CsMat<f64>) -> Result<(), Error> {
-        let t0 = std::time::Instant::now();
-        self.partition = symmetric_dofs(a);
-        self.chose_blocks = None;
-        self.factored = false;
-        let nb = self.partition.iter().filter(|&&s| !s).count();
-        if nb == 0 || nb > MAX_DENSE || 3 * nb > a.rows() {
-            self.blocks = None;
-            self.chose_blocks = Some(false);
-            let r = self.lu.get_or_insert_with(FaerLu::default).analyze(a);
-            self.sync();
-            return r;
-        }
-        let bl = Blocks::new(a, &self.partition);
-        self.chol.analyze(&bl.A)?;
-        self.stats.factor_nnz = Some(self.chol.stats().factor_nnz.unwrap_or(0) + nb * nb + bl.B.nnz());
-        self.blocks = Some(bl);
-        self.stats.symbolic_analyses += 1;
-        self.stats.analyze_s += t0.elapsed().as_secs_f64();
-        Ok(())
+        self.analyze_partition(a, symmetric_dofs(a))
     }
 
     /// Factors `a` by the path chosen for its partition. The first time,
@@ -422,8 +442,9 @@ impl LinearSolver for FaerSchur {
     /// 2 mm.
     fn factorize(&mut self, a: &CsMat<f64>) -> Result<(), Error> {
         // the partition follows the values: analyse again when it moved
-        if symmetric_dofs(a) != self.partition || self.partition.len() != a.rows() {
-            self.analyze(a)?;
+        let partition = symmetric_dofs(a);
+        if partition != self.partition {
+            self.analyze_partition(a, partition)?;
         }
         self.factored = false;
         if self.chose_blocks == Some(false) {
@@ -431,12 +452,8 @@ impl LinearSolver for FaerSchur {
             self.sync();
             return r;
         }
-        if self.blocks.is_none() {
-            self.analyze(a)?;
-        }
         let t0 = std::time::Instant::now();
-        let n = a.rows();
-        let probe: Vec<f64> = (0..n).map(|i| (0.37 * i as f64 + 0.1).sin()).collect();
+        let probe = super::probe_rhs(a.rows());
         let mut x = probe.clone();
         let mut omega = f64::INFINITY;
         if self.factor_blocks(a)? {
@@ -457,28 +474,10 @@ impl LinearSolver for FaerSchur {
             self.chose_blocks = Some(true);
         }
         if self.chose_blocks.is_none() {
-            let blocks_s = {
-                let mut best = f64::INFINITY;
-                for _ in 0..3 {
-                    x.copy_from_slice(&probe);
-                    let t = std::time::Instant::now();
-                    self.solve_blocks(&mut x, 1)?;
-                    best = best.min(t.elapsed().as_secs_f64());
-                }
-                best
-            };
+            let blocks_s = fastest_of_three(&probe, &mut x, |x| self.solve_blocks(x, 1))?;
             let lu = self.lu.get_or_insert_with(FaerLu::default);
             let lu_s = match lu.factorize(a) {
-                Ok(()) => {
-                    let mut best = f64::INFINITY;
-                    for _ in 0..3 {
-                        x.copy_from_slice(&probe);
-                        let t = std::time::Instant::now();
-                        lu.solve_in_place(&mut x)?;
-                        best = best.min(t.elapsed().as_secs_f64());
-                    }
-                    best
-                }
+                Ok(()) => fastest_of_three(&probe, &mut x, |x| lu.solve_in_place(x))?,
                 Err(_) => f64::INFINITY,
             };
             self.chose_blocks = Some(blocks_s <= lu_s);
