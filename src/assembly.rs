@@ -368,8 +368,21 @@ impl System {
         let K_bem = has_bem.then(|| CsMat::new_csc((n, n), indptr.clone(), indices.clone(), kb_vals));
         let K = CsMat::new_csc((n, n), indptr, indices, k_vals);
         let mass_inverse_columns = inverse_diagonal_columns(&M);
-        let M_rows = crate::linsolve::Rows::from_csc(&M);
-        let K_bem_rows = K_bem.as_ref().map(crate::linsolve::Rows::from_csc);
+        // the BEM blocks' free DOFs: dense in the row-major copies
+        let dense: Vec<Vec<usize>> = blocks
+            .iter()
+            .map(|b| {
+                b.dofs
+                    .iter()
+                    .filter(|&&d| free[d] != PRESCRIBED)
+                    .map(|&d| free[d])
+                    .collect()
+            })
+            .collect();
+        let M_rows = crate::linsolve::Rows::with_dense_blocks(&M, &dense);
+        let K_bem_rows = K_bem
+            .as_ref()
+            .map(|k| crate::linsolve::Rows::with_dense_blocks(k, &dense));
         Ok(Self {
             M,
             K,

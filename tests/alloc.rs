@@ -164,7 +164,8 @@ fn steps_after_the_first_allocate_nothing() {
     // faer's block elimination of a coupled K* (taken when it solves faster
     // than the sparse LU, which the cases above may or may not hit): its
     // solves after the first allocate nothing either. A chain of 200 DOFs
-    // (SPD tridiagonal) with a dense unsymmetric block on its first 20.
+    // (SPD tridiagonal) with a dense unsymmetric block on its first 20: DOF
+    // 19 is the interface, 0..=18 a region off it (`linsolve::regions`).
     let n = 200;
     let mut tri = sprs::TriMat::new((n, n));
     for i in 0..n {

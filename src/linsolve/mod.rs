@@ -37,6 +37,9 @@
 
 pub mod faer;
 pub mod lowrank;
+mod regions;
+mod rows;
+pub use rows::Rows;
 pub mod schur;
 #[cfg(feature = "suitesparse")]
 pub mod suitesparse;
@@ -323,83 +326,6 @@ pub fn mul_acc(a: &CsMat<f64>, symmetric: bool, alpha: f64, x: &[f64], y: &mut [
 pub fn mul_into(a: &CsMat<f64>, symmetric: bool, x: &[f64], y: &mut [f64]) {
     y.fill(0.0);
     mul_acc(a, symmetric, 1.0, x, y);
-}
-
-/// A row-major copy of a matrix's nonzero entries (CSR, 32-bit column
-/// indices) for the products of the time loop with matrices that do not
-/// change: M, and the BEM part of K of a coupled model. Its product gathers
-/// each row into four accumulators and writes y once per row, where the CSC
-/// product scatters into y; and it skips the entries the shared pattern
-/// holds as zeros (M's off-diagonal PD entries, the BEM part's PD bond
-/// entries). On
-/// Kalthoff–Winkler BEM-PD's M (2 mm, 1.03e6 stored entries) the gather
-/// alone, with the zeros kept, took 0.96 ms against the CSC product's 1.81.
-#[derive(Debug, Clone)]
-pub struct Rows {
-    ptr: Vec<usize>,
-    col: Vec<u32>,
-    val: Vec<f64>,
-}
-
-impl Rows {
-    /// The nonzero entries of the CSC matrix `a`, by rows.
-    pub fn from_csc(a: &CsMat<f64>) -> Self {
-        assert!(a.cols() <= u32::MAX as usize);
-        let n = a.rows();
-        let mut ptr = vec![0usize; n + 1];
-        for (&i, &v) in a.indices().iter().zip(a.data()) {
-            if v != 0.0 {
-                ptr[i + 1] += 1;
-            }
-        }
-        for i in 0..n {
-            ptr[i + 1] += ptr[i];
-        }
-        let nnz = ptr[n];
-        let (mut col, mut val) = (vec![0u32; nnz], vec![0.0; nnz]);
-        let mut next = ptr[..n].to_vec();
-        for (j, c) in a.outer_iterator().enumerate() {
-            for (i, &v) in c.iter() {
-                if v != 0.0 {
-                    col[next[i]] = j as u32;
-                    val[next[i]] = v;
-                    next[i] += 1;
-                }
-            }
-        }
-        Self { ptr, col, val }
-    }
-
-    /// Stored (nonzero) entries.
-    pub fn nnz(&self) -> usize {
-        self.val.len()
-    }
-
-    /// `y += alpha A x`.
-    pub fn mul_acc(&self, alpha: f64, x: &[f64], y: &mut [f64]) {
-        for (i, yi) in y.iter_mut().enumerate() {
-            let (lo, hi) = (self.ptr[i], self.ptr[i + 1]);
-            let (cols, vals) = (self.col[lo..hi].chunks_exact(4), self.val[lo..hi].chunks_exact(4));
-            let (rc, rv) = (cols.remainder(), vals.remainder());
-            let mut s = [0.0f64; 4];
-            for (c, v) in cols.zip(vals) {
-                for k in 0..4 {
-                    s[k] += v[k] * x[c[k] as usize];
-                }
-            }
-            let mut t = (s[0] + s[1]) + (s[2] + s[3]);
-            for (&c, &v) in rc.iter().zip(rv) {
-                t += v * x[c as usize];
-            }
-            *yi += alpha * t;
-        }
-    }
-
-    /// `y = A x`.
-    pub fn mul_into(&self, x: &[f64], y: &mut [f64]) {
-        y.fill(0.0);
-        self.mul_acc(1.0, x, y);
-    }
 }
 
 /// `y += alpha A x` for a CSC matrix.

@@ -12,19 +12,22 @@
 //!
 //! because a `p` row equals its column, the lower-left block is `Bᵀ`.
 //! faer factors `A = L Lᵀ` (sparse supernodal Cholesky) and the Schur
-//! complement `S = D − Bᵀ A⁻¹ B` (dense, rows scaled by powers of two,
-//! partial pivoting); a solve is
+//! complement `S = D − Bᵀ A⁻¹ B`, dense, region by region: one dense LU per
+//! BEM region's DOFs off the interface and one of the interface DOFs
+//! ([`super::regions`]); a solve
+//! is
 //!
 //! `y = A⁻¹ b_p`, `x_b = S⁻¹ (b_b − Bᵀ y)`, `x_p = A⁻¹ (b_p − B x_b)`:
 //!
-//! two sparse Cholesky solves and one dense LU solve, where the sparse LU
+//! two sparse Cholesky solves and the dense LU solves, where the sparse LU
 //! of the whole K* reads a factor 5× the size of UMFPACK's (faer's LU bounds
 //! its fill by the pattern of K*ᵀK*, whose dense BEM rows fill it). Only
 //! the columns of B that hold entries (the bonds from `p` nodes to the
 //! interface nodes) enter `A⁻¹ B`, by block solves at each factorization.
 //!
 //! [`FaerSchur`] can take this path when `b` is non-empty and small (at
-//! most [`MAX_DENSE`] DOFs and a third of the matrix), A factors, and a
+//! most [`MAX_BLOCK`] DOFs and a third of the matrix, no dense LU of more
+//! than [`MAX_DENSE`]), A factors, and a
 //! probe solve's componentwise backward error is below [`PROBE_LIMIT`];
 //! otherwise it is faer's sparse LU ([`super::faer::FaerLu`]) and says so
 //! in its name. Where both apply, the first factorization of a pattern
@@ -35,19 +38,22 @@
 
 #![allow(non_snake_case)]
 
-use faer::dyn_stack::{MemBuffer, MemStack};
-use faer::linalg::lu::partial_pivoting::{factor as lu_factor, solve as lu_solve};
-use faer::perm::PermRef;
-use faer::{Conj, Mat, Par};
+use faer::Mat;
 use sprs::CsMat;
 
-use super::faer::{power_of_two_scale, FaerCholesky, FaerLu};
+use super::faer::{FaerCholesky, FaerLu};
+use super::regions::RegionElimination;
 use super::{LinearSolver, SolverStats};
 use crate::error::Error;
 
-/// Largest dense block: its LU takes `(2/3) n³` flops (0.1 s at 1240, the
-/// notched plate's; 2 s at 3000) and `8 n²` bytes, read by every solve.
+/// Largest dense LU (a region's, or the interface's: [`super::regions`]):
+/// it takes `(2/3) n³` flops (0.1 s at 1240; 2 s at 3000) and `8 n²`
+/// bytes, read by every solve.
 pub const MAX_DENSE: usize = 2500;
+
+/// Most unsymmetric DOFs: their block D is held dense (`8 n²` bytes, 290 MB
+/// at this bound).
+pub const MAX_BLOCK: usize = 6000;
 
 /// Columns of `A⁻¹ B` computed together at a factorization.
 const CHUNK: usize = 128;
@@ -80,18 +86,16 @@ struct Blocks {
     /// `B`, n_p × n_b (CSC), and its columns that hold entries.
     B: CsMat<f64>,
     b_cols: Vec<usize>,
-    /// `D`, then `S = R (D − Bᵀ A⁻¹ B)` factored in place (L and U), with
-    /// its row scales R and pivots.
-    S: Mat<f64>,
-    row_scale: Vec<f64>,
-    perm: Vec<usize>,
-    perm_inv: Vec<usize>,
-    /// Scratch: the p and b parts of the right-hand sides, A⁻¹B's columns,
-    /// and faer's LU workspace.
+    /// `D` (n_b × n_b) and `S_FF = D_FF − Bᵀ A⁻¹ B` on B's columns with
+    /// entries (the interface DOFs F, in the order of `b_cols`).
+    D: Mat<f64>,
+    S_ff: Mat<f64>,
+    /// `S⁻¹`, region by region ([`super::regions`]).
+    elim: RegionElimination,
+    /// Scratch: the p and b parts of the right-hand sides.
     xp: Vec<f64>,
     tp: Vec<f64>,
     xb: Mat<f64>,
-    lu_mem: MemBuffer,
 }
 
 /// Difference, relative to the column's largest entry, below which a row
@@ -169,22 +173,22 @@ impl Blocks {
             }
             b_ptr[c + 1] = next;
         }
-        let b_cols = (0..nb).filter(|&c| b_ptr[c + 1] > b_ptr[c]).collect();
+        let b_cols: Vec<usize> = (0..nb).filter(|&c| b_ptr[c + 1] > b_ptr[c]).collect();
+        let d_pattern = slots.iter().filter_map(|s| match *s {
+            Slot::D(i, j) => Some((i, j)),
+            _ => None,
+        });
+        let elim = RegionElimination::new(nb, &b_cols, d_pattern);
         Self {
             A: CsMat::new_csc((np, np), a_ptr, a_idx.clone(), vec![0.0; a_idx.len()]),
             B: CsMat::new_csc((np, nb), b_ptr, b_idx.clone(), vec![0.0; b_idx.len()]),
+            S_ff: Mat::zeros(b_cols.len(), b_cols.len()),
             b_cols,
-            S: Mat::zeros(nb, nb),
-            row_scale: vec![1.0; nb],
-            perm: vec![0; nb],
-            perm_inv: vec![0; nb],
+            D: Mat::zeros(nb, nb),
+            elim,
             xp: vec![0.0; np],
             tp: vec![0.0; np],
             xb: Mat::zeros(nb, 1),
-            lu_mem: MemBuffer::new(
-                lu_factor::lu_in_place_scratch::<usize, f64>(nb, nb, Par::Seq, Default::default())
-                    .or(lu_solve::solve_in_place_scratch::<usize, f64>(nb, 1, Par::Seq)),
-            ),
             p,
             b,
             slots,
@@ -260,15 +264,15 @@ impl FaerSchur {
     /// positive definite or S is singular.
     fn factor_blocks(&mut self, a: &CsMat<f64>) -> Result<bool, Error> {
         let bl = self.blocks.as_mut().expect("partitioned");
-        bl.S.fill(0.0);
+        bl.D.fill(0.0);
         {
-            let Blocks { slots, A, B, S, .. } = &mut *bl;
+            let Blocks { slots, A, B, D, .. } = &mut *bl;
             let (a_vals, b_vals) = (A.data_mut(), B.data_mut());
             for (slot, &v) in slots.iter().zip(a.data()) {
                 match *slot {
                     Slot::A(k) => a_vals[k] = v,
                     Slot::B(k) => b_vals[k] = v,
-                    Slot::D(i, j) => S[(i, j)] = v,
+                    Slot::D(i, j) => D[(i, j)] = v,
                     Slot::Skip => {}
                 }
             }
@@ -276,13 +280,18 @@ impl FaerSchur {
         if self.chol.factorize(&bl.A).is_err() {
             return Ok(false);
         }
-        // S = D − Bᵀ (A⁻¹ B) over the columns of B that hold entries, in
-        // blocks of CHUNK columns (the block solve reads A's factor once per
-        // block; the scratch stays n_p × CHUNK)
+        // S_FF = D_FF − Bᵀ (A⁻¹ B) over the columns of B that hold entries,
+        // in blocks of CHUNK columns (the block solve reads A's factor once
+        // per block; the scratch stays n_p × CHUNK)
+        for (q, &c) in bl.b_cols.iter().enumerate() {
+            for (r, &rr) in bl.b_cols.iter().enumerate() {
+                bl.S_ff[(r, q)] = bl.D[(rr, c)];
+            }
+        }
         let np = bl.p.len();
         let chunk = if self.chunk > 0 { self.chunk } else { CHUNK };
         let mut X = vec![0.0; np * chunk.min(bl.b_cols.len())];
-        for cols in bl.b_cols.chunks(chunk) {
+        for (first, cols) in bl.b_cols.chunks(chunk).enumerate() {
             let X = &mut X[..np * cols.len()];
             X.fill(0.0);
             for (k, &c) in cols.iter().enumerate() {
@@ -292,34 +301,18 @@ impl FaerSchur {
                 }
             }
             self.chol.solve_many_in_place(X, cols.len())?;
-            for (k, &c) in cols.iter().enumerate() {
+            for k in 0..cols.len() {
                 let x = &X[k * np..(k + 1) * np];
-                for &r in &bl.b_cols {
-                    let col = bl.B.outer_view(r).expect("column");
+                for (r, &rr) in bl.b_cols.iter().enumerate() {
+                    let col = bl.B.outer_view(rr).expect("column");
                     let dot: f64 = col.iter().map(|(i, &v)| v * x[i]).sum();
-                    bl.S[(r, c)] -= dot;
+                    bl.S_ff[(r, first * chunk + k)] -= dot;
                 }
             }
         }
-        // rows scaled by powers of two (exact), as faer's sparse LU does
-        for i in 0..bl.b.len() {
-            let big = (0..bl.b.len()).fold(0.0f64, |m, j| m.max(bl.S[(i, j)].abs()));
-            let s = power_of_two_scale(big);
-            bl.row_scale[i] = s;
-            for j in 0..bl.b.len() {
-                bl.S[(i, j)] *= s;
-            }
-        }
-        lu_factor::lu_in_place(
-            bl.S.as_mut(),
-            &mut bl.perm,
-            &mut bl.perm_inv,
-            Par::Seq,
-            MemStack::new(&mut bl.lu_mem),
-            Default::default(),
-        );
-        let nb = bl.b.len();
-        Ok((0..nb).all(|i| bl.S[(i, i)] != 0.0 && bl.S[(i, i)].is_finite()))
+        let ok = bl.elim.factor(bl.D.as_ref(), bl.S_ff.as_ref());
+        self.stats.factor_nnz = Some(self.chol.stats().factor_nnz.unwrap_or(0) + bl.elim.factor_nnz() + bl.B.nnz());
+        Ok(ok)
     }
 
     /// `ncols` right-hand sides (column-major) by the block elimination
@@ -332,7 +325,6 @@ impl FaerSchur {
             bl.xp.resize(np * ncols, 0.0);
             bl.tp.resize(np * ncols, 0.0);
             bl.xb = Mat::zeros(nb, ncols);
-            bl.lu_mem = MemBuffer::new(lu_solve::solve_in_place_scratch::<usize, f64>(nb, ncols, Par::Seq));
         }
         let (xp, tp) = (&mut bl.xp[..np * ncols], &mut bl.tp[..np * ncols]);
         for c in 0..ncols {
@@ -343,25 +335,16 @@ impl FaerSchur {
         }
         tp.copy_from_slice(xp);
         self.chol.solve_many_in_place(xp, ncols)?;
-        // x_b = S⁻¹ R (b_b − Bᵀ y)
+        // x_b = S⁻¹ (b_b − Bᵀ y)
         for c in 0..ncols {
             let (r, y) = (&rhs[c * n..(c + 1) * n], &xp[c * np..(c + 1) * np]);
             for (k, &g) in bl.b.iter().enumerate() {
                 let col = bl.B.outer_view(k).expect("column");
                 let dot: f64 = col.iter().map(|(i, &v)| v * y[i]).sum();
-                bl.xb[(k, c)] = (r[g] - dot) * bl.row_scale[k];
+                bl.xb[(k, c)] = r[g] - dot;
             }
         }
-        let perm = PermRef::new_checked(&bl.perm, &bl.perm_inv, nb);
-        lu_solve::solve_in_place_with_conj(
-            bl.S.as_ref(),
-            bl.S.as_ref(),
-            perm,
-            Conj::No,
-            bl.xb.as_mut().subcols_mut(0, ncols),
-            Par::Seq,
-            MemStack::new(&mut bl.lu_mem),
-        );
+        bl.elim.solve(bl.xb.as_mut().subcols_mut(0, ncols));
         // x_p = A⁻¹ (b_p − B x_b)
         for c in 0..ncols {
             let t = &mut tp[c * np..(c + 1) * np];
@@ -394,16 +377,18 @@ impl FaerSchur {
         self.chose_blocks = None;
         self.factored = false;
         let nb = self.partition.iter().filter(|&&s| !s).count();
-        if nb == 0 || nb > MAX_DENSE || 3 * nb > a.rows() {
+        let bl = (nb > 0 && nb <= MAX_BLOCK && 3 * nb <= a.rows())
+            .then(|| Blocks::new(a, &self.partition))
+            .filter(|bl| bl.elim.largest_dense() <= MAX_DENSE);
+        let Some(bl) = bl else {
             self.blocks = None;
             self.chose_blocks = Some(false);
             let r = self.lu.get_or_insert_with(FaerLu::default).analyze(a);
             self.sync();
             return r;
-        }
-        let bl = Blocks::new(a, &self.partition);
+        };
         self.chol.analyze(&bl.A)?;
-        self.stats.factor_nnz = Some(self.chol.stats().factor_nnz.unwrap_or(0) + nb * nb + bl.B.nnz());
+        self.stats.factor_nnz = None;
         self.blocks = Some(bl);
         self.stats.symbolic_analyses += 1;
         self.stats.analyze_s += t0.elapsed().as_secs_f64();
@@ -608,6 +593,69 @@ mod tests {
         let mut y = b.clone();
         chunked.solve_in_place(&mut y).unwrap();
         assert!(rel_diff(&y, &x) <= 1e-14, "{:e}", rel_diff(&y, &x));
+    }
+
+    /// The coupled system of [`coupled`] with two more dense regions of
+    /// [`EXTRA`] DOFs each, appended after the grid and coupled (unsymmetric)
+    /// to the first block's DOFs only, as a BEM region's DOFs off the
+    /// interface are: not bonded to any PD node.
+    const EXTRA: usize = 9;
+
+    fn coupled_with_regions() -> (usize, CsMat<f64>) {
+        let (n, bonds, a) = coupled(1.0);
+        let a = a(&vec![true; bonds.len()]);
+        let m = n + 2 * EXTRA;
+        let mut tri = sprs::TriMat::new((m, m));
+        for (j, col) in a.outer_iterator().enumerate() {
+            for (i, &v) in col.iter() {
+                tri.add_triplet(i, j, v);
+            }
+        }
+        for r in 0..2 {
+            let base = n + r * EXTRA;
+            for i in 0..EXTRA {
+                for j in 0..EXTRA {
+                    let d = if i == j {
+                        5.0
+                    } else {
+                        0.4 * (0.8 * i as f64 - 1.9 * j as f64).cos()
+                    };
+                    tri.add_triplet(base + i, base + j, d);
+                }
+                // border to three of the block's DOFs (different ones per region)
+                for k in 0..3 {
+                    let f = 3 * r + 5 * k;
+                    tri.add_triplet(base + i, f, 0.2 * (i + k + 1) as f64 / EXTRA as f64);
+                    tri.add_triplet(f, base + i, -0.15 * (2 * i + k) as f64 / EXTRA as f64);
+                }
+            }
+        }
+        (m, tri.to_csc())
+    }
+
+    /// The block solver finds the appended regions (the DOFs of the block
+    /// not bonded to PD nodes) and solves as
+    /// the sparse LU: both backward stable on this well-conditioned matrix,
+    /// so they agree to ~1e-15 (1e-12 allowed).
+    #[test]
+    fn regions_off_the_interface_are_eliminated_apart_and_solve_as_the_lu() {
+        let (n, a) = coupled_with_regions();
+        let mut s = FaerSchur::blocks_where_they_apply();
+        s.factorize(&a).unwrap();
+        assert!(s.uses_blocks());
+        let bl = s.blocks.as_ref().unwrap();
+        assert_eq!(bl.b.len(), NB + 2 * EXTRA);
+        assert_eq!(bl.b_cols.len(), NB, "the interface: the block DOFs bonded to the grid");
+        assert_eq!(bl.elim.regions(), 2);
+        let b = rhs(n);
+        let want = lu_solve(&a, &b);
+        let mut x = b.clone();
+        s.solve_in_place(&mut x).unwrap();
+        assert!(rel_diff(&x, &want) <= 1e-12, "{:e}", rel_diff(&x, &want));
+        let mut two: Vec<f64> = b.iter().chain(&b).copied().collect();
+        s.solve_many_in_place(&mut two, 2).unwrap();
+        assert!(rel_diff(&two[n..], &want) <= 1e-12);
+        assert!(s.stats().probe_backward_error < 1e-14);
     }
 
     /// Broken bonds on top of the block factorization (Woodbury columns,

@@ -1,0 +1,503 @@
+//! The dense block of faer's block elimination ([`super::schur`]),
+//! eliminated region by region.
+//!
+//! After the symmetric part is eliminated, the BEM DOFs carry
+//! `S = D − Bᵀ A⁻¹ B`. `Bᵀ A⁻¹ B` fills only the rows and columns of the
+//! interface DOFs `F` (the BEM DOFs bonded to PD nodes: B's columns with
+//! entries), and D couples a region's other DOFs `I` only to its own
+//! region. With `I` first,
+//!
+//! `S = [D_II D_IF; D_FI S_FF]`, `D_II` block diagonal (one block per
+//! connected component of D's pattern on I: a BEM region's DOFs off the
+//! interface),
+//!
+//! so `S x = g` is
+//!
+//! `z = D_II⁻¹ g_I`, `x_F = S_F⁻¹ (g_F − D_FI z)`, `x_I = z − W x_F`,
+//! with `W = D_II⁻¹ D_IF` and `S_F = S_FF − D_FI W`:
+//!
+//! one dense LU per region (`n_I²` entries each) and one of the interface
+//! (`n_F²`) in place of one LU of all BEM DOFs (`(Σ n_I + n_F)²`).
+//! `D_II`, `W` and `D_FI W` do not change when only `S_FF` does (a bond
+//! break changes A and, at the interface, `D_FF`), so a factorization then
+//! refactors `S_F` alone.
+//!
+//! Every LU has its rows scaled by powers of two (exact) and partial
+//! pivoting, as faer's sparse LU does.
+
+#![allow(non_snake_case)]
+
+use faer::dyn_stack::{MemBuffer, MemStack, StackReq};
+use faer::linalg::lu::partial_pivoting::{factor as lu_factor, solve as lu_solve};
+use faer::linalg::matmul::matmul;
+use faer::perm::PermRef;
+use faer::{Accum, Conj, Mat, MatMut, MatRef, Par};
+
+use super::faer::power_of_two_scale;
+
+/// A dense LU of `R M` (R the power-of-two row scales): `R M = Pᵀ L U`.
+struct DenseLu {
+    lu: Mat<f64>,
+    row_scale: Vec<f64>,
+    perm: Vec<usize>,
+    perm_inv: Vec<usize>,
+}
+
+impl DenseLu {
+    fn empty() -> Self {
+        Self {
+            lu: Mat::zeros(0, 0),
+            row_scale: Vec::new(),
+            perm: Vec::new(),
+            perm_inv: Vec::new(),
+        }
+    }
+
+    /// Factors `m` in place; false if a pivot is zero or not finite.
+    fn factor(&mut self, mut m: Mat<f64>, mem: &mut Scratch) -> bool {
+        let n = m.nrows();
+        self.row_scale.resize(n, 1.0);
+        for i in 0..n {
+            let big = (0..n).fold(0.0f64, |b, j| b.max(m[(i, j)].abs()));
+            let s = power_of_two_scale(big);
+            self.row_scale[i] = s;
+            for j in 0..n {
+                m[(i, j)] *= s;
+            }
+        }
+        self.perm.resize(n, 0);
+        self.perm_inv.resize(n, 0);
+        let req = lu_factor::lu_in_place_scratch::<usize, f64>(n, n, Par::Seq, Default::default());
+        lu_factor::lu_in_place(
+            m.as_mut(),
+            &mut self.perm,
+            &mut self.perm_inv,
+            Par::Seq,
+            mem.stack(req),
+            Default::default(),
+        );
+        self.lu = m;
+        (0..n).all(|i| self.lu[(i, i)] != 0.0 && self.lu[(i, i)].is_finite())
+    }
+
+    /// `x ← M⁻¹ x`, every column.
+    fn solve(&self, mut x: MatMut<'_, f64>, mem: &mut Scratch) {
+        let n = self.lu.nrows();
+        if n == 0 {
+            return;
+        }
+        for c in 0..x.ncols() {
+            for (i, &s) in self.row_scale.iter().enumerate() {
+                x[(i, c)] *= s;
+            }
+        }
+        let req = lu_solve::solve_in_place_scratch::<usize, f64>(n, x.ncols(), Par::Seq);
+        lu_solve::solve_in_place_with_conj(
+            self.lu.as_ref(),
+            self.lu.as_ref(),
+            PermRef::new_checked(&self.perm, &self.perm_inv, n),
+            Conj::No,
+            x,
+            Par::Seq,
+            mem.stack(req),
+        );
+    }
+}
+
+/// faer's workspace, grown to the largest request (no allocation once
+/// every shape has been seen).
+struct Scratch {
+    buf: MemBuffer,
+    bytes: usize,
+}
+
+impl Scratch {
+    fn stack(&mut self, req: StackReq) -> &mut MemStack {
+        let need = req.unaligned_bytes_required();
+        if need > self.bytes {
+            self.buf = MemBuffer::new(req);
+            self.bytes = need;
+        }
+        MemStack::new(&mut self.buf)
+    }
+}
+
+/// One connected component of D's pattern on I (a BEM region's DOFs off
+/// the interface).
+struct Region {
+    /// Its DOFs (indices into S), increasing.
+    i: Vec<usize>,
+    /// The positions in F of the interface DOFs its rows or columns of D
+    /// touch, increasing.
+    fc: Vec<usize>,
+    /// The LU of its `D_II`.
+    lu: DenseLu,
+    /// `W = D_II⁻¹ D_IF` (`n_I × |fc|`) and `D_FI` (`|fc| × n_I`).
+    W: Mat<f64>,
+    DFI: Mat<f64>,
+    /// Scratch: `D_II⁻¹ g_I`, one column per right-hand side.
+    z: Mat<f64>,
+}
+
+/// `S⁻¹` by the two levels of the module doc.
+pub(super) struct RegionElimination {
+    /// Rows of S.
+    n: usize,
+    /// The interface DOFs (indices into S), increasing.
+    f: Vec<usize>,
+    regions: Vec<Region>,
+    s_f: DenseLu,
+    /// `Σ D_FI W` scattered into F × F.
+    T: Mat<f64>,
+    /// D at the last factorization of the regions (None before the first).
+    d_prev: Option<Mat<f64>>,
+    /// Scratch: the interface part of the right-hand sides, and one
+    /// region's interface columns and product.
+    g: Mat<f64>,
+    gf: Mat<f64>,
+    prod: Mat<f64>,
+    mem: Scratch,
+}
+
+impl RegionElimination {
+    /// The structure of an `n × n` S whose interface DOFs are `f`
+    /// (increasing) and whose stored entries of D are `pattern`.
+    pub fn new(n: usize, f: &[usize], pattern: impl Iterator<Item = (usize, usize)>) -> Self {
+        let mut is_f = vec![false; n];
+        for &k in f {
+            is_f[k] = true;
+        }
+        // components of the pattern on I (union–find), and the F DOFs each
+        // I DOF's row or column touches
+        let mut parent: Vec<usize> = (0..n).collect();
+        fn root(parent: &mut [usize], mut k: usize) -> usize {
+            while parent[k] != k {
+                parent[k] = parent[parent[k]];
+                k = parent[k];
+            }
+            k
+        }
+        let mut touches: Vec<(usize, usize)> = Vec::new();
+        for (i, j) in pattern {
+            match (is_f[i], is_f[j]) {
+                (false, false) => {
+                    let (ri, rj) = (root(&mut parent, i), root(&mut parent, j));
+                    if ri != rj {
+                        parent[ri.max(rj)] = ri.min(rj);
+                    }
+                }
+                (false, true) => touches.push((i, j)),
+                (true, false) => touches.push((j, i)),
+                (true, true) => {}
+            }
+        }
+        let f_pos = {
+            let mut pos = vec![usize::MAX; n];
+            for (q, &k) in f.iter().enumerate() {
+                pos[k] = q;
+            }
+            pos
+        };
+        let mut region_of = vec![usize::MAX; n];
+        let mut regions: Vec<Region> = Vec::new();
+        for k in (0..n).filter(|&k| !is_f[k]) {
+            let r = root(&mut parent, k);
+            if region_of[r] == usize::MAX {
+                region_of[r] = regions.len();
+                regions.push(Region {
+                    i: Vec::new(),
+                    fc: Vec::new(),
+                    lu: DenseLu::empty(),
+                    W: Mat::zeros(0, 0),
+                    DFI: Mat::zeros(0, 0),
+                    z: Mat::zeros(0, 0),
+                });
+            }
+            region_of[k] = region_of[r];
+            regions[region_of[k]].i.push(k);
+        }
+        for (i, j) in touches {
+            regions[region_of[i]].fc.push(f_pos[j]);
+        }
+        for r in &mut regions {
+            r.fc.sort_unstable();
+            r.fc.dedup();
+        }
+        Self {
+            n,
+            f: f.to_vec(),
+            regions,
+            s_f: DenseLu::empty(),
+            T: Mat::zeros(f.len(), f.len()),
+            d_prev: None,
+            g: Mat::zeros(f.len(), 1),
+            gf: Mat::zeros(0, 0),
+            prod: Mat::zeros(0, 0),
+            mem: Scratch {
+                buf: MemBuffer::new(StackReq::empty()),
+                bytes: 0,
+            },
+        }
+    }
+
+    /// The order of the largest dense LU (a region's or the interface's).
+    pub fn largest_dense(&self) -> usize {
+        self.regions.iter().map(|r| r.i.len()).fold(self.f.len(), usize::max)
+    }
+
+    /// The number of regions (components of D off the interface).
+    #[cfg(test)]
+    pub fn regions(&self) -> usize {
+        self.regions.len()
+    }
+
+    /// Entries a solve reads: every region's LU, W and D_FI, and the
+    /// interface LU.
+    pub fn factor_nnz(&self) -> usize {
+        let regions: usize = self
+            .regions
+            .iter()
+            .map(|r| r.i.len() * (r.i.len() + 2 * r.fc.len()))
+            .sum();
+        regions + self.f.len().pow(2)
+    }
+
+    /// True where the regions' parts of `d` equal those of the last
+    /// factorization (every entry but F × F).
+    fn regions_unchanged(&self, d: MatRef<'_, f64>) -> bool {
+        let Some(prev) = &self.d_prev else {
+            return false;
+        };
+        let mut is_f = vec![false; self.n];
+        for &k in &self.f {
+            is_f[k] = true;
+        }
+        (0..self.n).all(|j| (0..self.n).all(|i| (is_f[i] && is_f[j]) || prev[(i, j)] == d[(i, j)]))
+    }
+
+    /// Factors `S` given D (`n × n`) and `s_ff = S_FF` (its F × F block,
+    /// `D_FF − Bᵀ A⁻¹ B`); false where an LU has a zero or non-finite pivot.
+    pub fn factor(&mut self, d: MatRef<'_, f64>, s_ff: MatRef<'_, f64>) -> bool {
+        if !self.regions_unchanged(d) && !self.factor_regions(d) {
+            self.d_prev = None;
+            return false;
+        }
+        let nf = self.f.len();
+        let s = Mat::from_fn(nf, nf, |i, j| s_ff[(i, j)] - self.T[(i, j)]);
+        self.s_f.factor(s, &mut self.mem)
+    }
+
+    /// The region LUs, W, D_FI and T.
+    fn factor_regions(&mut self, d: MatRef<'_, f64>) -> bool {
+        self.T.fill(0.0);
+        for reg in &mut self.regions {
+            let (ii, fc) = (&reg.i, &reg.fc);
+            if !reg.lu.factor(
+                Mat::from_fn(ii.len(), ii.len(), |r, c| d[(ii[r], ii[c])]),
+                &mut self.mem,
+            ) {
+                return false;
+            }
+            let fd: Vec<usize> = fc.iter().map(|&q| self.f[q]).collect();
+            reg.W = Mat::from_fn(ii.len(), fc.len(), |r, c| d[(ii[r], fd[c])]);
+            reg.lu.solve(reg.W.as_mut(), &mut self.mem);
+            reg.DFI = Mat::from_fn(fc.len(), ii.len(), |r, c| d[(fd[r], ii[c])]);
+            let mut t = Mat::zeros(fc.len(), fc.len());
+            matmul(
+                t.as_mut(),
+                Accum::Replace,
+                reg.DFI.as_ref(),
+                reg.W.as_ref(),
+                1.0,
+                Par::Seq,
+            );
+            for (c, &qc) in fc.iter().enumerate() {
+                for (r, &qr) in fc.iter().enumerate() {
+                    self.T[(qr, qc)] += t[(r, c)];
+                }
+            }
+        }
+        self.d_prev = Some(d.to_owned());
+        true
+    }
+
+    /// `x ← S⁻¹ x` for the columns of `x` (`n × ncols`); the scratch
+    /// grows to the widest block seen (none after the first solve of a
+    /// width).
+    pub fn solve(&mut self, mut x: MatMut<'_, f64>) {
+        let ncols = x.ncols();
+        let nf = self.f.len();
+        // z = D_II⁻¹ g_I, region by region
+        for reg in &mut self.regions {
+            if reg.z.ncols() < ncols {
+                reg.z = Mat::zeros(reg.i.len(), ncols);
+            }
+            for c in 0..ncols {
+                for (r, &i) in reg.i.iter().enumerate() {
+                    reg.z[(r, c)] = x[(i, c)];
+                }
+            }
+            reg.lu.solve(reg.z.as_mut().subcols_mut(0, ncols), &mut self.mem);
+        }
+        // x_F = S_F⁻¹ (g_F − Σ D_FI z)
+        if self.g.ncols() < ncols {
+            self.g = Mat::zeros(nf, ncols);
+        }
+        for c in 0..ncols {
+            for (q, &k) in self.f.iter().enumerate() {
+                self.g[(q, c)] = x[(k, c)];
+            }
+        }
+        let widest = self.regions.iter().map(|r| r.fc.len()).max().unwrap_or(0);
+        if self.prod.nrows() < widest || self.prod.ncols() < ncols {
+            self.prod = Mat::zeros(widest, ncols);
+            self.gf = Mat::zeros(widest, ncols);
+        }
+        for reg in &self.regions {
+            let mut prod = self.prod.as_mut().submatrix_mut(0, 0, reg.fc.len(), ncols);
+            let z = reg.z.as_ref().subcols(0, ncols);
+            matmul(prod.as_mut(), Accum::Replace, reg.DFI.as_ref(), z, 1.0, Par::Seq);
+            for c in 0..ncols {
+                for (r, &q) in reg.fc.iter().enumerate() {
+                    self.g[(q, c)] -= prod[(r, c)];
+                }
+            }
+        }
+        self.s_f.solve(self.g.as_mut().subcols_mut(0, ncols), &mut self.mem);
+        // x_I = z − W x_F
+        for reg in &mut self.regions {
+            let mut gf = self.gf.as_mut().submatrix_mut(0, 0, reg.fc.len(), ncols);
+            for c in 0..ncols {
+                for (r, &q) in reg.fc.iter().enumerate() {
+                    gf[(r, c)] = self.g[(q, c)];
+                }
+            }
+            let mut z = reg.z.as_mut().subcols_mut(0, ncols);
+            matmul(z.as_mut(), Accum::Add, reg.W.as_ref(), gf.as_ref(), -1.0, Par::Seq);
+            for c in 0..ncols {
+                for (r, &i) in reg.i.iter().enumerate() {
+                    x[(i, c)] = z[(r, c)];
+                }
+            }
+        }
+        for c in 0..ncols {
+            for (q, &k) in self.f.iter().enumerate() {
+                x[(k, c)] = self.g[(q, c)];
+            }
+        }
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use faer::linalg::solvers::Solve;
+
+    /// A dense S of three regions and an interface, with couplings only through the interface,
+    /// as a BEM-PD model's dense block has; `shift` makes the interface
+    /// block differ (a refactor after a break).
+    fn bordered(shift: f64) -> (Mat<f64>, Vec<usize>) {
+        // regions of 7, 7 and 5 DOFs, interleaved with 6 interface DOFs
+        let region = [
+            0, 1, 0, 2, 1, 0, 3, 1, 2, 0, 3, 1, 0, 2, 1, 0, 3, 1, 2, 0, 1, 3, 2, 3, 3,
+        ];
+        let n = region.len();
+        let f: Vec<usize> = (0..n).filter(|&k| region[k] == 3).collect();
+        let order = |k: usize| (0..k).filter(|&j| region[j] == region[k]).count() as f64;
+        let s = Mat::from_fn(n, n, |i, j| {
+            let (ri, rj) = (region[i], region[j]);
+            let (oi, oj) = (order(i), order(j));
+            if ri == 3 && rj == 3 {
+                // interface block: diagonally strong, unsymmetric
+                if i == j {
+                    9.0 + shift
+                } else {
+                    0.4 * (1.1 * oi - 0.7 * oj).sin() + shift * 0.1
+                }
+            } else if ri == rj || ri == 3 || rj == 3 {
+                // a region's block (regions 0 and 1 of equal values) and
+                // its rows and columns of the interface (region 2 couples
+                // to the first three interface DOFs only)
+                let reg = if ri == 3 { rj } else { ri };
+                if (ri == 3 && reg == 2 && oi >= 3.0) || (rj == 3 && reg == 2 && oj >= 3.0) {
+                    return 0.0;
+                }
+                let base = if reg == 2 { 0.3 } else { 0.0 };
+                if i == j {
+                    6.0 + base
+                } else {
+                    0.5 * (0.9 * oi + 1.7 * oj + base + if ri == 3 { 2.0 } else { 0.0 }).cos()
+                }
+            } else {
+                0.0
+            }
+        });
+        (s, f)
+    }
+
+    fn pattern(s: &Mat<f64>) -> Vec<(usize, usize)> {
+        let n = s.nrows();
+        (0..n)
+            .flat_map(|j| (0..n).map(move |i| (i, j)))
+            .filter(|&(i, j)| s[(i, j)] != 0.0)
+            .collect()
+    }
+
+    /// `S⁻¹ b` by a dense LU of the whole S.
+    fn dense_solve(s: &Mat<f64>, b: &Mat<f64>) -> Mat<f64> {
+        s.partial_piv_lu().solve(b)
+    }
+
+    fn rel_diff(a: &Mat<f64>, b: &Mat<f64>) -> f64 {
+        (a - b).norm_max() / b.norm_max()
+    }
+
+    /// The two levels find the regions and solve as one LU of the whole block: both are backward stable on
+    /// this well-conditioned matrix (condition ~10), so they agree to
+    /// ~1e-15 (1e-13 allowed); one and two right-hand sides, and after a
+    /// change of the interface block alone (a refactor that keeps the
+    /// regions' factors).
+    #[test]
+    fn two_levels_solve_as_one_lu_of_the_block() {
+        let (s, f) = bordered(0.0);
+        let n = s.nrows();
+        let mut e = RegionElimination::new(n, &f, pattern(&s).into_iter());
+        assert_eq!(e.regions(), 3);
+        let s_ff = Mat::from_fn(f.len(), f.len(), |i, j| s[(f[i], f[j])]);
+        assert!(e.factor(s.as_ref(), s_ff.as_ref()));
+        let b = Mat::from_fn(n, 2, |i, c| (i as f64 * 0.37 + c as f64).sin() + 0.1);
+        let want = dense_solve(&s, &b);
+        let mut x = b.clone();
+        e.solve(x.as_mut());
+        assert!(rel_diff(&x, &want) < 1e-13, "{:e}", rel_diff(&x, &want));
+        let mut x1 = b.subcols(0, 1).to_owned();
+        e.solve(x1.as_mut());
+        assert!(rel_diff(&x1, &want.subcols(0, 1).to_owned()) < 1e-13);
+        // the interface block changes: the regions' part of D did not
+        let (s2, _) = bordered(0.5);
+        let region_lu = e.regions[0].lu.lu.clone();
+        let s_ff = Mat::from_fn(f.len(), f.len(), |i, j| s2[(f[i], f[j])]);
+        assert!(e.factor(s2.as_ref(), s_ff.as_ref()));
+        assert!(e.regions[0].lu.lu == region_lu, "the regions' LUs are kept");
+        let want = dense_solve(&s2, &b);
+        let mut x = b.clone();
+        e.solve(x.as_mut());
+        assert!(rel_diff(&x, &want) < 1e-13, "{:e}", rel_diff(&x, &want));
+    }
+
+    /// A singular region block is reported (the caller falls back to the
+    /// sparse LU).
+    #[test]
+    fn a_singular_region_fails_the_factorization() {
+        let (mut s, f) = bordered(0.0);
+        let n = s.nrows();
+        let first: Vec<usize> = (0..n).filter(|k| !f.contains(k)).take(2).collect();
+        // two equal rows in the first region's block and its border
+        for j in 0..n {
+            s[(first[1], j)] = s[(first[0], j)];
+        }
+        let mut e = RegionElimination::new(n, &f, pattern(&s).into_iter());
+        let s_ff = Mat::from_fn(f.len(), f.len(), |i, j| s[(f[i], f[j])]);
+        assert!(!e.factor(s.as_ref(), s_ff.as_ref()));
+    }
+}

@@ -1,0 +1,241 @@
+//! [`Rows`]: the fixed matrices of the time loop (M, and the BEM part of K
+//! of a coupled model) laid out for their products.
+
+use std::sync::Mutex;
+
+use faer::linalg::matmul::matmul;
+use faer::{Accum, Mat, Par};
+use sprs::CsMat;
+
+/// A copy of a matrix's nonzero entries for the products of the time loop
+/// with matrices that do not change: M, and the BEM part of K of a coupled
+/// model.
+///
+/// The entries go two ways:
+/// - **dense blocks** (the BEM regions' blocks, given by their DOFs,
+///   [`Rows::with_dense_blocks`]): column-major dense matrices, multiplied
+///   by faer's matrix–vector product, 8 bytes read per entry;
+/// - **the rest** by rows (CSR, 32-bit column indices, 12 bytes per
+///   entry): the product gathers each row into four accumulators and writes
+///   y once per row, where a CSC product scatters into y; and it skips the
+///   entries the shared pattern holds as zeros (M's off-diagonal PD
+///   entries, the BEM part's PD bond entries). On Kalthoff–Winkler BEM-PD's
+///   M (2 mm, 1.03e6 stored entries) the gather alone, with the zeros kept,
+///   took 0.96 ms against the CSC product's 1.81.
+///
+/// Both products stream their matrix from memory in the time loop (M and
+/// the BEM part of K of the notched plate BEM-PD are 6 MB each, with the
+/// factors of K* beside them): the dense blocks read 2/3 of the bytes.
+#[derive(Debug, Clone)]
+pub struct Rows {
+    ptr: Vec<usize>,
+    col: Vec<u32>,
+    val: Vec<f64>,
+    dense: Vec<DenseBlock>,
+}
+
+/// One dense block and the DOFs it sits on.
+#[derive(Debug)]
+struct DenseBlock {
+    /// `m × m`, column-major.
+    mat: Mat<f64>,
+    /// Its DOFs, in the block's order.
+    dofs: Vec<u32>,
+    /// The block's parts of x and of the product; a lock only so that a
+    /// `&Rows` product can use it (never contended: one time loop owns a
+    /// system).
+    scratch: Mutex<(Mat<f64>, Mat<f64>)>,
+}
+
+impl DenseBlock {
+    fn new(mat: Mat<f64>, dofs: Vec<u32>) -> Self {
+        let m = mat.nrows();
+        Self {
+            mat,
+            dofs,
+            scratch: Mutex::new((Mat::zeros(m, 1), Mat::zeros(m, 1))),
+        }
+    }
+}
+
+impl Clone for DenseBlock {
+    fn clone(&self) -> Self {
+        Self::new(self.mat.clone(), self.dofs.clone())
+    }
+}
+
+impl Rows {
+    /// The nonzero entries of the CSC matrix `a`, by rows.
+    pub fn from_csc(a: &CsMat<f64>) -> Self {
+        Self::with_dense_blocks(a, &[])
+    }
+
+    /// The nonzero entries of `a`, those with row and column in one of
+    /// `blocks` (sets of DOFs; an entry in several goes to the first) in
+    /// dense blocks, the rest by rows.
+    pub fn with_dense_blocks(a: &CsMat<f64>, blocks: &[Vec<usize>]) -> Self {
+        assert!(a.cols() <= u32::MAX as usize);
+        let n = a.rows();
+        // the first block that holds each DOF, and its place there
+        let mut place = vec![(usize::MAX, 0usize); n];
+        for (b, dofs) in blocks.iter().enumerate().rev() {
+            for (k, &d) in dofs.iter().enumerate() {
+                place[d] = (b, k);
+            }
+        }
+        let in_block = |i: usize, j: usize| -> Option<(usize, usize, usize)> {
+            blocks.iter().enumerate().find_map(|(b, dofs)| {
+                let (pi, pj) = (dofs.iter().position(|&d| d == i)?, dofs.iter().position(|&d| d == j)?);
+                Some((b, pi, pj))
+            })
+        };
+        let mut mats: Vec<Mat<f64>> = blocks.iter().map(|d| Mat::zeros(d.len(), d.len())).collect();
+        let mut ptr = vec![0usize; n + 1];
+        let mut rest: Vec<(usize, usize, f64)> = Vec::new();
+        for (j, c) in a.outer_iterator().enumerate() {
+            for (i, &v) in c.iter() {
+                if v == 0.0 {
+                    continue;
+                }
+                // the common case (both DOFs' first block) without a search
+                let hit = match (place[i], place[j]) {
+                    ((bi, pi), (bj, pj)) if bi == bj && bi != usize::MAX => Some((bi, pi, pj)),
+                    ((bi, _), (bj, _)) if bi != usize::MAX && bj != usize::MAX => in_block(i, j),
+                    _ => None,
+                };
+                match hit {
+                    Some((b, pi, pj)) => mats[b][(pi, pj)] = v,
+                    None => {
+                        ptr[i + 1] += 1;
+                        rest.push((i, j, v));
+                    }
+                }
+            }
+        }
+        for i in 0..n {
+            ptr[i + 1] += ptr[i];
+        }
+        let nnz = ptr[n];
+        let (mut col, mut val) = (vec![0u32; nnz], vec![0.0; nnz]);
+        let mut next = ptr[..n].to_vec();
+        // `rest` is in column order, so each row's entries land in column order
+        for (i, j, v) in rest {
+            col[next[i]] = j as u32;
+            val[next[i]] = v;
+            next[i] += 1;
+        }
+        let dense = mats
+            .into_iter()
+            .zip(blocks)
+            .map(|(mat, dofs)| DenseBlock::new(mat, dofs.iter().map(|&d| d as u32).collect()))
+            .collect();
+        Self { ptr, col, val, dense }
+    }
+
+    /// Entries held: the nonzero entries outside the dense blocks and every
+    /// entry of each block.
+    pub fn nnz(&self) -> usize {
+        let dense: usize = self.dense.iter().map(|d| d.mat.nrows().pow(2)).sum();
+        self.val.len() + dense
+    }
+
+    /// The order of each dense block.
+    pub fn dense_blocks(&self) -> Vec<usize> {
+        self.dense.iter().map(|d| d.mat.nrows()).collect()
+    }
+
+    /// `y += alpha A x`.
+    pub fn mul_acc(&self, alpha: f64, x: &[f64], y: &mut [f64]) {
+        for (i, yi) in y.iter_mut().enumerate() {
+            let (lo, hi) = (self.ptr[i], self.ptr[i + 1]);
+            let (cols, vals) = (self.col[lo..hi].chunks_exact(4), self.val[lo..hi].chunks_exact(4));
+            let (rc, rv) = (cols.remainder(), vals.remainder());
+            let mut s = [0.0f64; 4];
+            for (c, v) in cols.zip(vals) {
+                for k in 0..4 {
+                    s[k] += v[k] * x[c[k] as usize];
+                }
+            }
+            let mut t = (s[0] + s[1]) + (s[2] + s[3]);
+            for (&c, &v) in rc.iter().zip(rv) {
+                t += v * x[c as usize];
+            }
+            *yi += alpha * t;
+        }
+        for d in &self.dense {
+            let mut guard = d.scratch.lock().unwrap_or_else(|e| e.into_inner());
+            let (xs, ys) = &mut *guard;
+            for (k, &g) in d.dofs.iter().enumerate() {
+                xs[(k, 0)] = x[g as usize];
+            }
+            matmul(ys.as_mut(), Accum::Replace, d.mat.as_ref(), xs.as_ref(), 1.0, Par::Seq);
+            for (k, &g) in d.dofs.iter().enumerate() {
+                y[g as usize] += alpha * ys[(k, 0)];
+            }
+        }
+    }
+
+    /// `y = A x`.
+    pub fn mul_into(&self, x: &[f64], y: &mut [f64]) {
+        y.fill(0.0);
+        self.mul_acc(1.0, x, y);
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use crate::linsolve::csc_mul_acc;
+
+    /// The product with dense blocks equals the CSC product (the same
+    /// products summed in another order: round-off, ~1e-16 of entries of
+    /// order 1; 1e-13 allowed), and so does a clone's. The matrix: an
+    /// unsymmetric sparse one with three dense 6 × 6 blocks on interleaved
+    /// DOFs, two of them overlapping in one DOF, and a stored zero.
+    #[test]
+    fn dense_blocks_multiply_as_the_csc_matrix() {
+        let n = 30;
+        let blocks = vec![
+            (0..6).map(|k| 2 * k).collect::<Vec<_>>(),
+            (0..6).map(|k| 2 * k + 13).collect(),
+            (23..29).collect(),
+        ];
+        let mut tri = sprs::TriMat::new((n, n));
+        for i in 0..n {
+            tri.add_triplet(i, i, 3.0 + i as f64 * 0.01);
+            tri.add_triplet(i, (i + 7) % n, -0.3 * (i as f64).sin());
+        }
+        for (b, dofs) in blocks.iter().enumerate() {
+            for (p, &i) in dofs.iter().enumerate() {
+                for (q, &j) in dofs.iter().enumerate() {
+                    tri.add_triplet(i, j, 0.2 * (1.3 * p as f64 - 0.4 * q as f64 + b as f64).cos());
+                }
+            }
+        }
+        tri.add_triplet(5, 20, 0.0);
+        let a: CsMat<f64> = tri.to_csc();
+        let rows = Rows::with_dense_blocks(&a, &blocks);
+        assert_eq!(rows.dense_blocks(), vec![6, 6, 6]);
+        // every nonzero entry is held once: in a block (whose 108 entries
+        // all count) or by rows
+        let in_blocks = a
+            .iter()
+            .filter(|(v, (i, j))| **v != 0.0 && blocks.iter().any(|b| b.contains(i) && b.contains(j)))
+            .count();
+        let nonzero = a.data().iter().filter(|v| **v != 0.0).count();
+        assert_eq!(rows.nnz(), nonzero - in_blocks + 3 * 36);
+        let x: Vec<f64> = (0..n).map(|i| (i as f64).cos()).collect();
+        let (mut y1, mut y2) = (vec![0.5; n], vec![0.5; n]);
+        csc_mul_acc(&a, -2.0, &x, &mut y1);
+        rows.mul_acc(-2.0, &x, &mut y2);
+        for (a, b) in y1.iter().zip(&y2) {
+            assert!((a - b).abs() < 1e-13, "{a} {b}");
+        }
+        let mut y3 = vec![0.0; n];
+        rows.clone().mul_into(&x, &mut y3);
+        for (c, b) in y3.iter().zip(&y2) {
+            assert!((0.5 - 2.0 * c - b).abs() < 1e-13);
+        }
+        assert!(Rows::from_csc(&a).dense_blocks().is_empty());
+    }
+}
