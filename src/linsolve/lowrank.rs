@@ -441,13 +441,15 @@ pub(crate) mod tests {
     /// Bonds of a test system: update vector and stiffness.
     pub(crate) type Bonds = Vec<(Vec<(usize, f64)>, f64)>;
 
-    /// A PD-like test system on a 15 × 10 grid of nodes (2 DOFs each):
+    /// A PD-like test system on a 16 × 10 grid of nodes (2 DOFs each; 320,
+    /// above [`crate::linsolve::dense::MAX_N`], so that faer's general solver
+    /// takes its sparse LU, as on the benchmarks' K*):
     /// `A = I + Σ_b k_b w_b w_bᵀ` over bonds to neighbours closer than 2.5,
     /// `k_b = 1/|ξ|`, plus (for `skew ≠ 0`) an antisymmetric part that leaves
     /// the symmetric part, hence invertibility, unchanged. Returns the
     /// bonds' update vectors and coefficients too.
     pub(crate) fn system(skew: f64) -> (usize, Bonds, impl Fn(&[bool]) -> CsMat<f64>) {
-        grid_system(15, 10, skew)
+        grid_system(16, 10, skew)
     }
 
     /// [`system`] on an nx × ny grid.

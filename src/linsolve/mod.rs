@@ -4,15 +4,17 @@
 //!
 //! | backend | SPD (`MatrixKind::Spd`) | general (`MatrixKind::General`) | rank-one changes |
 //! |---|---|---|---|
-//! | `faer` (always built) | faer sparse LLᵀ | faer sparse LU, or block elimination¹ | Woodbury ([`lowrank`]) |
+//! | `faer` (always built) | faer sparse LLᵀ | faer sparse LU, block elimination¹, or dense LU² | Woodbury ([`lowrank`]) |
 //! | `umfpack` (feature `suitesparse`) | UMFPACK LU | UMFPACK LU | Woodbury |
 //! | `cholmod` (feature `suitesparse`) | CHOLMOD supernodal LLᵀ | refused (input error) | CHOLMOD update/downdate |
 //! | `auto` (the default) | faer | faer | as faer |
 //!
 //! ¹ [`schur::FaerSchur`]: where a BEM region's DOFs sit on a large
-//! symmetric PD block, Cholesky of that block and a dense LU of the BEM
-//! Schur complement; the first factorization of a pattern times it
-//! against the sparse LU and keeps the faster.
+//! symmetric PD block, Cholesky of that block and dense LUs of the BEM
+//! Schur complement, region by region; the first factorization of a
+//! pattern times it against the sparse LU and keeps the faster.
+//! ² [`dense::FaerDense`]: a matrix of at most [`dense::MAX_N`] DOFs (the
+//! coupled cantilevers) is factored dense.
 //! [`SolverChoice::resolve`] makes the choice after the figures measured
 //! here (PERFORMANCE.md §2): faer solves fastest on every shipped K*
 //! (SPD or not; UMFPACK 1.35–5.9× slower; on SPD ones CHOLMOD's solves
@@ -35,6 +37,7 @@
 //! CHOLMOD) takes the rank-one changes of broken bonds directly
 //! ([`LinearSolver::updown`]); the others get Woodbury corrections.
 
+pub mod dense;
 pub mod faer;
 pub mod lowrank;
 mod regions;

@@ -36,7 +36,7 @@ use faer::{Accum, Conj, Mat, MatMut, MatRef, Par};
 use super::faer::power_of_two_scale;
 
 /// A dense LU of `R M` (R the power-of-two row scales): `R M = Pᵀ L U`.
-struct DenseLu {
+pub(super) struct DenseLu {
     lu: Mat<f64>,
     row_scale: Vec<f64>,
     perm: Vec<usize>,
@@ -44,7 +44,7 @@ struct DenseLu {
 }
 
 impl DenseLu {
-    fn empty() -> Self {
+    pub(super) fn empty() -> Self {
         Self {
             lu: Mat::zeros(0, 0),
             row_scale: Vec::new(),
@@ -54,7 +54,7 @@ impl DenseLu {
     }
 
     /// Factors `m` in place; false if a pivot is zero or not finite.
-    fn factor(&mut self, mut m: Mat<f64>, mem: &mut Scratch) -> bool {
+    pub(super) fn factor(&mut self, mut m: Mat<f64>, mem: &mut Scratch) -> bool {
         let n = m.nrows();
         self.row_scale.resize(n, 1.0);
         for i in 0..n {
@@ -81,7 +81,7 @@ impl DenseLu {
     }
 
     /// `x ← M⁻¹ x`, every column.
-    fn solve(&self, mut x: MatMut<'_, f64>, mem: &mut Scratch) {
+    pub(super) fn solve(&self, mut x: MatMut<'_, f64>, mem: &mut Scratch) {
         let n = self.lu.nrows();
         if n == 0 {
             return;
@@ -106,9 +106,18 @@ impl DenseLu {
 
 /// faer's workspace, grown to the largest request (no allocation once
 /// every shape has been seen).
-struct Scratch {
+pub(super) struct Scratch {
     buf: MemBuffer,
     bytes: usize,
+}
+
+impl Default for Scratch {
+    fn default() -> Self {
+        Self {
+            buf: MemBuffer::new(StackReq::empty()),
+            bytes: 0,
+        }
+    }
 }
 
 impl Scratch {
@@ -233,10 +242,7 @@ impl RegionElimination {
             g: Mat::zeros(f.len(), 1),
             gf: Mat::zeros(0, 0),
             prod: Mat::zeros(0, 0),
-            mem: Scratch {
-                buf: MemBuffer::new(StackReq::empty()),
-                bytes: 0,
-            },
+            mem: Scratch::default(),
         }
     }
 

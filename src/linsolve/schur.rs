@@ -41,6 +41,7 @@
 use faer::Mat;
 use sprs::CsMat;
 
+use super::dense::{self, FaerDense};
 use super::faer::{FaerCholesky, FaerLu};
 use super::regions::RegionElimination;
 use super::{LinearSolver, SolverStats};
@@ -235,14 +236,22 @@ pub struct FaerSchur {
     chunk: usize,
     factored: bool,
     stats: SolverStats,
+    /// The dense LU of the whole matrix, when it is the one in use (small
+    /// matrices, [`dense::MAX_N`]).
+    dense: Option<FaerDense>,
+    /// Not to try the dense LU: its probe was not accurate on this matrix,
+    /// or a test wants the other paths.
+    dense_failed: bool,
 }
 
 impl FaerSchur {
     /// A solver that takes the block path wherever it applies and is
-    /// accurate, without timing it against the sparse LU.
+    /// accurate, without timing it against the sparse LU (nor taking the
+    /// dense LU of a small matrix).
     pub fn blocks_where_they_apply() -> Self {
         Self {
             no_race: true,
+            dense_failed: true,
             ..Self::default()
         }
     }
@@ -407,7 +416,9 @@ impl FaerSchur {
 
 impl LinearSolver for FaerSchur {
     fn name(&self) -> &'static str {
-        if self.blocks.is_some() {
+        if self.dense.is_some() {
+            "faer-dense"
+        } else if self.blocks.is_some() {
             "faer-schur"
         } else {
             "faer-lu"
@@ -415,6 +426,12 @@ impl LinearSolver for FaerSchur {
     }
 
     fn analyze(&mut self, a: &CsMat<f64>) -> Result<(), Error> {
+        if a.rows() <= dense::MAX_N && !self.dense_failed {
+            let d = self.dense.get_or_insert_with(FaerDense::default);
+            let r = d.analyze(a);
+            self.stats = d.stats().clone();
+            return r;
+        }
         self.analyze_partition(a, symmetric_dofs(a))
     }
 
@@ -426,6 +443,17 @@ impl LinearSolver for FaerSchur {
     /// the notched plate BEM-PD, 3.9 against 3.2 ms on Kalthoff–Winkler at
     /// 2 mm.
     fn factorize(&mut self, a: &CsMat<f64>) -> Result<(), Error> {
+        // a small matrix: its dense LU, where that is accurate
+        if a.rows() <= dense::MAX_N && !self.dense_failed {
+            let d = self.dense.get_or_insert_with(FaerDense::default);
+            let ok = d.factorize(a).is_ok() && d.stats().probe_backward_error <= PROBE_LIMIT;
+            self.stats = d.stats().clone();
+            if ok {
+                return Ok(());
+            }
+            self.dense = None;
+            self.dense_failed = true;
+        }
         // the partition follows the values: analyse again when it moved
         let partition = symmetric_dofs(a);
         if partition != self.partition {
@@ -486,6 +514,11 @@ impl LinearSolver for FaerSchur {
     }
 
     fn solve_many_in_place(&mut self, rhs: &mut [f64], ncols: usize) -> Result<(), Error> {
+        if let Some(d) = &mut self.dense {
+            let r = d.solve_many_in_place(rhs, ncols);
+            self.stats = d.stats().clone();
+            return r;
+        }
         if !super::solve_needed(self.factored, ncols)? {
             return Ok(());
         }

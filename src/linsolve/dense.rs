@@ -1,0 +1,175 @@
+//! A dense LU of the whole K*, for the small coupled systems of the
+//! cantilever benchmarks (at most [`MAX_N`] DOFs), where a sparse LU's
+//! fill is already that of a dense matrix and its bookkeeping costs more
+//! than the flops: on the 152-DOF `collocation_dx3` K* faer's sparse LU
+//! holds ~42 700 factor entries against the dense 23 104, and analyses and
+//! factors in 0.8 ms against 0.3 ms here (PERFORMANCE.md §2).
+//!
+//! Rows scaled by powers of two and partial pivoting ([`super::regions`]'s
+//! LU); [`super::schur::FaerSchur`] takes it where it applies and its
+//! probe solve is accurate.
+
+use faer::{Mat, MatMut};
+use sprs::CsMat;
+
+use super::regions::{DenseLu, Scratch};
+use super::{LinearSolver, SolverStats};
+use crate::error::Error;
+
+/// Largest matrix factored dense: its LU takes `(2/3) n³` flops (0.3 ms
+/// at 152, 0.5 ms at 232 measured here) and its solve reads `n²` entries
+/// (8.5 and 15 µs; faer's sparse LU solves these two in 9 and 15 µs, and
+/// the 368-DOF `collocation_dx1.5` faster than a dense solve, 27 against
+/// 39 µs).
+pub const MAX_N: usize = 300;
+
+/// faer's dense LU of a sparse matrix (module doc).
+#[derive(Default)]
+pub struct FaerDense {
+    lu: Option<DenseLu>,
+    /// The order analysed (None: not yet).
+    analysed: Option<usize>,
+    mem: Scratch,
+    stats: SolverStats,
+}
+
+impl LinearSolver for FaerDense {
+    fn name(&self) -> &'static str {
+        "faer-dense"
+    }
+
+    fn analyze(&mut self, a: &CsMat<f64>) -> Result<(), Error> {
+        // nothing to analyse but the order: the pattern is the dense one
+        self.analysed = Some(a.rows());
+        self.stats.symbolic_analyses += 1;
+        Ok(())
+    }
+
+    fn factorize(&mut self, a: &CsMat<f64>) -> Result<(), Error> {
+        if self.analysed != Some(a.rows()) {
+            self.analyze(a)?;
+        }
+        let t0 = std::time::Instant::now();
+        let n = a.rows();
+        let mut m = Mat::zeros(n, n);
+        for (j, col) in a.outer_iterator().enumerate() {
+            for (i, &v) in col.iter() {
+                m[(i, j)] = v;
+            }
+        }
+        let mut lu = DenseLu::empty();
+        let ok = lu.factor(m, &mut self.mem);
+        self.stats.factor_s += t0.elapsed().as_secs_f64();
+        if !ok {
+            self.lu = None;
+            return Err(Error::Solver(
+                "faer dense LU: zero or non-finite pivot (matrix singular?)".into(),
+            ));
+        }
+        self.lu = Some(lu);
+        self.stats.factorizations += 1;
+        self.stats.factor_nnz = Some(n * n);
+        let b = super::probe_rhs(n);
+        let mut x = b.clone();
+        self.solve_in_place(&mut x)?;
+        self.stats.solves -= 1;
+        let omega = super::backward_error(a, &x, &b);
+        self.stats.probe_backward_error = self.stats.probe_backward_error.max(omega);
+        Ok(())
+    }
+
+    fn solve_in_place(&mut self, rhs: &mut [f64]) -> Result<(), Error> {
+        self.solve_many_in_place(rhs, 1)
+    }
+
+    fn solve_many_in_place(&mut self, rhs: &mut [f64], ncols: usize) -> Result<(), Error> {
+        if !super::solve_needed(self.lu.is_some(), ncols)? {
+            return Ok(());
+        }
+        let t0 = std::time::Instant::now();
+        let n = rhs.len() / ncols;
+        let lu = self.lu.as_ref().expect("factored");
+        lu.solve(MatMut::from_column_major_slice_mut(rhs, n, ncols), &mut self.mem);
+        self.stats.solves += ncols;
+        self.stats.solve_s += t0.elapsed().as_secs_f64();
+        Ok(())
+    }
+
+    fn stats(&self) -> &SolverStats {
+        &self.stats
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use crate::linsolve::faer::FaerLu;
+    use crate::linsolve::lowrank::tests::{broken, grid_system, rel_diff, rhs};
+    use crate::linsolve::lowrank::LowRankSolver;
+
+    /// On a small unsymmetric grid system the dense LU solves as faer's
+    /// sparse LU: both backward stable on this well-conditioned matrix, so
+    /// they agree to ~1e-15 (1e-13 allowed), with one and two right-hand
+    /// sides; its probe's backward error is round-off.
+    #[test]
+    fn the_dense_lu_solves_as_the_sparse_lu() {
+        let (n, bonds, a) = grid_system(6, 5, 0.1);
+        let a = a(&vec![true; bonds.len()]);
+        let mut d = FaerDense::default();
+        d.factorize(&a).unwrap();
+        let mut lu = FaerLu::default();
+        lu.factorize(&a).unwrap();
+        let b = rhs(n);
+        let (mut x, mut y) = (b.clone(), b.clone());
+        d.solve_in_place(&mut x).unwrap();
+        lu.solve_in_place(&mut y).unwrap();
+        assert!(rel_diff(&x, &y) < 1e-13, "{:e}", rel_diff(&x, &y));
+        let mut two: Vec<f64> = b.iter().chain(&b).copied().collect();
+        d.solve_many_in_place(&mut two, 2).unwrap();
+        assert!(rel_diff(&two[n..], &y) < 1e-13);
+        assert_eq!(d.stats().solves, 3);
+        assert_eq!(d.stats().factor_nnz, Some(n * n));
+        assert!(d.stats().probe_backward_error < 1e-14);
+    }
+
+    /// Woodbury corrections on top of the dense LU (k = 1, 10 and 100
+    /// broken bonds of the 300-DOF grid system) equal a fresh
+    /// factorization of the changed matrix to 1e-10, the bound of the
+    /// low-rank tests (both backward stable; the capacitance system of k
+    /// columns adds its own round-off).
+    #[test]
+    fn corrections_of_the_dense_lu_equal_a_fresh_factorization() {
+        let (n, bonds, a) = grid_system(15, 10, 0.2);
+        assert!(n <= MAX_N);
+        let b = rhs(n);
+        for k in [1, 10, 100] {
+            let mut intact = vec![true; bonds.len()];
+            let mut s = LowRankSolver::new(Box::new(FaerDense::default()), n, 1000);
+            s.factorize(&a(&intact)).unwrap();
+            for &i in &broken(bonds.len(), k) {
+                s.add_rank_one(&bonds[i].0, bonds[i].1).unwrap();
+                intact[i] = false;
+            }
+            let mut x = b.clone();
+            s.solve_in_place(&mut x).unwrap();
+            let mut fresh = FaerLu::default();
+            fresh.factorize(&a(&intact)).unwrap();
+            let mut want = b.clone();
+            fresh.solve_in_place(&mut want).unwrap();
+            assert!(rel_diff(&x, &want) <= 1e-10, "k = {k}: {:e}", rel_diff(&x, &want));
+        }
+    }
+
+    /// A singular matrix is a solver error, not a panic.
+    #[test]
+    fn a_singular_matrix_is_an_error() {
+        let mut tri = sprs::TriMat::new((3, 3));
+        for (i, j, v) in [(0, 0, 1.0), (0, 1, 2.0), (1, 0, 2.0), (1, 1, 4.0), (2, 2, 1.0)] {
+            tri.add_triplet(i, j, v);
+        }
+        let mut d = FaerDense::default();
+        assert!(matches!(d.factorize(&tri.to_csc()), Err(Error::Solver(_))));
+        let mut x = vec![1.0; 3];
+        assert!(d.solve_in_place(&mut x).is_err());
+    }
+}
