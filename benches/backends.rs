@@ -9,10 +9,12 @@
 //! `Backend` variant but `auto` (which picks one of the others): with the
 //! matrix's own kind (Cholesky for the SPD PD-only K*, LU for the coupled
 //! ones) and, on SPD matrices, also as a general matrix (LU); a backend that is not built in is skipped with its
-//! reason. faer's general solver is tried both ways it can go: its sparse
+//! reason. faer's general solver is tried every way it can go: its sparse
 //! LU (`faer-lu`) and its block elimination (`faer-schur`: Cholesky of the
-//! PD block, dense LU of the BEM Schur complement), which the solver
-//! itself races on the first factorization of a pattern; the block path's
+//! PD block, dense LUs of the BEM Schur complement region by region),
+//! which the solver itself races on the first factorization of a pattern,
+//! and on matrices of at most 300 DOFs its dense LU (`faer-dense`, which
+//! the solver takes there); the block path's
 //! factor bytes are 16 B × its stored entries like the others', which
 //! counts the dense block's values twice and its Cholesky factor half as
 //! often as its two Cholesky solves read it (within ~15 % on the notched
@@ -42,6 +44,7 @@ use std::sync::atomic::{AtomicIsize, Ordering};
 
 use bempd::case::Backend;
 use bempd::integrate::effective_matrix;
+use bempd::linsolve::dense::{self, FaerDense};
 use bempd::linsolve::faer::FaerLu;
 use bempd::linsolve::schur::FaerSchur;
 use bempd::linsolve::{csc_mul_into, new_solver, LinearSolver, MatrixKind};
@@ -170,8 +173,9 @@ fn freed_by<T>(x: T) -> isize {
 /// kind: every backend with the matrix's kind and, on SPD matrices, as a
 /// general matrix; faer's general solver both ways, its sparse LU and its
 /// block elimination (`linsolve::schur`, without the race that picks one of
-/// them; a matrix it does not apply to gives the LU, whose row is kept once).
-fn attempts(kind: MatrixKind) -> Vec<(Backend, MatrixKind, Make)> {
+/// them; a matrix it does not apply to gives the LU, whose row is kept once),
+/// and on a matrix of at most `dense::MAX_N` (`n`) DOFs its dense LU.
+fn attempts(kind: MatrixKind, n: usize) -> Vec<(Backend, MatrixKind, Make)> {
     let kinds: &[MatrixKind] = match kind {
         MatrixKind::Spd => &[MatrixKind::Spd, MatrixKind::General],
         MatrixKind::General => &[MatrixKind::General],
@@ -191,6 +195,13 @@ fn attempts(kind: MatrixKind) -> Vec<(Backend, MatrixKind, Make)> {
                     k,
                     Box::new(|| Ok(Box::new(FaerSchur::blocks_where_they_apply()) as Box<dyn LinearSolver>)),
                 ));
+                if n <= dense::MAX_N {
+                    out.push((
+                        b,
+                        k,
+                        Box::new(|| Ok(Box::new(FaerDense::default()) as Box<dyn LinearSolver>)),
+                    ));
+                }
             } else {
                 out.push((b, k, Box::new(move || new_solver(b, k).map_err(|e| e.to_string()))));
             }
@@ -230,7 +241,7 @@ fn bench_matrix(
     skipped: &mut Vec<String>,
 ) -> Vec<Row> {
     let mut rows: Vec<Row> = Vec::new();
-    for (backend, k, make) in attempts(kind) {
+    for (backend, k, make) in attempts(kind, a.rows()) {
         match bench(a, &make, quick) {
             // a backend may serve both kinds with one solver: keep one row
             Ok(r) if rows.iter().any(|o| o.backend == r.backend) => {}

@@ -43,7 +43,7 @@ fn main() {
         let prep = Prepared::from_file(&root.join(format!("cases/cantilever/{case}.toml"))).expect("case");
         let mut settings = prep.settings(Some(method), None, None, None);
         if method.is_explicit() {
-            let mut mass = mass_solver(&prep.system, settings.backend, prep.system.kind()).expect("mass");
+            let mut mass = mass_solver(&prep.system, settings.backend, prep.system.kind(), false).expect("mass");
             let st = stable_step(&prep.system, &mut mass).expect("stable step");
             let limit = st.dt_damped(bempd::integrate::Damping::of(&settings.time));
             settings.time.dt = settings.time.dt.min(0.9 * limit);

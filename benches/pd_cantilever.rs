@@ -44,8 +44,8 @@ fn main() {
         let t_fact = Instant::now();
         if method.is_explicit() {
             // the explicit schemes run at 0.9x their stable step
-            let mut mass =
-                bempd::simulation::mass_solver(&prep.system, settings.backend, prep.system.kind()).expect("mass");
+            let mut mass = bempd::simulation::mass_solver(&prep.system, settings.backend, prep.system.kind(), false)
+                .expect("mass");
             let st = bempd::simulation::stable_step(&prep.system, &mut mass).expect("stable step");
             settings.time.dt = 0.9 * st.dt();
         }

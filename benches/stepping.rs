@@ -58,7 +58,7 @@ struct Measured {
 fn measure(prep: &Prepared, method: Method, step: Step, t_end: f64) -> Measured {
     let mut settings = prep.settings(Some(method), None, Some(t_end), None);
     if let Step::Stable = step {
-        let mut mass = mass_solver(&prep.system, settings.backend, prep.system.kind()).expect("mass");
+        let mut mass = mass_solver(&prep.system, settings.backend, prep.system.kind(), false).expect("mass");
         let st = stable_step(&prep.system, &mut mass).expect("stable step");
         settings.time.dt = 0.9 * st.dt_damped(Damping::of(&settings.time));
     }

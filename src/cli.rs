@@ -434,7 +434,7 @@ pub fn check_report(prep: &Prepared) -> Result<String, Error> {
         model.bonds.len(),
         model.total_mass()
     );
-    let mut mass = mass_solver(&prep.system, case.solver.choice(None), prep.system.kind())?;
+    let mut mass = mass_solver(&prep.system, case.solver.choice(None), prep.system.kind(), false)?;
     let st = stable_step(&prep.system, &mut mass)?;
     let _ = writeln!(
         s,

@@ -61,7 +61,7 @@ pub fn compare(prep: &Prepared, opts: &CompareOptions) -> Result<String, Error> 
     for &method in &opts.methods {
         let mut settings = prep.settings(Some(method), Some(case_dt), opts.t_end, opts.backend);
         if method.is_explicit() {
-            let mut mass = mass_solver(&prep.system, settings.solver(), prep.system.kind())?;
+            let mut mass = mass_solver(&prep.system, settings.solver(), prep.system.kind(), false)?;
             let st = stable_step(&prep.system, &mut mass)?;
             let limit = st.dt_damped(crate::integrate::Damping::of(&settings.time));
             if case_dt > limit {

@@ -95,8 +95,18 @@ pub fn stable_step(sys: &System, mass: &mut MassSolver) -> Result<StableStep, Er
     })
 }
 
-/// Builds the mass solver: elementwise for a diagonal M.
-pub fn mass_solver(sys: &System, solver: impl Into<SolverChoice>, kind: MatrixKind) -> Result<MassSolver, Error> {
+/// Builds the mass solver: elementwise for a diagonal M. `few_solves`:
+/// the caller solves with M a few times only (an implicit run's initial
+/// acceleration), so faer's general solver takes its first applicable path
+/// without timing its solves against the sparse LU's (which costs an extra
+/// factorization: 0.3 s on the notched plate BEM-PD's M).
+pub fn mass_solver(
+    sys: &System,
+    solver: impl Into<SolverChoice>,
+    kind: MatrixKind,
+    few_solves: bool,
+) -> Result<MassSolver, Error> {
+    let choice = solver.into();
     match &sys.mass_diagonal {
         Some(d) => {
             if let Some(i) = d.iter().position(|&m| m <= 0.0) {
@@ -105,7 +115,12 @@ pub fn mass_solver(sys: &System, solver: impl Into<SolverChoice>, kind: MatrixKi
             Ok(MassSolver::Diagonal(d.iter().map(|m| 1.0 / m).collect()))
         }
         None => {
-            let mut s = new_solver_with(solver.into(), kind)?;
+            let mut s: Box<dyn crate::linsolve::LinearSolver> =
+                if few_solves && kind == MatrixKind::General && choice.resolve(kind) == Backend::Faer {
+                    Box::new(crate::linsolve::schur::FaerSchur::without_race())
+                } else {
+                    new_solver_with(choice, kind)?
+                };
             s.factorize(&sys.M)?;
             Ok(MassSolver::Factored(s))
         }
@@ -309,7 +324,7 @@ impl<'a> Simulation<'a> {
         let dt = settings.time.dt;
         let n_steps = (settings.time.t_end / dt - 1e-9).ceil() as usize;
         let kind = sys.kind();
-        let mut mass = mass_solver(sys, settings.solver(), kind)?;
+        let mut mass = mass_solver(sys, settings.solver(), kind, !settings.method.is_explicit())?;
         let integrator = integrate::build(settings.method, &settings.time, n);
         let damping = Damping::of(&settings.time);
         let mut stable = None;

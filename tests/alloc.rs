@@ -131,7 +131,7 @@ fn steps_after_the_first_allocate_nothing() {
         for method in Method::ALL {
             let mut settings = prep.settings(Some(method), None, None, None);
             if method.is_explicit() {
-                let mut mass = mass_solver(&prep.system, settings.backend, prep.system.kind()).expect("mass");
+                let mut mass = mass_solver(&prep.system, settings.backend, prep.system.kind(), false).expect("mass");
                 let st = stable_step(&prep.system, &mut mass).expect("stable step");
                 let limit = st.dt_damped(Damping::of(&settings.time));
                 settings.time.dt = settings.time.dt.min(0.9 * limit);

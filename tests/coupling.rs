@@ -488,3 +488,34 @@ fn mass_columns_of_pd_nodes_outside_the_bem_regions_are_diagonal() {
     }
     assert!(local > 0 && bem > 0, "{local} local, {bem} BEM DOFs");
 }
+
+/// An implicit run solves with M a few times only (the initial
+/// acceleration), so its mass solver takes the first path of faer's general
+/// solver that applies, without factoring the sparse LU as well to race it:
+/// on the notched plate BEM-PD's M (a diagonal PD part, two dense BEM
+/// strips) that is the block elimination, factored once. Both mass solvers
+/// solve `M x = M x0` back to x0 (|x0| ≤ 1) to round-off: 9e-15 seen with
+/// both; 1e-12 allowed, two orders above it for another order of sums.
+#[test]
+fn an_implicit_runs_mass_is_factored_once_without_the_race() {
+    let path = std::path::Path::new(env!("CARGO_MANIFEST_DIR")).join("cases/notched_plate/bem_pd_12mpa_short.toml");
+    let prep = bempd::run::Prepared::from_file(&path).expect("case");
+    let kind = prep.system.kind();
+    let x0: Vec<f64> = (0..prep.system.n()).map(|i| (0.37 * i as f64).sin()).collect();
+    let mut b = vec![0.0; x0.len()];
+    bempd::linsolve::csc_mul_into(&prep.system.M, &x0, &mut b);
+    for few in [true, false] {
+        let m = bempd::simulation::mass_solver(&prep.system, Backend::Auto, kind, few).expect("mass");
+        let bempd::integrate::MassSolver::Factored(mut s) = m else {
+            panic!("a BEM region's mass is not diagonal");
+        };
+        if few {
+            assert_eq!(s.name(), "faer-schur");
+            assert_eq!(s.stats().factorizations, 1, "no sparse LU beside it");
+        }
+        let mut x = b.clone();
+        s.solve_in_place(&mut x).expect("solve");
+        let err = x.iter().zip(&x0).map(|(a, b)| (a - b).abs()).fold(0.0, f64::max);
+        assert!(err < 1e-12, "few solves {few}: {err:e}");
+    }
+}

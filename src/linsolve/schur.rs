@@ -245,14 +245,22 @@ pub struct FaerSchur {
 }
 
 impl FaerSchur {
-    /// A solver that takes the block path wherever it applies and is
-    /// accurate, without timing it against the sparse LU (nor taking the
-    /// dense LU of a small matrix).
-    pub fn blocks_where_they_apply() -> Self {
+    /// A solver that takes the dense LU of a small matrix, else the block
+    /// path wherever it applies and is accurate, without timing it against
+    /// the sparse LU: for a matrix solved with a few times only.
+    pub fn without_race() -> Self {
         Self {
             no_race: true,
-            dense_failed: true,
             ..Self::default()
+        }
+    }
+
+    /// [`without_race`](Self::without_race), and not the dense LU either
+    /// (tests and benchmarks of the block path).
+    pub fn blocks_where_they_apply() -> Self {
+        Self {
+            dense_failed: true,
+            ..Self::without_race()
         }
     }
 
