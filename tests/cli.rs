@@ -485,9 +485,9 @@ fn bem_static_and_run() {
     // 48/3 nodes on each long edge and 12/3 on each short one.
     assert_eq!(s["nodes"]["bem_boundary"], 40);
     assert_eq!(s["nodes"]["bem_internal"], 7);
-    // the default backend, auto, is faer; a BEM-only K* has no symmetric
-    // block, so its general solver is the sparse LU
-    assert_eq!(s["solver"]["backend"], "faer-lu");
+    // the default backend, auto, is faer; this BEM-only K* (47 nodes) is
+    // small enough for faer's general solver to factor it dense
+    assert_eq!(s["solver"]["backend"], "faer-dense");
     // K* once, and the non-diagonal M̄ once for the initial acceleration.
     assert_eq!(s["solver"]["factorizations"], 2);
     assert!(s["timing_s"]["bem_matrices"].as_f64().unwrap() > 0.0);
@@ -537,16 +537,16 @@ const NOTCHED_SHORT: &str = "cases/notched_plate/pd_12mpa_short.toml";
 /// `--backend auto` (also the default) takes the backend measured fastest
 /// for the matrix kind: faer, with or without SuiteSparse built in (its LLᵀ
 /// for SPD K*; for the unsymmetric K* and M̄ of a coupled model its general
-/// solver, here the sparse LU: this small cantilever's BEM DOFs are half of
-/// its DOFs, too many for the block elimination). The summary and the
-/// console line name the solver used.
+/// solver, here its dense LU: this cantilever has 152 DOFs, at most
+/// `linsolve::dense::MAX_N`). The summary and the console line name the
+/// solver used.
 #[test]
 fn backend_auto_picks_the_fastest_for_the_matrix_kind() {
     let dir = scratch("backend-auto");
     std::fs::create_dir_all(&dir).unwrap();
     // unsymmetric (BEM present), SPD, and SPD with bonds that break
     let cases = [
-        (COUPLED_SHORT, "2e-3", "faer-lu"),
+        (COUPLED_SHORT, "2e-3", "faer-dense"),
         (SHORT, "5e-3", "faer-llt"),
         (NOTCHED_SHORT, "4e-7", "faer-llt"),
     ];

@@ -32,9 +32,11 @@
 //! otherwise it is faer's sparse LU ([`super::faer::FaerLu`]) and says so
 //! in its name. Where both apply, the first factorization of a pattern
 //! makes both and keeps the one whose solve is faster: the block path on
-//! the notched plate BEM-PD (1.6 against 3.9 ms), about even on
-//! Kalthoff–Winkler at 2 mm, the LU on the small collocation cantilevers
-//! whose factors sit in cache (PERFORMANCE.md §2).
+//! the BEM-PD benchmarks (notched plate 1.2 against 4.2 ms, Kalthoff–Winkler
+//! at 2 mm 1.5 against 2.5 ms, at 1.25 mm 12 against 17 ms), the LU on the
+//! collocation cantilevers whose factors sit in cache (PERFORMANCE.md §2).
+//! A matrix of at most [`dense::MAX_N`] DOFs is factored dense instead
+//! ([`FaerDense`]), where that is accurate.
 
 #![allow(non_snake_case)]
 
