@@ -16,14 +16,15 @@
 //! ² [`dense::FaerDense`]: a matrix of at most [`dense::MAX_N`] DOFs (the
 //! coupled cantilevers) is factored dense.
 //! [`SolverChoice::resolve`] makes the choice after the figures measured
-//! here (PERFORMANCE.md §2): faer solves fastest on every shipped K*
-//! (SPD or not; UMFPACK 1.35–5.9× slower; on SPD ones CHOLMOD's solves
-//! are at most 1.30× faster than faer's LLᵀ), and
-//! whole runs of the coupled cases are faster with faer than with UMFPACK
-//! (notched plate BEM-PD 13.9 against 20.5 s, Kalthoff–Winkler BEM-PD at
-//! 2 mm 12.3 against 17.5 s, the collocation cantilever 1.3 against 2.6 s),
-//! although UMFPACK analyses and factors five of the eight coupled K*
-//! faster (1.37–2.19×; faer 1.1–1.7× faster on the other three);
+//! here (PERFORMANCE.md §2): faer solves fastest on every shipped K* but
+//! one (SPD or not; UMFPACK 1.23× faster on `collocation_dx1.5`, 2–5.6×
+//! slower on the others; on SPD ones CHOLMOD's solves are at most 1.22×
+//! faster than faer's LLᵀ), and whole runs of the coupled cases are faster
+//! with faer than with UMFPACK (notched plate BEM-PD 11.2 against 19.0 s,
+//! Kalthoff–Winkler BEM-PD at 2 mm 11.0 against 16.9 s, the collocation
+//! cantilever 1.2 against 2.3 s), although UMFPACK analyses and factors
+//! five of the eight coupled K* faster (1.07–1.54×; faer's dense LU
+//! 1.5–8.7× faster on the other three);
 //! on SPD matrices faer's LLᵀ factors fastest, and over the breaks of the
 //! two full-PD fracture benchmarks its split Woodbury corrections stepped
 //! as fast as CHOLMOD's downdates (4.40 against 4.53 s on the notched
