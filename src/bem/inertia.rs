@@ -94,6 +94,18 @@ pub fn interpolation_weights(points: &[[f64; 2]], E: &DMatrix<f64>, support: f64
 /// 3.5·10⁷ hits and 5·10⁸ points, 12 times the 1.5 m case. The triangle filter
 /// (1.1·10⁷ tests) and the product (1.6·10⁸ multiply-adds) are minor terms.
 pub fn inertia_matrix(mesh: &RectangleMesh, k: &Kelvin, rho: f64, support: f64) -> Option<DMatrix<f64>> {
+    inertia_matrix_with(mesh, k, rho, support, true)
+}
+
+/// [`inertia_matrix`], integrating every source when `use_mirrors` is
+/// false (the tests compare the two).
+fn inertia_matrix_with(
+    mesh: &RectangleMesh,
+    k: &Kelvin,
+    rho: f64,
+    support: f64,
+    use_mirrors: bool,
+) -> Option<DMatrix<f64>> {
     let pts = application_points(mesh);
     let n = pts.len();
     let E = interpolation_map(&pts, support)?;
@@ -150,7 +162,20 @@ pub fn inertia_matrix(mesh: &RectangleMesh, k: &Kelvin, rho: f64, support: f64) 
         }
         Q
     };
-    let rows: Vec<Vec<[f64; 3]>> = (0..n).into_par_iter().map(source_row).collect();
+    // Sources that are mirror images of one another (the rectangle's node
+    // layout is symmetric about its centre lines) have mirrored rows: only
+    // one source of each orbit is integrated.
+    let mirrors = if use_mirrors { mirror_maps(&pts) } else { Vec::new() };
+    let orbits = orbits(n, &mirrors);
+    let computed: Vec<usize> = orbits.iter().map(|o| o[0].0).collect();
+    let integrated: Vec<Vec<[f64; 3]>> = computed.par_iter().map(|&s| source_row(s)).collect();
+    let mut rows: Vec<Vec<[f64; 3]>> = vec![Vec::new(); n];
+    for (orbit, row) in orbits.iter().zip(integrated) {
+        for &(t, flips) in &orbit[1..] {
+            rows[t] = mirrored_row(&row, flips, &mirrors, n);
+        }
+        rows[orbit[0].0] = row;
+    }
     // M_B[2s+i, 2B+j] = ρ Σ_col Q_ij(s, col) E[col, B]: one dense product (3N × (N+3)) · E with
     // the rows 3s, 3s+1, 3s+2 holding Q11, Q12, Q22 of source s.
     let mut Q = DMatrix::<f64>::zeros(3 * n, n + 3);
@@ -173,6 +198,107 @@ pub fn inertia_matrix(mesh: &RectangleMesh, k: &Kelvin, rho: f64, support: f64) 
         }
     }
     Some(M)
+}
+
+/// A reflection of the application points about one of the bounding box's
+/// centre lines (`axis` 0: x ↦ 2c − x; 1: y ↦ 2c − y): the image of each
+/// point and the line's coordinate c.
+#[derive(Debug, Clone)]
+struct Mirror {
+    axis: usize,
+    c: f64,
+    image: Vec<usize>,
+}
+
+/// The reflections about the centre lines that map the points onto
+/// themselves (to 1e-9 of the box's size: the nodes are laid out by equal
+/// spacings from the corners, so a symmetric layout matches to round-off).
+fn mirror_maps(pts: &[[f64; 2]]) -> Vec<Mirror> {
+    let lo = [0, 1].map(|k| pts.iter().map(|p| p[k]).fold(f64::INFINITY, f64::min));
+    let hi = [0, 1].map(|k| pts.iter().map(|p| p[k]).fold(f64::NEG_INFINITY, f64::max));
+    let tol = 1e-9 * (hi[0] - lo[0]).max(hi[1] - lo[1]);
+    let mut out = Vec::new();
+    for axis in 0..2 {
+        let c = 0.5 * (lo[axis] + hi[axis]);
+        // points by rounded coordinates: the image is found by a lookup
+        let key = |p: [f64; 2]| ((p[0] / tol).round() as i64, (p[1] / tol).round() as i64);
+        let index: std::collections::HashMap<(i64, i64), usize> =
+            pts.iter().enumerate().map(|(i, &p)| (key(p), i)).collect();
+        let image: Option<Vec<usize>> = pts
+            .iter()
+            .map(|&p| {
+                let mut q = p;
+                q[axis] = 2.0 * c - p[axis];
+                // the lookup by rounded keys (and their neighbours, for a
+                // coordinate that rounds the other way), confirmed by the distance
+                let (kx, ky) = key(q);
+                (-1..=1)
+                    .flat_map(|dx| (-1..=1).map(move |dy| (kx + dx, ky + dy)))
+                    .filter_map(|k| index.get(&k).copied())
+                    .find(|&j| {
+                        let d = [pts[j][0] - q[0], pts[j][1] - q[1]];
+                        d[0].hypot(d[1]) <= tol
+                    })
+            })
+            .collect();
+        if let Some(image) = image {
+            out.push(Mirror { axis, c, image });
+        }
+    }
+    out
+}
+
+/// The sources grouped by the mirror images of one another: each orbit
+/// starts with the source that is integrated (flips 0) and lists the
+/// others with the reflections (bit k: `mirrors[k]`) that take it there.
+fn orbits(n: usize, mirrors: &[Mirror]) -> Vec<Vec<(usize, u8)>> {
+    let mut seen = vec![false; n];
+    let mut out = Vec::new();
+    for s in 0..n {
+        if seen[s] {
+            continue;
+        }
+        let mut orbit = vec![(s, 0u8)];
+        seen[s] = true;
+        for flips in 1u8..(1 << mirrors.len()) {
+            let t = (0..mirrors.len())
+                .filter(|k| flips & (1 << k) != 0)
+                .fold(s, |t, k| mirrors[k].image[t]);
+            if !seen[t] {
+                seen[t] = true;
+                orbit.push((t, flips));
+            }
+        }
+        out.push(orbit);
+    }
+    out
+}
+
+/// The row `Q(σ(s), ·)` of the mirror image σ(s) of a source from its own
+/// row `Q(s, ·)` (columns: n RBFs, then 1, y1, y2), for the reflections
+/// `flips` (bits into `mirrors`). A reflection σ about x_k = c maps the
+/// domain onto itself, and with `R = diag(±1)` (−1 in component k)
+/// `U*(σx, σy) = R U*(x, y) R`, so `Q(σs, w) = R Q(s, w∘σ) R`: the RBF
+/// column of centre A takes that of σ(A), the column y_k becomes
+/// `2c Q(s, 1) − Q(s, y_k)`, the others stay, and `R · R` negates Q12.
+fn mirrored_row(row: &[[f64; 3]], flips: u8, mirrors: &[Mirror], n: usize) -> Vec<[f64; 3]> {
+    let mut out = row.to_vec();
+    for (k, m) in mirrors.iter().enumerate() {
+        if flips & (1 << k) == 0 {
+            continue;
+        }
+        let prev = out.clone();
+        for a in 0..n {
+            out[a] = prev[m.image[a]];
+        }
+        for c in 0..3 {
+            out[n + 1 + m.axis][c] = 2.0 * m.c * prev[n][c] - prev[n + 1 + m.axis][c];
+        }
+        for q in out.iter_mut() {
+            q[1] = -q[1];
+        }
+    }
+    out
 }
 
 /// Euclidean distance from `p` to the triangle (a, b, c) (0 inside).
@@ -227,6 +353,68 @@ mod tests {
         v[0] += c_ln * moment;
         v[2] += c_ln * moment;
         v
+    }
+
+    /// The condition number of the interpolation system `[Φ P; Pᵀ 0]`.
+    fn interpolation_condition(pts: &[[f64; 2]], support: f64) -> f64 {
+        let n = pts.len();
+        let mut A = DMatrix::<f64>::zeros(n + 3, n + 3);
+        for (b, pb) in pts.iter().enumerate() {
+            for (a, pa) in pts.iter().enumerate() {
+                A[(b, a)] = spline_rbf((pb[0] - pa[0]).hypot(pb[1] - pa[1]), support);
+            }
+            for (m, v) in [1.0, pb[0], pb[1]].into_iter().enumerate() {
+                A[(b, n + m)] = v;
+                A[(n + m, b)] = v;
+            }
+        }
+        let sv = A.singular_values();
+        sv.max() / sv.min()
+    }
+
+    /// The rows of mirror-image sources taken from one integrated source
+    /// equal the rows integrated directly: the quadrature points of a
+    /// mirrored source are the mirror images of the original's, so the
+    /// integrals differ by the round-off of their sums, which the
+    /// interpolation map E passes on amplified by its system's condition
+    /// number κ: allowed `κ ε N` of the largest entry (N application
+    /// points, ε = 1.1e-16; 6e-13 seen on the strip, whose κ is 1.4e5). A
+    /// strip like the notched plate's (both centre lines: a quarter of the
+    /// sources integrated), a rectangle off the origin, one with unequal
+    /// edge spacings (symmetric about one centre line only), one without
+    /// internal nodes, and one whose internal node breaks both symmetries.
+    #[test]
+    fn mirror_image_sources_have_the_mirrored_rows() {
+        let k = Kelvin::plane_stress(65e9 / 2.6667, 1.0 / 3.0, 0.05);
+        let cases = [
+            // (min, max, edge spacings, internal grid, support, mirrors found)
+            ([0.0, 0.0], [0.02, 0.006], [0.001; 4], (9, 2), 0.008, 2),
+            ([1.0, 2.0], [1.8, 2.4], [0.1, 0.05, 0.1, 0.05], (3, 1), 0.3, 2),
+            ([0.0, 0.0], [0.8, 0.4], [0.1, 0.05, 0.1, 0.1], (3, 1), 0.3, 1),
+            ([0.0, 0.0], [0.8, 0.4], [0.1, 0.1, 0.1, 0.1], (0, 0), 0.3, 2),
+        ];
+        for (min, max, h, grid, d, want) in cases {
+            let mesh = RectangleMesh::new(min, max, h, grid).unwrap();
+            assert_eq!(
+                mirror_maps(&application_points(&mesh)).len(),
+                want,
+                "{min:?} {max:?} {h:?}"
+            );
+            let fast = inertia_matrix_with(&mesh, &k, 2235.0, d, true).unwrap();
+            let slow = inertia_matrix_with(&mesh, &k, 2235.0, d, false).unwrap();
+            let pts = application_points(&mesh);
+            let bound = interpolation_condition(&pts, d) * f64::EPSILON / 2.0 * pts.len() as f64;
+            let (big, diff) = (slow.amax(), (&fast - &slow).amax());
+            assert!(
+                diff <= bound * big,
+                "{min:?} {max:?}: {diff:e} of {big:e} (bound {bound:e})"
+            );
+        }
+        // a layout without either symmetry (internal nodes off the centre)
+        let mut mesh = RectangleMesh::new([0.0, 0.0], [0.8, 0.4], [0.1; 4], (3, 1)).unwrap();
+        mesh.internal[0][0] += 0.01;
+        mesh.internal[0][1] += 0.01;
+        assert!(mirror_maps(&application_points(&mesh)).is_empty());
     }
 
     #[test]
