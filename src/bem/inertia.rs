@@ -93,6 +93,12 @@ pub fn interpolation_weights(points: &[[f64; 2]], E: &DMatrix<f64>, support: f64
 /// like h⁻⁴ (N² in the node count): 0.75 m has 377 nodes, 2.6·10⁵ rays,
 /// 3.5·10⁷ hits and 5·10⁸ points, 12 times the 1.5 m case. The triangle filter
 /// (1.1·10⁷ tests) and the product (1.6·10⁸ multiply-adds) are minor terms.
+///
+/// Where the points are symmetric about the centre lines of their bounding
+/// box (every rectangle with equal opposite edge spacings and a regular
+/// internal grid), only one source of each mirror-image orbit is
+/// integrated and the others' rows are its row reflected
+/// ([`mirrored_row`]): a quarter of the work.
 pub fn inertia_matrix(mesh: &RectangleMesh, k: &Kelvin, rho: f64, support: f64) -> Option<DMatrix<f64>> {
     inertia_matrix_with(mesh, k, rho, support, true)
 }

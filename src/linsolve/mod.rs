@@ -20,8 +20,8 @@
 //! one (SPD or not; UMFPACK 1.23× faster on `collocation_dx1.5`, 2–5.6×
 //! slower on the others; on SPD ones CHOLMOD's solves are at most 1.22×
 //! faster than faer's LLᵀ), and whole runs of the coupled cases are faster
-//! with faer than with UMFPACK (notched plate BEM-PD 11.2 against 19.0 s,
-//! Kalthoff–Winkler BEM-PD at 2 mm 11.0 against 16.9 s, the collocation
+//! with faer than with UMFPACK (notched plate BEM-PD 8.4 against 15.5 s,
+//! Kalthoff–Winkler BEM-PD at 2 mm 7.6 against 15.2 s, the collocation
 //! cantilever 1.2 against 2.3 s), although UMFPACK analyses and factors
 //! five of the eight coupled K* faster (1.07–1.54×; faer's dense LU
 //! 1.5–8.7× faster on the other three);
