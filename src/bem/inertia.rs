@@ -98,7 +98,7 @@ pub fn interpolation_weights(points: &[[f64; 2]], E: &DMatrix<f64>, support: f64
 /// box (every rectangle with equal opposite edge spacings and a regular
 /// internal grid), only one source of each mirror-image orbit is
 /// integrated and the others' rows are its row reflected
-/// ([`mirrored_row`]): a quarter of the work.
+/// (`mirrored_row`): a quarter of the work.
 pub fn inertia_matrix(mesh: &RectangleMesh, k: &Kelvin, rho: f64, support: f64) -> Option<DMatrix<f64>> {
     inertia_matrix_with(mesh, k, rho, support, true)
 }

@@ -5,7 +5,7 @@
 //! holds ~42 700 factor entries against the dense 23 104, and analyses and
 //! factors in 0.8 ms against 0.3 ms here (PERFORMANCE.md §2).
 //!
-//! Rows scaled by powers of two and partial pivoting ([`super::regions`]'s
+//! Rows scaled by powers of two and partial pivoting (`linsolve::regions`'s
 //! LU); [`super::schur::FaerSchur`] takes it where it applies and its
 //! probe solve is accurate.
 

@@ -14,7 +14,7 @@
 //! faer factors `A = L Lᵀ` (sparse supernodal Cholesky) and the Schur
 //! complement `S = D − Bᵀ A⁻¹ B`, dense, region by region: one dense LU per
 //! BEM region's DOFs off the interface and one of the interface DOFs
-//! ([`super::regions`]); a solve
+//! (`linsolve::regions`); a solve
 //! is
 //!
 //! `y = A⁻¹ b_p`, `x_b = S⁻¹ (b_b − Bᵀ y)`, `x_p = A⁻¹ (b_p − B x_b)`:
@@ -49,7 +49,7 @@ use super::regions::RegionElimination;
 use super::{LinearSolver, SolverStats};
 use crate::error::Error;
 
-/// Largest dense LU (a region's, or the interface's: [`super::regions`]):
+/// Largest dense LU (a region's, or the interface's: `linsolve::regions`):
 /// it takes `(2/3) n³` flops (0.1 s at 1240; 2 s at 3000) and `8 n²`
 /// bytes, read by every solve.
 pub const MAX_DENSE: usize = 2500;
