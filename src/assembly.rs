@@ -166,6 +166,10 @@ pub struct System {
     /// loop and of the energies (neither matrix changes after assembly).
     pub M_rows: crate::linsolve::Rows,
     pub K_bem_rows: Option<crate::linsolve::Rows>,
+    /// A row-major copy of K for the time loop's products (damping, the
+    /// explicit schemes' K u) where K is unsymmetric and cannot change: a
+    /// coupled model whose bonds cannot break (`break_bond` drops it).
+    pub K_rows: Option<crate::linsolve::Rows>,
     /// True when M and K are symmetric (PD-only models).
     pub symmetric: bool,
     /// The diagonal of M when M is diagonal (lumped PD mass), else None.
@@ -383,12 +387,15 @@ impl System {
         let K_bem_rows = K_bem
             .as_ref()
             .map(|k| crate::linsolve::Rows::with_dense_blocks(k, &dense));
+        let K_rows =
+            (has_bem && !model.bonds.breakable()).then(|| crate::linsolve::Rows::with_dense_blocks(&K, &dense));
         Ok(Self {
             M,
             K,
             K_bem,
             M_rows,
             K_bem_rows,
+            K_rows,
             symmetric: !has_bem,
             mass_diagonal: (!has_bem).then_some(diag),
             mass_inverse_columns,
@@ -407,6 +414,8 @@ impl System {
     /// Takes the stiffness of bond `b`, which has just broken, out of K and
     /// out of its couplings to prescribed DOFs (`K_fp`, `K_p`).
     pub fn break_bond(&mut self, model: &Model, b: usize) {
+        // the row-major copy of K no longer holds
+        self.K_rows = None;
         let (kb, w) = (model.bonds.stiffness[b], bond_w(model, b));
         let slots = self.bond_slots[b];
         let data = self.K.data_mut();

@@ -514,6 +514,7 @@ impl<'a> Simulation<'a> {
         integrate::damped_acceleration_into(
             &mut self.mass,
             &self.sys.K,
+            self.sys.K_rows.as_ref(),
             self.sys.K_bem_rows.as_ref(),
             self.sys.symmetric,
             self.damping,
@@ -541,6 +542,7 @@ impl<'a> Simulation<'a> {
             let mut cx = StepCx {
                 M: &self.sys.M_rows,
                 K: &self.sys.K,
+                K_rows: self.sys.K_rows.as_ref(),
                 K_bem: self.sys.K_bem_rows.as_ref(),
                 symmetric: self.sys.symmetric,
                 kstar: self.kstar.as_mut().map(|k| k as &mut (dyn LinearSolver + 'static)),
@@ -748,7 +750,15 @@ impl<'a> Simulation<'a> {
             p += alpha * dot(&self.ws.tmp, v);
         }
         if beta != 0.0 {
-            mul_into(&self.sys.K, self.sys.symmetric, v, &mut self.ws.tmp);
+            self.ws.tmp.fill(0.0);
+            integrate::k_mul_acc(
+                &self.sys.K,
+                self.sys.K_rows.as_ref(),
+                self.sys.symmetric,
+                1.0,
+                v,
+                &mut self.ws.tmp,
+            );
             p += beta * dot(&self.ws.tmp, v);
         }
         if let (Some(kb), true) = (&self.sys.K_bem_rows, beta_bem != 0.0) {

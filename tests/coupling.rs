@@ -519,3 +519,23 @@ fn an_implicit_runs_mass_is_factored_once_without_the_race() {
         assert!(err < 1e-12, "few solves {few}: {err:e}");
     }
 }
+
+/// A coupled model whose bonds cannot break keeps a row-major copy of K
+/// for the time loop's products, and it multiplies as K does (the same
+/// products summed in another order: round-off, ~1e-16 of |K x|; 1e-13
+/// allowed); a broken bond drops the copy, which would no longer hold.
+#[test]
+fn an_unbreakable_coupled_model_multiplies_k_by_its_row_copy() {
+    let (model, mut sys) = build(Bar::Coupled, "", CONSISTENT);
+    assert!(!model.bonds.breakable());
+    let rows = sys.K_rows.as_ref().expect("a row-major copy of K");
+    let x: Vec<f64> = (0..sys.n()).map(|i| (0.3 * i as f64).cos()).collect();
+    let (mut want, mut got) = (vec![0.0; sys.n()], vec![0.0; sys.n()]);
+    bempd::linsolve::csc_mul_into(&sys.K, &x, &mut want);
+    rows.mul_into(&x, &mut got);
+    let scale = want.iter().fold(0.0f64, |m, v| m.max(v.abs()));
+    let diff = want.iter().zip(&got).fold(0.0f64, |m, (a, b)| m.max((a - b).abs()));
+    assert!(diff <= 1e-13 * scale, "{diff:e} of {scale:e}");
+    sys.break_bond(&model, 0);
+    assert!(sys.K_rows.is_none());
+}

@@ -5,7 +5,7 @@
 //! ρ∞ at infinite frequency (ρ∞ = 1: no damping, the trapezoidal rule).
 //! `K* = (1 − α_m)/(βΔt²) M + (1 − α_f) K`.
 
-use super::{mul_acc, Damping, Integrator, State, StepCx};
+use super::{k_mul_acc, Damping, Integrator, State, StepCx};
 use crate::error::Error;
 
 /// Generalized-α.
@@ -61,7 +61,7 @@ impl Integrator for GeneralizedAlpha {
             }
             cx.add_damping();
         }
-        mul_acc(cx.K, cx.symmetric, -af, &s.u, &mut cx.ws.rhs);
+        k_mul_acc(cx.K, cx.K_rows, cx.symmetric, -af, &s.u, &mut cx.ws.rhs);
         for i in 0..s.u.len() {
             cx.ws.rhs[i] += (1.0 - af) * cx.f_np1[i] + af * cx.f_n[i];
         }

@@ -189,6 +189,9 @@ pub struct StepCx<'a> {
     pub M: &'a Rows,
     /// Stiffness matrix.
     pub K: &'a CsMat<f64>,
+    /// A row-major copy of K with its BEM blocks dense, for its products
+    /// (None: K changes with breaks, or is symmetric; the CSC is used).
+    pub K_rows: Option<&'a Rows>,
     /// The BEM regions' blocks of K (None without BEM regions; row-major).
     pub K_bem: Option<&'a Rows>,
     /// True when M and K are symmetric (faster products).
@@ -236,7 +239,14 @@ impl StepCx<'_> {
             }
         }
         if beta != 0.0 {
-            mul_acc(self.K, self.symmetric, beta, &self.ws.damp, &mut self.ws.rhs);
+            k_mul_acc(
+                self.K,
+                self.K_rows,
+                self.symmetric,
+                beta,
+                &self.ws.damp,
+                &mut self.ws.rhs,
+            );
         }
         if let (Some(kb), true) = (self.K_bem, beta_bem != 0.0) {
             kb.mul_acc(beta_bem, &self.ws.damp, &mut self.ws.rhs);
@@ -249,6 +259,7 @@ impl StepCx<'_> {
         damped_acceleration_into(
             self.mass,
             self.K,
+            self.K_rows,
             self.K_bem,
             self.symmetric,
             self.damping,
@@ -385,11 +396,20 @@ pub fn explicit_stability_limit(xi: f64) -> f64 {
     lo
 }
 
+/// `y += alpha K x`, by the row-major copy `K_rows` where there is one.
+pub(crate) fn k_mul_acc(K: &CsMat<f64>, K_rows: Option<&Rows>, symmetric: bool, alpha: f64, x: &[f64], y: &mut [f64]) {
+    match K_rows {
+        Some(r) => r.mul_acc(alpha, x, y),
+        None => mul_acc(K, symmetric, alpha, x, y),
+    }
+}
+
 /// `a ← M⁻¹ (f − K u − C v)`; `tmp` is scratch.
 #[allow(clippy::too_many_arguments)]
 pub(crate) fn damped_acceleration_into(
     M_solver: &mut MassSolver,
     K: &CsMat<f64>,
+    K_rows: Option<&Rows>,
     K_bem: Option<&Rows>,
     symmetric: bool,
     damping: Damping,
@@ -402,12 +422,12 @@ pub(crate) fn damped_acceleration_into(
     let Damping { alpha, beta, beta_bem } = damping;
     a.copy_from_slice(f);
     if beta == 0.0 {
-        mul_acc(K, symmetric, -1.0, u, a);
+        k_mul_acc(K, K_rows, symmetric, -1.0, u, a);
     } else {
         for ((t, ui), vi) in tmp.iter_mut().zip(u).zip(v) {
             *t = ui + beta * vi;
         }
-        mul_acc(K, symmetric, -1.0, tmp, a);
+        k_mul_acc(K, K_rows, symmetric, -1.0, tmp, a);
     }
     if let (Some(kb), true) = (K_bem, beta_bem != 0.0) {
         kb.mul_acc(-beta_bem, v, a);

@@ -104,6 +104,7 @@ pub(super) fn run_oscillator_with_bem(
     damped_acceleration_into(
         &mut mass,
         &K,
+        None,
         K_bem_rows.as_ref(),
         true,
         Damping::of(t),
@@ -121,6 +122,7 @@ pub(super) fn run_oscillator_with_bem(
         let mut cx = StepCx {
             M: &M_rows,
             K: &K,
+            K_rows: None,
             K_bem: K_bem_rows.as_ref(),
             symmetric: true,
             kstar: kstar.as_deref_mut(),
