@@ -69,11 +69,8 @@ impl LinearSolver for FaerDense {
         self.lu = Some(lu);
         self.stats.factorizations += 1;
         self.stats.factor_nnz = Some(n * n);
-        let b = super::probe_rhs(n);
-        let mut x = b.clone();
-        self.solve_in_place(&mut x)?;
+        let omega = super::probe_backward_error(a, |x| self.solve_in_place(x))?;
         self.stats.solves -= 1;
-        let omega = super::backward_error(a, &x, &b);
         self.stats.probe_backward_error = self.stats.probe_backward_error.max(omega);
         Ok(())
     }

@@ -437,12 +437,8 @@ impl LinearSolver for FaerLu {
         self.stats.factorizations += 1;
         // A probe solve decides whether this factorization needs refining;
         // the matrix is kept (for the residuals) only when it does.
-        let n = a.rows();
-        let b = super::probe_rhs(n);
-        let mut x = b.clone();
-        self.solve_factors(&mut x, 1)?;
+        let omega = super::probe_backward_error(a, |x| self.solve_factors(x, 1))?;
         self.stats.solves -= 1;
-        let omega = super::backward_error(a, &x, &b);
         if omega > REFINE_ABOVE {
             match &mut self.a {
                 Some(kept) => kept.data_mut().copy_from_slice(a.data()),

@@ -268,6 +268,18 @@ pub(crate) fn probe_rhs(n: usize) -> Vec<f64> {
     (0..n).map(|i| (0.37 * i as f64 + 0.1).sin()).collect()
 }
 
+/// The [`backward_error`] of `solve` (a solve with fresh factors of `a`)
+/// on the probe right-hand side.
+pub(crate) fn probe_backward_error(
+    a: &CsMat<f64>,
+    solve: impl FnOnce(&mut [f64]) -> Result<(), Error>,
+) -> Result<f64, Error> {
+    let b = probe_rhs(a.rows());
+    let mut x = b.clone();
+    solve(&mut x)?;
+    Ok(backward_error(a, &x, &b))
+}
+
 /// Componentwise backward error `max_i |b − A x|_i / (|A||x| + |b|)_i` of
 /// `x` for `A x = b` (CSC `A`): the relative perturbation of A and b that x
 /// solves exactly; ~1e-16 for a backward-stable solve.

@@ -241,9 +241,9 @@ pub struct FaerSchur {
     /// The dense LU of the whole matrix, when it is the one in use (small
     /// matrices, [`dense::MAX_N`]).
     dense: Option<FaerDense>,
-    /// Not to try the dense LU: its probe was not accurate on this matrix,
-    /// or a test wants the other paths.
-    dense_failed: bool,
+    /// Not to try the dense LU (its probe was not accurate on this matrix,
+    /// or a test wants the other paths).
+    skip_dense: bool,
 }
 
 impl FaerSchur {
@@ -261,7 +261,7 @@ impl FaerSchur {
     /// (tests and benchmarks of the block path).
     pub fn blocks_where_they_apply() -> Self {
         Self {
-            dense_failed: true,
+            skip_dense: true,
             ..Self::without_race()
         }
     }
@@ -416,7 +416,9 @@ impl FaerSchur {
 
     /// The counters of the solver in use.
     fn sync(&mut self) {
-        if let (None, Some(lu)) = (&self.blocks, &self.lu) {
+        if let Some(d) = &self.dense {
+            self.stats = d.stats().clone();
+        } else if let (None, Some(lu)) = (&self.blocks, &self.lu) {
             let blocks_s = self.blocks_s;
             self.stats = lu.stats().clone();
             self.stats.factor_s += blocks_s;
@@ -436,10 +438,9 @@ impl LinearSolver for FaerSchur {
     }
 
     fn analyze(&mut self, a: &CsMat<f64>) -> Result<(), Error> {
-        if a.rows() <= dense::MAX_N && !self.dense_failed {
-            let d = self.dense.get_or_insert_with(FaerDense::default);
-            let r = d.analyze(a);
-            self.stats = d.stats().clone();
+        if a.rows() <= dense::MAX_N && !self.skip_dense {
+            let r = self.dense.get_or_insert_with(FaerDense::default).analyze(a);
+            self.sync();
             return r;
         }
         self.analyze_partition(a, symmetric_dofs(a))
@@ -454,15 +455,15 @@ impl LinearSolver for FaerSchur {
     /// 2 mm.
     fn factorize(&mut self, a: &CsMat<f64>) -> Result<(), Error> {
         // a small matrix: its dense LU, where that is accurate
-        if a.rows() <= dense::MAX_N && !self.dense_failed {
+        if a.rows() <= dense::MAX_N && !self.skip_dense {
             let d = self.dense.get_or_insert_with(FaerDense::default);
             let ok = d.factorize(a).is_ok() && d.stats().probe_backward_error <= PROBE_LIMIT;
-            self.stats = d.stats().clone();
+            self.sync();
             if ok {
                 return Ok(());
             }
             self.dense = None;
-            self.dense_failed = true;
+            self.skip_dense = true;
         }
         // the partition follows the values: analyse again when it moved
         let partition = symmetric_dofs(a);
@@ -526,7 +527,7 @@ impl LinearSolver for FaerSchur {
     fn solve_many_in_place(&mut self, rhs: &mut [f64], ncols: usize) -> Result<(), Error> {
         if let Some(d) = &mut self.dense {
             let r = d.solve_many_in_place(rhs, ncols);
-            self.stats = d.stats().clone();
+            self.sync();
             return r;
         }
         if !super::solve_needed(self.factored, ncols)? {
