@@ -16,14 +16,17 @@ use faer::linalg::matmul::matmul;
 use faer::linalg::triangular_solve::solve_lower_triangular_in_place;
 use faer::sparse::linalg::cholesky::supernodal::SupernodalLltRef;
 use faer::sparse::linalg::cholesky::{
-    factorize_symbolic_cholesky, LltRef, SymbolicCholesky, SymbolicCholeskyRaw, SymmetricOrdering,
+    factorize_symbolic_cholesky, CholeskySymbolicParams, LltRef, SymbolicCholesky, SymbolicCholeskyRaw,
+    SymmetricOrdering,
 };
 use faer::sparse::linalg::lu::{factorize_symbolic_lu, LuRef, NumericLu, SymbolicLu};
+use faer::sparse::linalg::SupernodalThreshold;
 use faer::sparse::{SparseColMatRef, SymbolicSparseColMatRef};
 use faer::{Accum, Conj, MatMut, MatRef, Par, Side};
 use sprs::CsMat;
 
-use super::{timed, LinearSolver, SolverStats};
+use super::panels::RowPanels;
+use super::{timed, LinearSolver, SolverStats, SparseColumns};
 use crate::error::Error;
 
 fn symbolic_ref(a: &CsMat<f64>) -> SymbolicSparseColMatRef<'_, usize> {
@@ -74,6 +77,9 @@ pub struct FaerCholesky {
     mark: Vec<bool>,
     reach: Vec<usize>,
     below: Vec<f64>,
+    /// Always a supernodal factor, however small the matrix (the block
+    /// elimination needs its split solves: `schur`).
+    force_supernodal: bool,
     stats: SolverStats,
 }
 
@@ -83,8 +89,12 @@ impl LinearSolver for FaerCholesky {
     }
 
     fn analyze(&mut self, a: &CsMat<f64>) -> Result<(), Error> {
+        let mut params = CholeskySymbolicParams::default();
+        if self.force_supernodal {
+            params.supernodal_flop_ratio_threshold = SupernodalThreshold::FORCE_SUPERNODAL;
+        }
         let sym = timed(&mut self.stats.analyze_s, || {
-            factorize_symbolic_cholesky(symbolic_ref(a), Side::Lower, SymmetricOrdering::Amd, Default::default())
+            factorize_symbolic_cholesky(symbolic_ref(a), Side::Lower, SymmetricOrdering::Amd, params)
         })
         .map_err(|e| solver_err("symbolic Cholesky", e))?;
         self.l_values = vec![0.0; sym.len_val()];
@@ -180,12 +190,44 @@ impl LinearSolver for FaerCholesky {
         Ok(())
     }
 
-    /// The supernodes u reaches are those on the paths from the supernodes
-    /// of its rows (permuted) to the root of the supernodal elimination
-    /// tree, whose parent is the supernode of the first row below the
-    /// diagonal block; only their blocks of L are read, in ascending order
-    /// (a parent comes after its children).
-    fn forward_sparse(&mut self, u: &[(usize, f64)], idx: &mut Vec<usize>, val: &mut Vec<f64>) -> Result<(), Error> {
+    fn split_columns(
+        &mut self,
+        us: &[&[(usize, f64)]],
+        p: &mut SparseColumns,
+        _q: &mut SparseColumns,
+    ) -> Result<(), Error> {
+        for u in us {
+            self.forward_sparse(u, &mut p.idx, &mut p.val)?;
+            p.end_column();
+        }
+        Ok(())
+    }
+}
+
+impl FaerCholesky {
+    /// A Cholesky solver whose factors are supernodal even where faer
+    /// would pick the simplicial ones (small or very sparse matrices), so
+    /// that the split solves always apply.
+    pub fn supernodal() -> Self {
+        Self {
+            force_supernodal: true,
+            ..Self::default()
+        }
+    }
+
+    /// Appends the nonzeros of `L⁻¹ P u` (u sparse: (index, value)) to
+    /// `idx` and `val`, in increasing order. The supernodes u reaches are
+    /// those on the paths from the supernodes of its rows (permuted) to the
+    /// root of the supernodal elimination tree, whose parent is the
+    /// supernode of the first row below the diagonal block; only their
+    /// blocks of L are read, in ascending order (a parent comes after its
+    /// children).
+    pub(super) fn forward_sparse(
+        &mut self,
+        u: &[(usize, f64)],
+        idx: &mut Vec<usize>,
+        val: &mut Vec<f64>,
+    ) -> Result<(), Error> {
         let (sym, sn) = split_parts(&self.symbolic, self.factored).ok_or_else(|| super::no_split(self.name()))?;
         let llt = SupernodalLltRef::new(sn, &self.l_values);
         let inv = sym.perm().map(|p| p.arrays().1);
@@ -242,9 +284,26 @@ impl LinearSolver for FaerCholesky {
         }
         Ok(())
     }
-}
 
-impl FaerCholesky {
+    /// `L⁻¹ P U` for sparse columns `U` (entries (row, value)), by
+    /// supernodes ([`RowPanels`]): one sparse forward solve per column
+    /// ([`LinearSolver::forward_sparse`]).
+    pub(super) fn forward_panels(&mut self, columns: &[Vec<(usize, f64)>]) -> Result<RowPanels, Error> {
+        let mut solved = Vec::with_capacity(columns.len());
+        for u in columns {
+            let (mut idx, mut val) = (Vec::new(), Vec::new());
+            self.forward_sparse(u, &mut idx, &mut val)?;
+            solved.push((idx, val));
+        }
+        let (_, sn) = split_parts(&self.symbolic, self.factored).ok_or_else(|| super::no_split(self.name()))?;
+        Ok(RowPanels::from_columns(
+            &self.super_of,
+            sn.supernode_begin(),
+            sn.supernode_end(),
+            &solved,
+        ))
+    }
+
     /// `rhs ← L⁻¹ P rhs`, or with `backward` `rhs ← Pᵀ L⁻ᵀ rhs`.
     fn half_solve(&mut self, rhs: &mut [f64], backward: bool) -> Result<(), Error> {
         let (sym, sn) = split_parts(&self.symbolic, self.factored).ok_or_else(|| super::no_split(self.name()))?;

@@ -14,19 +14,20 @@
 //! for the capacitance solve and `O(nk)` for `Z c`. It works with any
 //! backend's factors, LU or Cholesky.
 //!
-//! With a Cholesky factorization whose halves can be solved separately,
-//! `A = Pᵀ L Lᵀ P` ([`LinearSolver::supports_split`]: faer's supernodal
-//! LLᵀ), the correction sits between them:
+//! With factors whose halves can be solved separately, `A = L̂ Û`
+//! ([`LinearSolver::supports_split`]: faer's supernodal LLᵀ, `L̂ = Pᵀ L`,
+//! `Û = Lᵀ P`, and its block elimination of the coupled K*,
+//! [`super::schur`]), the correction sits between them:
 //!
-//! `(A − U D Uᵀ)⁻¹ b = Pᵀ L⁻ᵀ (z + W S⁻¹ Wᵀ z)`, `z = L⁻¹ P b`,
-//! `W = L⁻¹ P U`, `S = D⁻¹ − Wᵀ W`.
+//! `(A − U D Uᵀ)⁻¹ b = Û⁻¹ (z + W S⁻¹ Vᵀ z)`, `z = L̂⁻¹ b`,
+//! `W = L̂⁻¹ U`, `V = Û⁻ᵀ U`, `S = D⁻¹ − Vᵀ W`
 //!
-//! A column of W is a forward solve with a right-hand side of four
-//! nonzeros, which reads only the supernodes on their paths to the root of
-//! the elimination tree, and it stays sparse (stored so); measured on the
-//! notched plate, full PD (8000 DOFs, 1426 breaks), the corrections took
-//! 0.45 s against 2.39 s with the columns of Z (one full solve each), the
-//! same run to 1e-10.
+//! (for a Cholesky factor V = W). A column of W is a forward solve with a
+//! right-hand side of four nonzeros, which reads only the supernodes on
+//! their paths to the root of the elimination tree, and it stays sparse
+//! (stored so); measured on the notched plate, full PD (8000 DOFs, 1426
+//! breaks), the corrections took 0.45 s against 2.39 s with the columns
+//! of Z (one full solve each), the same run to 1e-10.
 //!
 //! When to refactor instead ([`LowRankSolver::wants_refactor`], asked by the
 //! owner before it adds a step's terms): a column of Z is paid for once,
@@ -59,7 +60,7 @@ use std::time::Instant;
 use nalgebra::DMatrix;
 use sprs::CsMat;
 
-use super::{LinearSolver, SolverStats};
+use super::{LinearSolver, SolverStats, SparseColumns};
 use crate::error::Error;
 
 /// The refactor rule: the rank after the new terms would exceed the cap,
@@ -67,6 +68,21 @@ use crate::error::Error;
 /// the new columns) exceeds a factorization (`factor_s`).
 fn refactor_pays(rank_after: usize, max_rank: usize, avoidable_s: f64, factor_s: f64) -> bool {
     rank_after > max_rank || avoidable_s > factor_s
+}
+
+/// `dense[i] = x` for the entries (i, x) of column c (dense zero there before).
+fn scatter(cols: &SparseColumns, c: usize, dense: &mut [f64]) {
+    let (idx, val) = cols.col(c);
+    for (&i, &x) in idx.iter().zip(val) {
+        dense[i] = x;
+    }
+}
+
+/// Zeroes `dense` again where column c scattered into it.
+fn unscatter(cols: &SparseColumns, c: usize, dense: &mut [f64]) {
+    for &i in cols.col(c).0 {
+        dense[i] = 0.0;
+    }
 }
 
 /// A factored matrix with accumulated rank-one changes.
@@ -82,16 +98,16 @@ pub struct LowRankSolver {
     /// next right-hand side, in one solve that reads the factors once.
     z: Vec<f64>,
     pending: usize,
-    /// With a split Cholesky base (`A = Pᵀ L Lᵀ P`,
-    /// [`LinearSolver::supports_split`]): `W = L⁻¹ P U` instead of Z,
-    /// sparse by columns (CSC: `w_ptr`, `w_idx`, `w_val`), and the Gram
-    /// matrix `Wᵀ W` (its upper triangle packed by columns: column c holds
-    /// rows 0..=c, so a new column of W appends one column).
+    /// With a split base (`A = L̂ Û`, [`LinearSolver::supports_split`]):
+    /// `W = L̂⁻¹ U` instead of Z and, unless the split is symmetric,
+    /// `V = Û⁻ᵀ U` (for a Cholesky factor V = W), both sparse by columns,
+    /// and `Vᵀ W` by shells: shell c holds `(Vᵀ W)_rc` for r = 0..=c, then
+    /// `(Vᵀ W)_cr` for r = 0..c, so a new column appends one shell.
     split: bool,
-    w_ptr: Vec<usize>,
-    w_idx: Vec<usize>,
-    w_val: Vec<f64>,
-    gram: Vec<f64>,
+    split_symmetric: bool,
+    w: SparseColumns,
+    v: SparseColumns,
+    cross: Vec<f64>,
     /// A zeroed scratch vector of length n.
     dense: Vec<f64>,
     /// LU of the capacitance matrix, rebuilt when terms were added.
@@ -126,10 +142,10 @@ impl LowRankSolver {
             z: Vec::new(),
             pending: 0,
             split: false,
-            w_ptr: vec![0],
-            w_idx: Vec::new(),
-            w_val: Vec::new(),
-            gram: Vec::new(),
+            split_symmetric: true,
+            w: SparseColumns::default(),
+            v: SparseColumns::default(),
+            cross: Vec::new(),
             dense: Vec::new(),
             capacitance: None,
             small: nalgebra::DVector::zeros(0),
@@ -140,6 +156,12 @@ impl LowRankSolver {
             max_rank: max_rank.max(1),
             stats: SolverStats::default(),
         }
+    }
+
+    /// True when the corrections sit between the halves of a split solve
+    /// (module doc), as columns of W (and V).
+    pub fn uses_split(&self) -> bool {
+        self.split
     }
 
     /// Current rank of the correction.
@@ -172,12 +194,12 @@ impl LowRankSolver {
             return Ok(());
         }
         if self.split {
+            let us: Vec<&[(usize, f64)]> = terms.iter().map(|(u, _)| *u).collect();
+            self.base.split_columns(&us, &mut self.w, &mut self.v)?;
             for (u, d) in terms {
-                self.base.forward_sparse(u, &mut self.w_idx, &mut self.w_val)?;
-                self.w_ptr.push(self.w_idx.len());
                 self.u.push(u.to_vec());
                 self.d.push(*d);
-                self.extend_gram();
+                self.extend_cross();
             }
             self.capacitance = None;
             self.count_update(terms.len(), t0);
@@ -262,42 +284,56 @@ impl LowRankSolver {
         )
     }
 
-    /// Column range of W's column k in `w_idx` / `w_val`.
-    fn w_col(&self, k: usize) -> std::ops::Range<usize> {
-        self.w_ptr[k]..self.w_ptr[k + 1]
-    }
-
-    /// Grows the Gram matrix `Wᵀ W` by W's last column: its products with
-    /// every column (one scatter of it, one sparse dot each).
-    fn extend_gram(&mut self) {
-        let last = self.w_col(self.rank() - 1);
-        self.dense.resize(self.n, 0.0);
-        for p in last.clone() {
-            self.dense[self.w_idx[p]] = self.w_val[p];
-        }
-        for r in 0..self.rank() {
-            let dot = self.w_col(r).map(|p| self.w_val[p] * self.dense[self.w_idx[p]]).sum();
-            self.gram.push(dot);
-        }
-        for p in last {
-            self.dense[self.w_idx[p]] = 0.0;
+    /// The columns of V (those of W for a symmetric split).
+    fn v_cols(&self) -> &SparseColumns {
+        if self.split_symmetric {
+            &self.w
+        } else {
+            &self.v
         }
     }
 
-    /// `(Wᵀ W)_rc` from the packed upper triangle.
-    fn gram_at(&self, r: usize, c: usize) -> f64 {
-        let (r, c) = (r.min(c), r.max(c));
-        self.gram[c * (c + 1) / 2 + r]
+    /// Appends the shell of the last column to `Vᵀ W`: one scatter of each
+    /// new column, one sparse dot per earlier column.
+    fn extend_cross(&mut self) {
+        let c = self.rank() - 1;
+        let Self {
+            w, v, dense, cross, n, ..
+        } = self;
+        let v = if self.split_symmetric { &*w } else { &*v };
+        dense.resize(*n, 0.0);
+        // (Vᵀ W)_rc = v_r · w_c, r ≤ c
+        scatter(w, c, dense);
+        cross.extend((0..=c).map(|r| v.dot(r, dense)));
+        unscatter(w, c, dense);
+        // (Vᵀ W)_cr = v_c · w_r, r < c (the same as above when V = W)
+        if self.split_symmetric {
+            let start = c * c;
+            cross.extend_from_within(start..start + c);
+            return;
+        }
+        scatter(v, c, dense);
+        cross.extend((0..c).map(|r| w.dot(r, dense)));
+        unscatter(v, c, dense);
+    }
+
+    /// `(Vᵀ W)_rc` from the shells.
+    fn cross_at(&self, r: usize, c: usize) -> f64 {
+        if r <= c {
+            self.cross[c * c + r]
+        } else {
+            self.cross[r * r + r + 1 + c]
+        }
     }
 
     fn build_capacitance(&mut self) -> Result<(), Error> {
         let k = self.rank();
-        // S = D⁻¹ − Uᵀ Z, or with a split base D⁻¹ − Wᵀ W
+        // S = D⁻¹ − Uᵀ Z, or with a split base D⁻¹ − Vᵀ W
         let mut S = DMatrix::<f64>::zeros(k, k);
         for (r, ur) in self.u.iter().enumerate() {
             for c in 0..k {
                 S[(r, c)] = if self.split {
-                    -self.gram_at(r, c)
+                    -self.cross_at(r, c)
                 } else {
                     let zc = &self.z[c * self.n..(c + 1) * self.n];
                     -ur.iter().map(|&(i, v)| v * zc[i]).sum::<f64>()
@@ -338,10 +374,10 @@ impl LinearSolver for LowRankSolver {
         self.z.clear();
         self.pending = 0;
         self.split = self.base.supports_split();
-        self.w_ptr.truncate(1);
-        self.w_idx.clear();
-        self.w_val.clear();
-        self.gram.clear();
+        self.split_symmetric = self.base.split_is_symmetric();
+        self.w.clear();
+        self.v.clear();
+        self.cross.clear();
         self.capacitance = None;
         self.overhead_s = 0.0;
         self.sync();
@@ -394,8 +430,8 @@ impl LinearSolver for LowRankSolver {
 }
 
 impl LowRankSolver {
-    /// `x = Pᵀ L⁻ᵀ (z + W S⁻¹ Wᵀ z)`, `z = L⁻¹ P b`, `S = D⁻¹ − Wᵀ W`: the
-    /// Woodbury identity for `Pᵀ L (I − W D Wᵀ) Lᵀ P`, the changed matrix.
+    /// `x = Û⁻¹ (z + W S⁻¹ Vᵀ z)`, `z = L̂⁻¹ b`, `S = D⁻¹ − Vᵀ W`: the
+    /// Woodbury identity for `L̂ (I − W D Vᵀ) Û`, the changed matrix.
     fn split_solve(&mut self, rhs: &mut [f64]) -> Result<(), Error> {
         self.base.forward_in_place(rhs)?;
         let t0 = Instant::now();
@@ -403,17 +439,14 @@ impl LowRankSolver {
             self.build_capacitance()?;
         }
         for k in 0..self.rank() {
-            self.small[k] = self.w_col(k).map(|p| self.w_val[p] * rhs[self.w_idx[p]]).sum::<f64>();
+            self.small[k] = self.v_cols().dot(k, rhs);
         }
         self.capacitance
             .as_ref()
             .expect("built above")
             .solve_mut(&mut self.small);
         for k in 0..self.rank() {
-            let ck = self.small[k];
-            for p in self.w_col(k) {
-                rhs[self.w_idx[p]] += ck * self.w_val[p];
-            }
+            self.w.axpy(k, self.small[k], rhs);
         }
         let dt = t0.elapsed().as_secs_f64();
         self.overhead_s += dt;

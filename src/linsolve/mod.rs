@@ -41,6 +41,7 @@
 pub mod dense;
 pub mod faer;
 pub mod lowrank;
+mod panels;
 mod regions;
 mod rows;
 pub use rows::Rows;
@@ -156,34 +157,109 @@ pub trait LinearSolver {
             self.name()
         )))
     }
-    /// True when the factors are a Cholesky factorization `A = Pᵀ L Lᵀ P`
-    /// whose halves the three methods below solve with separately (faer's
-    /// supernodal LLᵀ); the low-rank layer then keeps its columns as
-    /// `L⁻¹ P u`, which a sparse u reaches cheaply ([`lowrank`]).
+    /// True when the factors split as `A = L̂ Û` into halves that the
+    /// three methods below solve with separately: faer's supernodal LLᵀ
+    /// (`L̂ = Pᵀ L`, `Û = Lᵀ P`) and its block elimination
+    /// ([`schur::FaerSchur`]). The low-rank layer then keeps its columns as
+    /// `L̂⁻¹ u` (and `Û⁻ᵀ u`), which a sparse u reaches cheaply ([`lowrank`]).
     fn supports_split(&self) -> bool {
         false
     }
-    /// `rhs ← L⁻¹ P rhs` (the forward half of a solve).
+    /// True when the split's halves are transposes of each other
+    /// (`Û = L̂ᵀ`, a Cholesky factorization): a correction's columns for
+    /// the two halves are then the same.
+    fn split_is_symmetric(&self) -> bool {
+        true
+    }
+    /// `rhs ← L̂⁻¹ rhs` (the forward half of a solve; the result is in the
+    /// split's own order of the unknowns).
     fn forward_in_place(&mut self, rhs: &mut [f64]) -> Result<(), Error> {
         let _ = rhs;
         Err(no_split(self.name()))
     }
-    /// `rhs ← Pᵀ L⁻ᵀ rhs` (the backward half; counts as the solve).
+    /// `rhs ← Û⁻¹ rhs` (the backward half; counts as the solve).
     fn backward_in_place(&mut self, rhs: &mut [f64]) -> Result<(), Error> {
         let _ = rhs;
         Err(no_split(self.name()))
     }
-    /// Appends the nonzeros of `L⁻¹ P u` (u sparse: (index, value)) to
-    /// `idx` and `val`, visiting only the part of L that u reaches.
-    fn forward_sparse(&mut self, u: &[(usize, f64)], idx: &mut Vec<usize>, val: &mut Vec<f64>) -> Result<(), Error> {
-        let _ = (u, idx, val);
+    /// For each u of `us` (sparse: (index, value)), appends the column
+    /// `L̂⁻¹ u` to `p` and, when the split is not symmetric, `Û⁻ᵀ u` to `q`,
+    /// visiting only the part of the factors that u reaches.
+    fn split_columns(
+        &mut self,
+        us: &[&[(usize, f64)]],
+        p: &mut SparseColumns,
+        q: &mut SparseColumns,
+    ) -> Result<(), Error> {
+        let _ = (us, p, q);
         Err(no_split(self.name()))
+    }
+}
+
+/// Sparse columns, appended one at a time (compressed: column k's entries
+/// are `idx[ptr[k]..ptr[k + 1]]`, `val[…]`).
+#[derive(Debug, Clone)]
+pub struct SparseColumns {
+    /// Column starts (one more than the columns).
+    pub ptr: Vec<usize>,
+    /// Row indices.
+    pub idx: Vec<usize>,
+    /// Values.
+    pub val: Vec<f64>,
+}
+
+impl Default for SparseColumns {
+    fn default() -> Self {
+        Self {
+            ptr: vec![0],
+            idx: Vec::new(),
+            val: Vec::new(),
+        }
+    }
+}
+
+impl SparseColumns {
+    /// Ends the column whose entries were pushed since the last.
+    pub fn end_column(&mut self) {
+        self.ptr.push(self.idx.len());
+    }
+
+    /// Number of columns.
+    pub fn ncols(&self) -> usize {
+        self.ptr.len() - 1
+    }
+
+    /// Removes every column.
+    pub fn clear(&mut self) {
+        self.ptr.truncate(1);
+        self.idx.clear();
+        self.val.clear();
+    }
+
+    /// Column k: its row indices and values.
+    pub fn col(&self, k: usize) -> (&[usize], &[f64]) {
+        let r = self.ptr[k]..self.ptr[k + 1];
+        (&self.idx[r.clone()], &self.val[r])
+    }
+
+    /// `Σ_i col_k[i] x[i]`.
+    pub fn dot(&self, k: usize, x: &[f64]) -> f64 {
+        let (idx, val) = self.col(k);
+        idx.iter().zip(val).map(|(&i, v)| v * x[i]).sum()
+    }
+
+    /// `x += a col_k`.
+    pub fn axpy(&self, k: usize, a: f64, x: &mut [f64]) {
+        let (idx, val) = self.col(k);
+        for (&i, v) in idx.iter().zip(val) {
+            x[i] += a * v;
+        }
     }
 }
 
 /// The error of a split solve asked of a solver without one.
 pub(crate) fn no_split(name: &str) -> Error {
-    Error::Solver(format!("{name} has no split Cholesky solves"))
+    Error::Solver(format!("{name} has no split solves"))
 }
 
 /// A backend with its options.

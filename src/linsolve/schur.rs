@@ -11,19 +11,35 @@
 //! `K* = [A B; Bᵀ D]`, `A` SPD and sparse, `D` dense (the BEM blocks),
 //!
 //! because a `p` row equals its column, the lower-left block is `Bᵀ`.
-//! faer factors `A = L Lᵀ` (sparse supernodal Cholesky) and the Schur
-//! complement `S = D − Bᵀ A⁻¹ B`, dense, region by region: one dense LU per
-//! BEM region's DOFs off the interface and one of the interface DOFs
-//! (`linsolve::regions`); a solve
-//! is
+//! faer factors `A = Pᵀ L Lᵀ P` (sparse supernodal Cholesky), forms
+//! `W = L⁻¹ P B` and the Schur complement `S = D − Bᵀ A⁻¹ B = D − Wᵀ W`,
+//! dense, and factors S region by region: one dense LU per BEM region's
+//! DOFs off the interface and one of the interface DOFs
+//! (`linsolve::regions`). Then
 //!
-//! `y = A⁻¹ b_p`, `x_b = S⁻¹ (b_b − Bᵀ y)`, `x_p = A⁻¹ (b_p − B x_b)`:
+//! `K* = L̂ Û`, `L̂ = [Pᵀ L 0; Wᵀ S]`, `Û = [Lᵀ P W; 0 I]`,
 //!
-//! two sparse Cholesky solves and the dense LU solves, where the sparse LU
-//! of the whole K* reads a factor 5× the size of UMFPACK's (faer's LU bounds
-//! its fill by the pattern of K*ᵀK*, whose dense BEM rows fill it). Only
-//! the columns of B that hold entries (the bonds from `p` nodes to the
-//! interface nodes) enter `A⁻¹ B`, by block solves at each factorization.
+//! and a solve is its two halves:
+//!
+//! `z_p = L⁻¹ P b_p`, `x_b = S⁻¹ (b_b − Wᵀ z_p)` (forward),
+//! `x_p = Pᵀ L⁻ᵀ (z_p − W x_b)` (backward):
+//!
+//! one forward and one backward sweep over L, two products with W and the
+//! dense LU solves, where the sparse LU of the whole K* reads a factor 5×
+//! the size of UMFPACK's (faer's LU bounds its fill by the pattern of
+//! K*ᵀK*, whose dense BEM rows fill it). Only the columns of B that hold
+//! entries (the bonds from `p` nodes to the interface nodes) enter W; a
+//! column of W is a forward solve from a few nonzeros, which reaches only
+//! the supernodes on their paths to the root of L's elimination tree, so
+//! W is sparse and is held by supernodes ([`super::panels`]: on the
+//! notched plate 0.39M entries against the 2.2M of a dense `n_p × n_F`,
+//! and 0.58M in L).
+//!
+//! The halves are also what the low-rank layer corrects between
+//! ([`LinearSolver::supports_split`], [`super::lowrank`]): a broken bond's
+//! columns `L̂⁻¹ u` and `Û⁻ᵀ u` are a sparse forward solve, the panels of W
+//! it reaches and one S⁻¹ solve, where a column of `K*⁻¹ U` was a whole
+//! solve.
 //!
 //! [`FaerSchur`] can take this path when `b` is non-empty and small (at
 //! most [`MAX_BLOCK`] DOFs and a third of the matrix, no dense LU of more
@@ -45,8 +61,9 @@ use sprs::CsMat;
 
 use super::dense::{self, FaerDense};
 use super::faer::{FaerCholesky, FaerLu};
+use super::panels::RowPanels;
 use super::regions::RegionElimination;
-use super::{LinearSolver, SolverStats};
+use super::{LinearSolver, SolverStats, SparseColumns};
 use crate::error::Error;
 
 /// Largest dense LU (a region's, or the interface's: `linsolve::regions`):
@@ -57,9 +74,6 @@ pub const MAX_DENSE: usize = 2500;
 /// Most unsymmetric DOFs: their block D is held dense (`8 n²` bytes, 290 MB
 /// at this bound).
 pub const MAX_BLOCK: usize = 6000;
-
-/// Columns of `A⁻¹ B` computed together at a factorization.
-const CHUNK: usize = 128;
 
 /// Largest componentwise backward error of the probe solve (as faer's LU's
 /// refinement threshold): above it the sparse LU is used instead.
@@ -95,10 +109,16 @@ struct Blocks {
     S_ff: Mat<f64>,
     /// `S⁻¹`, region by region ([`super::regions`]).
     elim: RegionElimination,
-    /// Scratch: the p and b parts of the right-hand sides.
+    /// Each DOF's index among the p or the b DOFs.
+    local: Vec<usize>,
+    /// `W = L⁻¹ P B` on B's columns with entries (by supernodes).
+    w: RowPanels,
+    /// Scratch: the p and b parts of a right-hand side, one value per
+    /// interface DOF, and a zeroed p vector.
     xp: Vec<f64>,
-    tp: Vec<f64>,
     xb: Mat<f64>,
+    xf: Vec<f64>,
+    zp: Vec<f64>,
 }
 
 /// Difference, relative to the column's largest entry, below which a row
@@ -182,6 +202,7 @@ impl Blocks {
             _ => None,
         });
         let elim = RegionElimination::new(nb, &b_cols, d_pattern);
+        let xf = vec![0.0; b_cols.len()];
         Self {
             A: CsMat::new_csc((np, np), a_ptr, a_idx.clone(), vec![0.0; a_idx.len()]),
             B: CsMat::new_csc((np, nb), b_ptr, b_idx.clone(), vec![0.0; b_idx.len()]),
@@ -189,9 +210,12 @@ impl Blocks {
             b_cols,
             D: Mat::zeros(nb, nb),
             elim,
+            xf,
+            local,
+            w: RowPanels::default(),
             xp: vec![0.0; np],
-            tp: vec![0.0; np],
             xb: Mat::zeros(nb, 1),
+            zp: vec![0.0; np],
             p,
             b,
             slots,
@@ -234,8 +258,6 @@ pub struct FaerSchur {
     blocks_s: f64,
     /// Take the block path wherever it applies, without the race (tests).
     no_race: bool,
-    /// Columns of `A⁻¹ B` per block solve at a factorization (0: [`CHUNK`]).
-    chunk: usize,
     factored: bool,
     stats: SolverStats,
     /// The dense LU of the whole matrix, when it is the one in use (small
@@ -299,90 +321,89 @@ impl FaerSchur {
         if self.chol.factorize(&bl.A).is_err() {
             return Ok(false);
         }
-        // S_FF = D_FF − Bᵀ (A⁻¹ B) over the columns of B that hold entries,
-        // in blocks of CHUNK columns (the block solve reads A's factor once
-        // per block; the scratch stays n_p × CHUNK)
+        // W = L⁻¹ P B over the columns of B that hold entries (a sparse
+        // forward solve each), and S_FF = D_FF − Bᵀ A⁻¹ B = D_FF − Wᵀ W
         for (q, &c) in bl.b_cols.iter().enumerate() {
             for (r, &rr) in bl.b_cols.iter().enumerate() {
                 bl.S_ff[(r, q)] = bl.D[(rr, c)];
             }
         }
-        let np = bl.p.len();
-        let chunk = if self.chunk > 0 { self.chunk } else { CHUNK };
-        let mut X = vec![0.0; np * chunk.min(bl.b_cols.len())];
-        for (first, cols) in bl.b_cols.chunks(chunk).enumerate() {
-            let X = &mut X[..np * cols.len()];
-            X.fill(0.0);
-            for (k, &c) in cols.iter().enumerate() {
-                let col = bl.B.outer_view(c).expect("column");
-                for (i, &v) in col.iter() {
-                    X[k * np + i] = v;
-                }
-            }
-            self.chol.solve_many_in_place(X, cols.len())?;
-            for k in 0..cols.len() {
-                let x = &X[k * np..(k + 1) * np];
-                for (r, &rr) in bl.b_cols.iter().enumerate() {
-                    let col = bl.B.outer_view(rr).expect("column");
-                    let dot: f64 = col.iter().map(|(i, &v)| v * x[i]).sum();
-                    bl.S_ff[(r, first * chunk + k)] -= dot;
-                }
-            }
-        }
+        let columns: Vec<Vec<(usize, f64)>> = bl
+            .b_cols
+            .iter()
+            .map(|&c| {
+                bl.B.outer_view(c)
+                    .expect("column")
+                    .iter()
+                    .map(|(i, &v)| (i, v))
+                    .collect()
+            })
+            .collect();
+        bl.w = self.chol.forward_panels(&columns)?;
+        bl.w.gram_sub(bl.S_ff.as_mut());
         let ok = bl.elim.factor(bl.D.as_ref(), bl.S_ff.as_ref());
-        self.stats.factor_nnz = Some(self.chol.stats().factor_nnz.unwrap_or(0) + bl.elim.factor_nnz() + bl.B.nnz());
+        self.stats.factor_nnz = Some(self.chol.stats().factor_nnz.unwrap_or(0) + bl.elim.factor_nnz() + bl.w.nnz());
         Ok(ok)
     }
 
-    /// `ncols` right-hand sides (column-major) by the block elimination
-    /// (module doc); the scratch grows to the widest block (one column in
-    /// the time loop: no allocation after the first).
+    /// `ncols` right-hand sides (column-major) by the block elimination:
+    /// the two halves of the split (module doc) for each.
     fn solve_blocks(&mut self, rhs: &mut [f64], ncols: usize) -> Result<(), Error> {
+        let n = rhs.len() / ncols;
+        for col in rhs.chunks_mut(n) {
+            self.forward_blocks(col)?;
+            self.backward_blocks(col)?;
+        }
+        Ok(())
+    }
+
+    /// `rhs ← L̂⁻¹ rhs`: `z_p = L⁻¹ P b_p`, `z_b = S⁻¹ (b_b − Wᵀ z_p)`, stored
+    /// as `[z_p; z_b]` (z_p in the order of L).
+    fn forward_blocks(&mut self, rhs: &mut [f64]) -> Result<(), Error> {
         let bl = self.blocks.as_mut().expect("partitioned");
-        let (n, np, nb) = (rhs.len() / ncols, bl.p.len(), bl.b.len());
-        if bl.xb.ncols() < ncols {
-            bl.xp.resize(np * ncols, 0.0);
-            bl.tp.resize(np * ncols, 0.0);
-            bl.xb = Mat::zeros(nb, ncols);
+        let np = bl.p.len();
+        for (x, &g) in bl.xp.iter_mut().zip(&bl.p) {
+            *x = rhs[g];
         }
-        let (xp, tp) = (&mut bl.xp[..np * ncols], &mut bl.tp[..np * ncols]);
-        for c in 0..ncols {
-            let r = &rhs[c * n..(c + 1) * n];
-            for (x, &g) in xp[c * np..(c + 1) * np].iter_mut().zip(&bl.p) {
-                *x = r[g];
-            }
+        self.chol.forward_in_place(&mut bl.xp)?;
+        let mut xb = bl.xb.as_mut().col_mut(0);
+        for (k, &g) in bl.b.iter().enumerate() {
+            xb[k] = rhs[g];
         }
-        tp.copy_from_slice(xp);
-        self.chol.solve_many_in_place(xp, ncols)?;
-        // x_b = S⁻¹ (b_b − Bᵀ y)
-        for c in 0..ncols {
-            let (r, y) = (&rhs[c * n..(c + 1) * n], &xp[c * np..(c + 1) * np]);
-            for (k, &g) in bl.b.iter().enumerate() {
-                let col = bl.B.outer_view(k).expect("column");
-                let dot: f64 = col.iter().map(|(i, &v)| v * y[i]).sum();
-                bl.xb[(k, c)] = r[g] - dot;
-            }
+        bl.xf.fill(0.0);
+        bl.w.tr_mul_sub(&bl.xp, &mut bl.xf);
+        for (&k, &t) in bl.b_cols.iter().zip(&bl.xf) {
+            xb[k] += t;
         }
-        bl.elim.solve(bl.xb.as_mut().subcols_mut(0, ncols));
-        // x_p = A⁻¹ (b_p − B x_b)
-        for c in 0..ncols {
-            let t = &mut tp[c * np..(c + 1) * np];
-            for (k, col) in bl.B.outer_iterator().enumerate() {
-                let xk = bl.xb[(k, c)];
-                for (i, &v) in col.iter() {
-                    t[i] -= v * xk;
-                }
-            }
+        bl.elim.solve(bl.xb.as_mut().subcols_mut(0, 1));
+        rhs[..np].copy_from_slice(&bl.xp);
+        for (r, &x) in rhs[np..].iter_mut().zip(bl.xb.col(0).iter()) {
+            *r = x;
         }
-        self.chol.solve_many_in_place(tp, ncols)?;
-        for c in 0..ncols {
-            let r = &mut rhs[c * n..(c + 1) * n];
-            for (x, &g) in tp[c * np..(c + 1) * np].iter().zip(&bl.p) {
-                r[g] = *x;
-            }
-            for (k, &g) in bl.b.iter().enumerate() {
-                r[g] = bl.xb[(k, c)];
-            }
+        Ok(())
+    }
+
+    /// `rhs ← Û⁻¹ rhs` for `rhs = [z_p; z_b]`: `x_b = z_b`,
+    /// `x_p = Pᵀ L⁻ᵀ (z_p − W x_b)`, in the DOFs' order.
+    fn backward_blocks(&mut self, rhs: &mut [f64]) -> Result<(), Error> {
+        let bl = self.blocks.as_mut().expect("partitioned");
+        let np = bl.p.len();
+        bl.xp.copy_from_slice(&rhs[..np]);
+        let zb = &rhs[np..];
+        for (x, &k) in bl.xf.iter_mut().zip(&bl.b_cols) {
+            *x = zb[k];
+        }
+        bl.w.mul_sub(&bl.xf, &mut bl.xp);
+        self.chol.backward_in_place(&mut bl.xp)?;
+        let mut xb = bl.xb.as_mut().col_mut(0);
+        for (k, x) in zb.iter().enumerate() {
+            xb[k] = *x;
+        }
+        for (x, &g) in bl.xp.iter().zip(&bl.p) {
+            rhs[g] = *x;
+        }
+        for (k, &g) in bl.b.iter().enumerate() {
+            rhs[g] = xb[k];
         }
         Ok(())
     }
@@ -406,6 +427,7 @@ impl FaerSchur {
             self.sync();
             return r;
         };
+        self.chol = FaerCholesky::supernodal();
         self.chol.analyze(&bl.A)?;
         self.stats.factor_nnz = None;
         self.blocks = Some(bl);
@@ -548,6 +570,97 @@ impl LinearSolver for FaerSchur {
     fn stats(&self) -> &SolverStats {
         &self.stats
     }
+
+    fn supports_split(&self) -> bool {
+        self.dense.is_none() && self.blocks.is_some() && self.factored
+    }
+
+    fn split_is_symmetric(&self) -> bool {
+        false
+    }
+
+    fn forward_in_place(&mut self, rhs: &mut [f64]) -> Result<(), Error> {
+        if !self.supports_split() {
+            return Err(super::no_split(self.name()));
+        }
+        let t0 = std::time::Instant::now();
+        self.forward_blocks(rhs)?;
+        self.stats.solve_s += t0.elapsed().as_secs_f64();
+        Ok(())
+    }
+
+    fn backward_in_place(&mut self, rhs: &mut [f64]) -> Result<(), Error> {
+        if !self.supports_split() {
+            return Err(super::no_split(self.name()));
+        }
+        let t0 = std::time::Instant::now();
+        self.backward_blocks(rhs)?;
+        self.stats.solves += 1;
+        self.stats.solve_s += t0.elapsed().as_secs_f64();
+        Ok(())
+    }
+
+    /// `p = L̂⁻¹ u = [q_p; S⁻¹ t_b]` and `q = Û⁻ᵀ u = [q_p; t_b]` with
+    /// `q_p = L⁻¹ P u_p` (a sparse forward solve) and `t_b = u_b − Wᵀ q_p`
+    /// (the panels of W that q_p reaches); the S⁻¹ solves of all of `us`
+    /// together.
+    fn split_columns(
+        &mut self,
+        us: &[&[(usize, f64)]],
+        p: &mut SparseColumns,
+        q: &mut SparseColumns,
+    ) -> Result<(), Error> {
+        if !self.supports_split() {
+            return Err(super::no_split(self.name()));
+        }
+        let bl = self.blocks.as_mut().expect("partitioned");
+        let (np, nb) = (bl.p.len(), bl.b.len());
+        let mut t = Mat::<f64>::zeros(nb, us.len());
+        let mut qp = Vec::with_capacity(us.len());
+        for (j, u) in us.iter().enumerate() {
+            let mut up = Vec::with_capacity(u.len());
+            for &(d, v) in *u {
+                if self.partition[d] {
+                    up.push((bl.local[d], v));
+                } else {
+                    t[(bl.local[d], j)] += v;
+                }
+            }
+            let (mut idx, mut val) = (Vec::new(), Vec::new());
+            self.chol.forward_sparse(&up, &mut idx, &mut val)?;
+            for (&i, &v) in idx.iter().zip(&val) {
+                bl.zp[i] = v;
+            }
+            bl.xf.fill(0.0);
+            bl.w.tr_mul_sub_rows(&bl.zp, &idx, &mut bl.xf);
+            for &i in &idx {
+                bl.zp[i] = 0.0;
+            }
+            for (&k, &x) in bl.b_cols.iter().zip(&bl.xf) {
+                t[(k, j)] += x;
+            }
+            qp.push((idx, val));
+        }
+        let push = |cols: &mut SparseColumns, (idx, val): &(Vec<usize>, Vec<f64>), b: faer::ColRef<'_, f64>| {
+            cols.idx.extend_from_slice(idx);
+            cols.val.extend_from_slice(val);
+            for (k, &x) in b.iter().enumerate() {
+                if x != 0.0 {
+                    cols.idx.push(np + k);
+                    cols.val.push(x);
+                }
+            }
+            cols.end_column();
+        };
+        for (j, col) in qp.iter().enumerate() {
+            push(q, col, t.col(j));
+        }
+        bl.elim.solve(t.as_mut());
+        for (j, col) in qp.iter().enumerate() {
+            push(p, col, t.col(j));
+        }
+        Ok(())
+    }
 }
 
 #[cfg(test)]
@@ -629,14 +742,13 @@ mod tests {
         assert_eq!(s.stats().solves, 4);
         assert_eq!(s.stats().factorizations, 1);
         assert!(s.stats().probe_backward_error < 1e-14);
-        // the Schur complement built from A⁻¹B in blocks of 5 columns (the
-        // block's 24 columns in five solves) solves the same, to round-off
-        let mut chunked = FaerSchur::blocks_where_they_apply();
-        chunked.chunk = 5;
-        chunked.factorize(&a).unwrap();
-        let mut y = b.clone();
-        chunked.solve_in_place(&mut y).unwrap();
-        assert!(rel_diff(&y, &x) <= 1e-14, "{:e}", rel_diff(&y, &x));
+        // the halves of the split, one after the other, are the solve: the
+        // same operations in the same order, so bit for bit
+        assert!(s.supports_split() && !s.split_is_symmetric());
+        let mut halves = b.clone();
+        s.forward_in_place(&mut halves).unwrap();
+        s.backward_in_place(&mut halves).unwrap();
+        assert_eq!(halves, x);
     }
 
     /// The coupled system of [`coupled`] with two more dense regions of
@@ -723,6 +835,7 @@ mod tests {
                 assert!(gone.iter().any(|&i| bonds[i].0.iter().any(|&(d, _)| d < NB)));
             }
             s.add_rank_ones(&terms).unwrap();
+            assert!(s.uses_split(), "the block path splits its solves");
             let changed = a(&intact);
             let want = lu_solve(&changed, &b);
             let mut x = b.clone();
