@@ -86,6 +86,10 @@ impl DenseLu {
         if n == 0 {
             return;
         }
+        if x.ncols() == 1 {
+            self.solve_column(x.col_mut(0), &mut mem.column);
+            return;
+        }
         for c in 0..x.ncols() {
             for (i, &s) in self.row_scale.iter().enumerate() {
                 x[(i, c)] *= s;
@@ -104,11 +108,56 @@ impl DenseLu {
     }
 }
 
+impl DenseLu {
+    /// `x ← M⁻¹ x` for one column by substitution, each column of L and U
+    /// read once, contiguously (an axpy per column): `y = P R x`, then
+    /// `L y' = y`, `U x = y'`. For one right-hand side faer's blocked
+    /// triangular solves spend more on their recursion than on the
+    /// arithmetic at these orders (PERFORMANCE.md §2).
+    fn solve_column(&self, mut x: faer::ColMut<'_, f64>, y: &mut Vec<f64>) {
+        let n = self.lu.nrows();
+        y.clear();
+        y.extend(self.perm.iter().map(|&p| self.row_scale[p] * x[p]));
+        for j in 0..n {
+            let yj = y[j];
+            if yj != 0.0 {
+                let l = &self.column(j)[j + 1..];
+                for (yi, lij) in y[j + 1..].iter_mut().zip(l) {
+                    *yi -= lij * yj;
+                }
+            }
+        }
+        for j in (0..n).rev() {
+            let col = self.column(j);
+            let yj = y[j] / col[j];
+            y[j] = yj;
+            if yj != 0.0 {
+                for (yi, uij) in y[..j].iter_mut().zip(&col[..j]) {
+                    *yi -= uij * yj;
+                }
+            }
+        }
+        for (i, &v) in y.iter().enumerate() {
+            x[i] = v;
+        }
+    }
+
+    /// Column j of the packed factors (L below the diagonal, U on and above).
+    fn column(&self, j: usize) -> &[f64] {
+        self.lu
+            .col(j)
+            .try_as_col_major()
+            .expect("a Mat's columns are contiguous")
+            .as_slice()
+    }
+}
+
 /// faer's workspace, grown to the largest request (no allocation once
-/// every shape has been seen).
+/// every shape has been seen), and a vector for one-column solves.
 pub(super) struct Scratch {
     buf: MemBuffer,
     bytes: usize,
+    column: Vec<f64>,
 }
 
 impl Default for Scratch {
@@ -116,6 +165,7 @@ impl Default for Scratch {
         Self {
             buf: MemBuffer::new(StackReq::empty()),
             bytes: 0,
+            column: Vec::new(),
         }
     }
 }
