@@ -115,16 +115,45 @@ impl DenseLu {
     /// triangular solves spend more on their recursion than on the
     /// arithmetic at these orders (PERFORMANCE.md §2).
     fn solve_column(&self, mut x: faer::ColMut<'_, f64>, y: &mut Vec<f64>) {
-        let n = self.lu.nrows();
         y.clear();
         y.extend(self.perm.iter().map(|&p| self.row_scale[p] * x[p]));
+        #[cfg(target_arch = "x86_64")]
+        if std::arch::is_x86_feature_detected!("avx2") && std::arch::is_x86_feature_detected!("fma") {
+            // SAFETY: the CPU has the features the function is compiled for
+            unsafe { self.substitute_avx2(y) };
+        } else {
+            self.substitute::<false>(y);
+        }
+        #[cfg(not(target_arch = "x86_64"))]
+        self.substitute::<false>(y);
+        for (i, &v) in y.iter().enumerate() {
+            x[i] = v;
+        }
+    }
+
+    /// [`substitute`](Self::substitute) compiled for AVX2 and FMA (the
+    /// default target has neither: its loops would run two lanes wide
+    /// without fused multiply-adds; faer dispatches the same way).
+    #[cfg(target_arch = "x86_64")]
+    #[target_feature(enable = "avx2,fma")]
+    fn substitute_avx2(&self, y: &mut [f64]) {
+        self.substitute::<true>(y)
+    }
+
+    /// `y ← U⁻¹ L⁻¹ y`, column by column; `FMA`: with fused multiply-adds
+    /// (a library call where the target has none).
+    #[inline(always)]
+    fn substitute<const FMA: bool>(&self, y: &mut [f64]) {
+        let axpy = |y: &mut [f64], col: &[f64], a: f64| {
+            for (yi, c) in y.iter_mut().zip(col) {
+                *yi = if FMA { c.mul_add(-a, *yi) } else { *yi - c * a };
+            }
+        };
+        let n = y.len();
         for j in 0..n {
             let yj = y[j];
             if yj != 0.0 {
-                let l = &self.column(j)[j + 1..];
-                for (yi, lij) in y[j + 1..].iter_mut().zip(l) {
-                    *yi -= lij * yj;
-                }
+                axpy(&mut y[j + 1..], &self.column(j)[j + 1..], yj);
             }
         }
         for j in (0..n).rev() {
@@ -132,13 +161,8 @@ impl DenseLu {
             let yj = y[j] / col[j];
             y[j] = yj;
             if yj != 0.0 {
-                for (yi, uij) in y[..j].iter_mut().zip(&col[..j]) {
-                    *yi -= uij * yj;
-                }
+                axpy(&mut y[..j], &col[..j], yj);
             }
-        }
-        for (i, &v) in y.iter().enumerate() {
-            x[i] = v;
         }
     }
 
