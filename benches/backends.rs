@@ -14,20 +14,19 @@
 //! PD block, dense LUs of the BEM Schur complement region by region),
 //! which the solver itself races on the first factorization of a pattern,
 //! and on matrices of at most 300 DOFs its dense LU (`faer-dense`, which
-//! the solver takes there); the block path's
-//! factor bytes are 16 B × its stored entries like the others', which
-//! counts the dense block's values twice and its Cholesky factor half as
-//! often as its two Cholesky solves read it (within ~15 % on the notched
-//! plate's K*). Times are medians of a few repetitions (fewer for the big
+//! the solver takes there); the bytes of both
+//! are what their solves stream (below). Times are medians of a few repetitions (fewer for the big
 //! matrices). Ratios are to the fastest backend on the same matrix.
 //!
 //! The bandwidth bound: the single-core streaming read bandwidth is measured
 //! first (best of several passes over 256 MiB); the bound of a solve is the
-//! time to stream its factors at that rate. The bytes: nnz(factor) ×
-//! (8 value + 8 index) when the backend reports nnz, which for faer's
-//! supernodal Cholesky is also what one solve streams (it keeps one
-//! row-index list per supernode, not per entry, and reads the values of L
-//! twice, forward and backward); for a backend that does not report nnz
+//! time to stream its factors at that rate. The bytes: what the backend
+//! says one solve streams (`SolverStats::solve_bytes`: faer's dense LU, 8
+//! per entry; its block elimination, L and W twice and the dense LUs once),
+//! else nnz(factor) × (8 value + 8 index) when the backend reports nnz,
+//! which for faer's supernodal Cholesky is also what one solve streams (it
+//! keeps one row-index list per supernode, not per entry, and reads the
+//! values of L twice, forward and backward); for a backend that does not report nnz
 //! (faer's LU) the heap its numeric factorization holds (the heap a
 //! factored solver frees on drop less what an analysed-only one frees:
 //! the values of L and U, each read once per solve, plus per-supernode
@@ -143,12 +142,13 @@ fn bench(a: &CsMat<f64>, make: &Make, quick: bool) -> Result<Row, String> {
     csc_mul_into(a, &x, &mut ax);
     let bmax = b.iter().fold(0.0f64, |m, v| m.max(v.abs()));
     let residual = ax.iter().zip(&b).fold(0.0f64, |m, (p, q)| m.max((p - q).abs())) / bmax;
-    let factor_nnz = s.stats().factor_nnz;
+    let (factor_nnz, solve_bytes) = (s.stats().factor_nnz, s.stats().solve_bytes);
     let backend_name = s.name().to_string();
     let held = freed_by(s) - analysed_only;
-    let factor_bytes = match factor_nnz {
-        Some(nnz) => 16.0 * nnz as f64,
-        None => held.max(0) as f64,
+    let factor_bytes = match (solve_bytes, factor_nnz) {
+        (Some(bytes), _) => bytes as f64,
+        (None, Some(nnz)) => 16.0 * nnz as f64,
+        (None, None) => held.max(0) as f64,
     };
     Ok(Row {
         backend: backend_name,

@@ -69,6 +69,7 @@ impl LinearSolver for FaerDense {
         self.lu = Some(lu);
         self.stats.factorizations += 1;
         self.stats.factor_nnz = Some(n * n);
+        self.stats.solve_bytes = Some(8 * n * n);
         let omega = super::probe_backward_error(a, |x| self.solve_in_place(x))?;
         self.stats.solves -= 1;
         self.stats.probe_backward_error = self.stats.probe_backward_error.max(omega);

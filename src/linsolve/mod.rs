@@ -90,6 +90,11 @@ pub struct SolverStats {
     /// faer's LU (faer 0.24 keeps the supernodal LU's factors in private
     /// fields and has no accessor for their size).
     pub factor_nnz: Option<usize>,
+    /// Bytes of the factors one solve streams, where that is not
+    /// `16 × factor_nnz` (a value and an index per entry, or a Cholesky
+    /// factor's values twice): 8 per entry of a dense LU, and the sum over
+    /// the parts of the block elimination (`schur`).
+    pub solve_bytes: Option<usize>,
     /// Iterative-refinement steps per solve after the last factorization
     /// (faer LU refines when its probe solve's backward error is above
     /// 1e-11).
@@ -112,6 +117,7 @@ impl SolverStats {
         self.update_s += o.update_s;
         // the larger known size (None orders below any Some)
         self.factor_nnz = self.factor_nnz.max(o.factor_nnz);
+        self.solve_bytes = self.solve_bytes.max(o.solve_bytes);
         self.refinement_steps = self.refinement_steps.max(o.refinement_steps);
         self.probe_backward_error = self.probe_backward_error.max(o.probe_backward_error);
     }

@@ -342,7 +342,10 @@ impl FaerSchur {
         bl.w = self.chol.forward_panels(&columns)?;
         bl.w.gram_sub(bl.S_ff.as_mut());
         let ok = bl.elim.factor(bl.D.as_ref(), bl.S_ff.as_ref());
-        self.stats.factor_nnz = Some(self.chol.stats().factor_nnz.unwrap_or(0) + bl.elim.factor_nnz() + bl.w.nnz());
+        let l_nnz = self.chol.stats().factor_nnz.unwrap_or(0);
+        self.stats.factor_nnz = Some(l_nnz + bl.elim.factor_nnz() + bl.w.nnz());
+        // L and W twice (forward and backward), the dense LUs once
+        self.stats.solve_bytes = Some(16 * (l_nnz + bl.w.nnz()) + 8 * bl.elim.factor_nnz());
         Ok(ok)
     }
 
@@ -430,6 +433,7 @@ impl FaerSchur {
         self.chol = FaerCholesky::supernodal();
         self.chol.analyze(&bl.A)?;
         self.stats.factor_nnz = None;
+        self.stats.solve_bytes = None;
         self.blocks = Some(bl);
         self.stats.symbolic_analyses += 1;
         self.stats.analyze_s += t0.elapsed().as_secs_f64();
