@@ -4,7 +4,7 @@
 use std::sync::Mutex;
 
 use faer::linalg::matmul::matmul;
-use faer::{Accum, Mat, Par};
+use faer::{Accum, Mat, MatMut, MatRef, Par};
 use sprs::CsMat;
 
 /// A copy of a matrix's nonzero entries for the products of the time loop
@@ -26,6 +26,8 @@ use sprs::CsMat;
 /// Both products stream their matrix from memory in the time loop (M and
 /// the BEM part of K of the notched plate BEM-PD are 6 MB each, with the
 /// factors of K* beside them): the dense blocks read 2/3 of the bytes.
+/// [`Rows::mul_acc2`] multiplies two vectors in one pass over the entries
+/// (the damping matrix's two products of a step, `integrate`).
 #[derive(Debug, Clone)]
 pub struct Rows {
     ptr: Vec<usize>,
@@ -41,10 +43,10 @@ struct DenseBlock {
     mat: Mat<f64>,
     /// Its DOFs, in the block's order.
     dofs: Vec<u32>,
-    /// The block's parts of x and of the product; a lock only so that a
-    /// `&Rows` product can use it (never contended: one time loop owns a
-    /// system).
-    scratch: Mutex<(Mat<f64>, Mat<f64>)>,
+    /// The block's parts of x and of the product, two columns of m each
+    /// (the second for [`Rows::mul_acc2`]); a lock only so that a `&Rows`
+    /// product can use it (never contended: one time loop owns a system).
+    scratch: Mutex<(Vec<f64>, Vec<f64>)>,
 }
 
 impl DenseBlock {
@@ -53,7 +55,7 @@ impl DenseBlock {
         Self {
             mat,
             dofs,
-            scratch: Mutex::new((Mat::zeros(m, 1), Mat::zeros(m, 1))),
+            scratch: Mutex::new((vec![0.0; 2 * m], vec![0.0; 2 * m])),
         }
     }
 }
@@ -163,14 +165,66 @@ impl Rows {
             *yi += alpha * t;
         }
         for d in &self.dense {
+            let m = d.dofs.len();
             let mut guard = d.scratch.lock().unwrap_or_else(|e| e.into_inner());
             let (xs, ys) = &mut *guard;
             for (k, &g) in d.dofs.iter().enumerate() {
-                xs[(k, 0)] = x[g as usize];
+                xs[k] = x[g as usize];
             }
-            matmul(ys.as_mut(), Accum::Replace, d.mat.as_ref(), xs.as_ref(), 1.0, Par::Seq);
+            matmul(
+                MatMut::from_column_major_slice_mut(&mut ys[..m], m, 1),
+                Accum::Replace,
+                d.mat.as_ref(),
+                MatRef::from_column_major_slice(&xs[..m], m, 1),
+                1.0,
+                Par::Seq,
+            );
             for (k, &g) in d.dofs.iter().enumerate() {
-                y[g as usize] += alpha * ys[(k, 0)];
+                y[g as usize] += alpha * ys[k];
+            }
+        }
+    }
+
+    /// `y[0] += alpha A x[0]` and `y[1] += alpha A x[1]`, reading A once.
+    /// The rows' part sums each product in the order of [`Rows::mul_acc`]
+    /// (the same bits); the dense blocks' in another (round-off).
+    pub fn mul_acc2(&self, alpha: f64, x: [&[f64]; 2], y: [&mut [f64]; 2]) {
+        let [x0, x1] = x;
+        let [y0, y1] = y;
+        for (i, (y0i, y1i)) in y0.iter_mut().zip(y1.iter_mut()).enumerate() {
+            let (lo, hi) = (self.ptr[i], self.ptr[i + 1]);
+            let (cols, vals) = (self.col[lo..hi].chunks_exact(4), self.val[lo..hi].chunks_exact(4));
+            let (rc, rv) = (cols.remainder(), vals.remainder());
+            let (mut s, mut r) = ([0.0f64; 4], [0.0f64; 4]);
+            for (c, v) in cols.zip(vals) {
+                for k in 0..4 {
+                    let j = c[k] as usize;
+                    s[k] += v[k] * x0[j];
+                    r[k] += v[k] * x1[j];
+                }
+            }
+            let (mut t0, mut t1) = ((s[0] + s[1]) + (s[2] + s[3]), (r[0] + r[1]) + (r[2] + r[3]));
+            for (&c, &v) in rc.iter().zip(rv) {
+                t0 += v * x0[c as usize];
+                t1 += v * x1[c as usize];
+            }
+            *y0i += alpha * t0;
+            *y1i += alpha * t1;
+        }
+        for d in &self.dense {
+            let m = d.dofs.len();
+            let mut guard = d.scratch.lock().unwrap_or_else(|e| e.into_inner());
+            let (xs, ys) = &mut *guard;
+            for (k, &g) in d.dofs.iter().enumerate() {
+                xs[k] = x0[g as usize];
+                xs[m + k] = x1[g as usize];
+            }
+            let (xa, xb) = xs.split_at(m);
+            let (ya, yb) = ys.split_at_mut(m);
+            dense_mul2_into(&d.mat, [xa, xb], [ya, yb]);
+            for (k, &g) in d.dofs.iter().enumerate() {
+                y0[g as usize] += alpha * ya[k];
+                y1[g as usize] += alpha * yb[k];
             }
         }
     }
@@ -179,6 +233,62 @@ impl Rows {
     pub fn mul_into(&self, x: &[f64], y: &mut [f64]) {
         y.fill(0.0);
         self.mul_acc(1.0, x, y);
+    }
+}
+
+/// `y[k] = A x[k]` for a square column-major A and two vectors, reading A
+/// once. faer's `matmul` with two columns packs A for its kernel and took
+/// longer than two matrix–vector products (0.81 against 0.69 ms on a
+/// 900 × 900 block, against 0.37 for one); this walks eight columns at a
+/// time into both products, 0.37–0.46 ms. Compiled for AVX2 where the CPU
+/// has it (the portable build of the same loop took 1.2 times longer);
+/// Rust does not fuse the multiplies and adds, so both builds give the same
+/// bits.
+fn dense_mul2_into(a: &Mat<f64>, x: [&[f64]; 2], y: [&mut [f64]; 2]) {
+    #[cfg(target_arch = "x86_64")]
+    if std::arch::is_x86_feature_detected!("avx2") {
+        // SAFETY: the CPU has the feature the function is compiled for.
+        return unsafe { dense_mul2_avx2(a, x, y) };
+    }
+    dense_mul2_kernel(a, x, y)
+}
+
+#[cfg(target_arch = "x86_64")]
+#[target_feature(enable = "avx2")]
+fn dense_mul2_avx2(a: &Mat<f64>, x: [&[f64]; 2], y: [&mut [f64]; 2]) {
+    dense_mul2_kernel(a, x, y)
+}
+
+/// The loop of [`dense_mul2_into`].
+#[inline(always)]
+fn dense_mul2_kernel(a: &Mat<f64>, x: [&[f64]; 2], y: [&mut [f64]; 2]) {
+    const W: usize = 8;
+    let m = a.nrows();
+    let ([x0, x1], [y0, y1]) = (x, y);
+    let (y0, y1) = (&mut y0[..m], &mut y1[..m]);
+    y0.fill(0.0);
+    y1.fill(0.0);
+    let mut j = 0;
+    while j + W <= a.ncols() {
+        let c: [&[f64]; W] = std::array::from_fn(|k| &a.col_as_slice(j + k)[..m]);
+        let (p, q): ([f64; W], [f64; W]) = (std::array::from_fn(|k| x0[j + k]), std::array::from_fn(|k| x1[j + k]));
+        for i in 0..m {
+            let (mut s, mut t) = (0.0, 0.0);
+            for k in 0..W {
+                s += c[k][i] * p[k];
+                t += c[k][i] * q[k];
+            }
+            y0[i] += s;
+            y1[i] += t;
+        }
+        j += W;
+    }
+    for j in j..a.ncols() {
+        let (c, p, q) = (&a.col_as_slice(j)[..m], x0[j], x1[j]);
+        for i in 0..m {
+            y0[i] += c[i] * p;
+            y1[i] += c[i] * q;
+        }
     }
 }
 
@@ -237,5 +347,49 @@ mod tests {
             assert!((0.5 - 2.0 * c - b).abs() < 1e-13);
         }
         assert!(Rows::from_csc(&a).dense_blocks().is_empty());
+    }
+
+    /// Two vectors in one pass give each vector's product: the rows' part
+    /// bit for bit, the dense blocks to round-off (1e-13 allowed, as above).
+    /// Blocks of 13 (one pass of eight columns and five left over) and 6
+    /// DOFs (only the columns left over), sharing a DOF, and rows outside
+    /// them.
+    #[test]
+    fn two_vectors_in_one_pass_multiply_as_one_at_a_time() {
+        let n = 40;
+        let blocks = vec![
+            (0..13).map(|k| 3 * k).collect::<Vec<_>>(),
+            (36..40).chain([1, 3]).collect(),
+        ];
+        let mut tri = sprs::TriMat::new((n, n));
+        for i in 0..n {
+            tri.add_triplet(i, i, 2.0 + 0.1 * i as f64);
+            tri.add_triplet(i, (i + 5) % n, (0.7 * i as f64).cos());
+        }
+        for dofs in &blocks {
+            for (p, &i) in dofs.iter().enumerate() {
+                for (q, &j) in dofs.iter().enumerate() {
+                    tri.add_triplet(i, j, (0.3 * p as f64 + 1.1 * q as f64).sin());
+                }
+            }
+        }
+        let a: CsMat<f64> = tri.to_csc();
+        for rows in [Rows::with_dense_blocks(&a, &blocks), Rows::from_csc(&a)] {
+            let x0: Vec<f64> = (0..n).map(|i| (i as f64).cos()).collect();
+            let x1: Vec<f64> = (0..n).map(|i| 1.0 / (1.0 + i as f64)).collect();
+            let (mut y0, mut y1) = (vec![0.5; n], vec![-0.25; n]);
+            rows.mul_acc2(-3.0, [&x0, &x1], [&mut y0, &mut y1]);
+            for (x, y, start) in [(&x0, &y0, 0.5), (&x1, &y1, -0.25)] {
+                let mut one = vec![start; n];
+                rows.mul_acc(-3.0, x, &mut one);
+                for (a, b) in one.iter().zip(y) {
+                    if rows.dense_blocks().is_empty() {
+                        assert_eq!(a, b);
+                    } else {
+                        assert!((a - b).abs() < 1e-13, "{a} {b}");
+                    }
+                }
+            }
+        }
     }
 }
