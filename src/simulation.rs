@@ -551,6 +551,8 @@ impl<'a> Simulation<'a> {
                 damping: self.damping,
                 f_n: &self.f_n,
                 f_np1: &self.f_np1,
+                damping_product: None,
+                n_damping_products: 0,
                 ws: &mut self.ws,
             };
             self.integrator.step(&mut cx, &mut self.state)?;

@@ -208,6 +208,13 @@ pub struct StepCx<'a> {
     pub f_n: &'a [f64],
     /// F(t_{n+1}).
     pub f_np1: &'a [f64],
+    /// `C damp` for this step, multiplied at the end of the last one
+    /// together with its damping work (`Integrator::damp_coefficients`);
+    /// None: the step multiplies C itself. Only a scheme with damp
+    /// coefficients is handed one.
+    pub damping_product: Option<&'a [f64]>,
+    /// Products with C this step took (set to 0 by the caller).
+    pub n_damping_products: usize,
     /// Scratch vectors of length n.
     pub ws: &'a mut Workspace,
 }
@@ -227,29 +234,37 @@ impl StepCx<'_> {
 
     /// `ws.rhs += C ws.damp` (nothing when C = 0).
     fn add_damping(&mut self) {
-        let Damping { alpha, beta, beta_bem } = self.damping;
-        if alpha != 0.0 {
-            match &*self.mass {
-                MassSolver::Diagonal(inv) => {
-                    for ((r, x), mi) in self.ws.rhs.iter_mut().zip(&self.ws.damp).zip(inv) {
-                        *r += alpha * x / mi;
-                    }
+        debug_assert!(self.damping_product.is_none(), "C damp is multiplied once");
+        let c = DampingMatrices {
+            M: self.M,
+            mass: &*self.mass,
+            K: self.K,
+            K_rows: self.K_rows,
+            K_bem: self.K_bem,
+            symmetric: self.symmetric,
+            damping: self.damping,
+        };
+        c.mul_acc(&self.ws.damp, &mut self.ws.rhs);
+        self.n_damping_products += 1;
+    }
+
+    /// `ws.rhs += C damp` with the damp vector of `coefs` at the state `s`:
+    /// the product handed over from the last step where there is one, else
+    /// multiplied here (nothing when C = 0).
+    fn add_damping_of(&mut self, coefs: [f64; 3], s: &State) {
+        if self.damping.is_zero() {
+            return;
+        }
+        match self.damping_product {
+            Some(cd) => {
+                for (r, c) in self.ws.rhs.iter_mut().zip(cd) {
+                    *r += c;
                 }
-                MassSolver::Factored(_) => self.M.mul_acc(alpha, &self.ws.damp, &mut self.ws.rhs),
             }
-        }
-        if beta != 0.0 {
-            k_mul_acc(
-                self.K,
-                self.K_rows,
-                self.symmetric,
-                beta,
-                &self.ws.damp,
-                &mut self.ws.rhs,
-            );
-        }
-        if let (Some(kb), true) = (self.K_bem, beta_bem != 0.0) {
-            kb.mul_acc(beta_bem, &self.ws.damp, &mut self.ws.rhs);
+            None => {
+                damp_vector_into(coefs, s, &mut self.ws.damp);
+                self.add_damping();
+            }
         }
     }
 
@@ -327,6 +342,129 @@ pub(crate) trait Integrator {
     /// full evaluation they had.
     fn balanced_at_step_end(&self) -> bool {
         false
+    }
+    /// `[d0, d1, d2]` when the vector the scheme's step multiplies by C is
+    /// `damp = d0 u_n + d1 v_n + d2 a_n` of the step's start state alone
+    /// (Newmark: [`damp_vector_into`]), and the step takes that product
+    /// from [`StepCx::damping_product`] when it is given one. The time loop
+    /// then multiplies C by it at the end of the step before, together with
+    /// that step's mean velocity (its damping work): one pass over C's
+    /// matrices a step instead of two. None (the default) for the other
+    /// schemes: Houbolt's and Wilson-θ's damp vectors take the scheme's
+    /// history or its θ-extrapolated load, generalized-α multiplies C at an
+    /// intermediate state, and the explicit schemes fold C v into their
+    /// K u.
+    fn damp_coefficients(&self, _dt: f64) -> Option<[f64; 3]> {
+        None
+    }
+}
+
+/// `damp ← d0 s.u + d1 s.v + d2 s.a` with `[d0, d1, d2] = coefs`.
+pub(crate) fn damp_vector_into(coefs: [f64; 3], s: &State, damp: &mut [f64]) {
+    let [d0, d1, d2] = coefs;
+    for i in 0..s.u.len() {
+        damp[i] = d0 * s.u[i] + d1 * s.v[i] + d2 * s.a[i];
+    }
+}
+
+/// The matrices of the Rayleigh damping `C = α M + β K + β_B K_B` as the
+/// time loop holds them, for products with C.
+#[derive(Clone, Copy)]
+pub(crate) struct DampingMatrices<'a> {
+    /// Mass matrix (row-major; not read when M is diagonal).
+    pub M: &'a Rows,
+    /// The mass solver (its `1/m_i` when M is diagonal).
+    pub mass: &'a MassSolver,
+    /// Stiffness matrix.
+    pub K: &'a CsMat<f64>,
+    /// Its row-major copy where there is one ([`StepCx::K_rows`]).
+    pub K_rows: Option<&'a Rows>,
+    /// The BEM regions' blocks of K.
+    pub K_bem: Option<&'a Rows>,
+    /// True when M and K are symmetric.
+    pub symmetric: bool,
+    /// α, β, β_B.
+    pub damping: Damping,
+}
+
+impl DampingMatrices<'_> {
+    /// `y += C x`: `α M x`, then `β K x`, then `β_B K_B x` added to y.
+    pub fn mul_acc(&self, x: &[f64], y: &mut [f64]) {
+        let Damping { alpha, beta, beta_bem } = self.damping;
+        if alpha != 0.0 {
+            match self.mass {
+                MassSolver::Diagonal(inv) => {
+                    for ((r, x), mi) in y.iter_mut().zip(x).zip(inv) {
+                        *r += alpha * x / mi;
+                    }
+                }
+                MassSolver::Factored(_) => self.M.mul_acc(alpha, x, y),
+            }
+        }
+        if beta != 0.0 {
+            k_mul_acc(self.K, self.K_rows, self.symmetric, beta, x, y);
+        }
+        if let (Some(kb), true) = (self.K_bem, beta_bem != 0.0) {
+            kb.mul_acc(beta_bem, x, y);
+        }
+    }
+
+    /// `y[k] += C x[k]` for two vectors, reading each of C's matrices once
+    /// (the same terms as [`DampingMatrices::mul_acc`], in the same order).
+    pub fn mul_acc2(&self, x: [&[f64]; 2], y: [&mut [f64]; 2]) {
+        let Damping { alpha, beta, beta_bem } = self.damping;
+        let ([x0, x1], [y0, y1]) = (x, y);
+        if alpha != 0.0 {
+            match self.mass {
+                MassSolver::Diagonal(inv) => {
+                    for i in 0..inv.len() {
+                        y0[i] += alpha * x0[i] / inv[i];
+                        y1[i] += alpha * x1[i] / inv[i];
+                    }
+                }
+                MassSolver::Factored(_) => self.M.mul_acc2(alpha, [x0, x1], [&mut *y0, &mut *y1]),
+            }
+        }
+        if beta != 0.0 {
+            match self.K_rows {
+                Some(r) => r.mul_acc2(beta, [x0, x1], [&mut *y0, &mut *y1]),
+                None => csc_mul_acc2(self.K, self.symmetric, beta, [x0, x1], [&mut *y0, &mut *y1]),
+            }
+        }
+        if let (Some(kb), true) = (self.K_bem, beta_bem != 0.0) {
+            kb.mul_acc2(beta_bem, [x0, x1], [y0, y1]);
+        }
+    }
+}
+
+/// `y[k] += alpha A x[k]` for a CSC matrix and two vectors in one pass
+/// over A: by columns read as rows when A is symmetric, else scattered by
+/// columns (each vector summed as `linsolve::mul_acc` sums it).
+fn csc_mul_acc2(a: &CsMat<f64>, symmetric: bool, alpha: f64, x: [&[f64]; 2], y: [&mut [f64]; 2]) {
+    let ptr = a.indptr();
+    let ptr = ptr.raw_storage();
+    let (idx, val) = (a.indices(), a.data());
+    let ([x0, x1], [y0, y1]) = (x, y);
+    for j in 0..a.cols() {
+        let (lo, hi) = (ptr[j], ptr[j + 1]);
+        if symmetric {
+            let (mut s0, mut s1) = (0.0, 0.0);
+            for (&i, &v) in idx[lo..hi].iter().zip(&val[lo..hi]) {
+                s0 += v * x0[i];
+                s1 += v * x1[i];
+            }
+            y0[j] += alpha * s0;
+            y1[j] += alpha * s1;
+        } else {
+            let (p0, p1) = (alpha * x0[j], alpha * x1[j]);
+            if p0 == 0.0 && p1 == 0.0 {
+                continue;
+            }
+            for (&i, &v) in idx[lo..hi].iter().zip(&val[lo..hi]) {
+                y0[i] += v * p0;
+                y1[i] += v * p1;
+            }
+        }
     }
 }
 

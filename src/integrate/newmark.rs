@@ -30,6 +30,16 @@ impl Integrator for Newmark {
     fn balanced_at_step_end(&self) -> bool {
         true
     }
+
+    fn damp_coefficients(&self, dt: f64) -> Option<[f64; 3]> {
+        Some(damp_coefficients(self.gamma, self.beta, dt))
+    }
+}
+
+/// The coefficients of Newmark's damp vector
+/// `d0 u_n + d1 v_n + d2 a_n = γ/(βΔt) u_n + (γ/β − 1) v_n + Δt(γ/(2β) − 1) a_n`.
+fn damp_coefficients(gamma: f64, beta: f64, h: f64) -> [f64; 3] {
+    [gamma / (beta * h), gamma / beta - 1.0, h * (0.5 * gamma / beta - 1.0)]
 }
 
 /// One Newmark step (shared with Houbolt's starter).
@@ -42,13 +52,7 @@ pub(crate) fn newmark_step(gamma: f64, beta: f64, cx: &mut StepCx<'_>, s: &mut S
     }
     // effective_rhs: F_{n+1} + M tmp + C damp
     cx.mass_times_tmp();
-    if !cx.damping.is_zero() {
-        let (d0, d1, d2) = (gamma / (beta * h), gamma / beta - 1.0, h * (0.5 * gamma / beta - 1.0));
-        for i in 0..s.u.len() {
-            cx.ws.damp[i] = d0 * s.u[i] + d1 * s.v[i] + d2 * s.a[i];
-        }
-        cx.add_damping();
-    }
+    cx.add_damping_of(damp_coefficients(gamma, beta, h), s);
     for (r, f) in cx.ws.rhs.iter_mut().zip(cx.f_np1) {
         *r += f;
     }

@@ -131,6 +131,8 @@ pub(super) fn run_oscillator_with_bem(
             damping: Damping::of(t),
             f_n: &f_n,
             f_np1: &f_np1,
+            damping_product: None,
+            n_damping_products: 0,
             ws: &mut ws,
         };
         integrator.step(&mut cx, &mut s).unwrap();
@@ -972,5 +974,62 @@ fn cdm_and_verlet_produce_the_same_displacements() {
             diff <= 1e-12 * scale,
             "{name}: cdm and verlet differ by {diff:e} (scale {scale:e})"
         );
+    }
+}
+
+/// [`DampingMatrices::mul_acc2`] gives each vector's [`DampingMatrices::mul_acc`]
+/// bit for bit (the same terms summed in the same order) on every path of
+/// the products: a diagonal or factored M, K by its CSC (symmetric or not)
+/// or by its row-major copy, and K_B.
+#[test]
+fn damping_products_of_two_vectors_equal_one_vector_at_a_time() {
+    let n = 5;
+    let entry = |i: usize, j: usize, sym: bool| {
+        let (a, b) = if sym { (i.min(j), i.max(j)) } else { (i, j) };
+        if i == j {
+            4.0 + a as f64
+        } else {
+            (0.3 * a as f64 + 0.7 * b as f64).sin()
+        }
+    };
+    let dense = |sym: bool| -> Vec<Vec<f64>> { (0..n).map(|i| (0..n).map(|j| entry(i, j, sym)).collect()).collect() };
+    let m_diag: Vec<Vec<f64>> = (0..n)
+        .map(|i| (0..n).map(|j| if i == j { 1.0 + i as f64 } else { 0.0 }).collect())
+        .collect();
+    let x0: Vec<f64> = (0..n).map(|i| (i as f64).cos()).collect();
+    let x1: Vec<f64> = (0..n).map(|i| 1.0 - 0.4 * i as f64).collect();
+    let damping = Damping {
+        alpha: 0.5,
+        beta: 1e-2,
+        beta_bem: 3e-3,
+    };
+    for symmetric in [true, false] {
+        let (M, K) = (dense_to_csc(&dense(true)), dense_to_csc(&dense(symmetric)));
+        let (M_rows, K_rows, K_bem) = (Rows::from_csc(&M), Rows::from_csc(&K), Rows::from_csc(&M));
+        let mut factored = new_solver(Backend::Faer, MatrixKind::Spd).unwrap();
+        factored.factorize(&M).unwrap();
+        let masses = [
+            MassSolver::Diagonal(m_diag.iter().enumerate().map(|(i, r)| 1.0 / r[i]).collect()),
+            MassSolver::Factored(factored),
+        ];
+        for mass in &masses {
+            for k_rows in [None, Some(&K_rows)] {
+                let c = DampingMatrices {
+                    M: &M_rows,
+                    mass,
+                    K: &K,
+                    K_rows: k_rows,
+                    K_bem: Some(&K_bem),
+                    symmetric,
+                    damping,
+                };
+                let (mut y0, mut y1) = (vec![0.5; n], vec![-1.0; n]);
+                c.mul_acc2([&x0, &x1], [&mut y0, &mut y1]);
+                let (mut z0, mut z1) = (vec![0.5; n], vec![-1.0; n]);
+                c.mul_acc(&x0, &mut z0);
+                c.mul_acc(&x1, &mut z1);
+                assert_eq!((y0, y1), (z0, z1), "symmetric {symmetric}, K_rows {}", k_rows.is_some());
+            }
+        }
     }
 }
