@@ -51,7 +51,7 @@ fn main() {
             fact,
             step,
             t0.elapsed().as_secs_f64(),
-            sim.step
+            sim.step()
         );
     }
 }

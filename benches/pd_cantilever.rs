@@ -59,11 +59,11 @@ fn main() {
             "{:<18} {:>9.3e} {:>7} {:>10.4} {:>10.3} {:>10.3} {:>12.3}",
             method.name(),
             dt,
-            sim.step,
+            sim.step(),
             factor_s,
             step_s,
             prepare_s + factor_s + step_s,
-            1e6 * step_s / (n_nodes as f64 * sim.step as f64)
+            1e6 * step_s / (n_nodes as f64 * sim.step() as f64)
         );
     }
 }

@@ -69,7 +69,7 @@ fn measure(prep: &Prepared, method: Method, step: Step, t_end: f64) -> Measured 
     sim.run(None, |_| Ok(())).expect("run");
     Measured {
         dt,
-        steps: sim.step,
+        steps: sim.step(),
         setup_s,
         step_s: t0.elapsed().as_secs_f64(),
         broken: sim.broken_bonds(),

@@ -185,7 +185,7 @@ pub fn run(prep: &Prepared, settings: RunSettings, opts: &RunOptions) -> Result<
     let mut row = vec![0.0; history.columns.len()];
     let mut pvd: Vec<(f64, String)> = Vec::new();
     let mut record = |sim: &Simulation<'_>, hist: &mut History| {
-        model.expand_into(&sim.state.u, sim.state.t, &mut u_all);
+        model.expand_into(&sim.state().u, sim.state().t, &mut u_all);
         for (k, p) in model.probes.iter().enumerate() {
             let d = p.displacement(&u_all);
             row[2 * k] = d[0];
@@ -195,24 +195,24 @@ pub fn run(prep: &Prepared, settings: RunSettings, opts: &RunOptions) -> Result<
             row[2 * model.probes.len()] = sim.broken_bonds() as f64;
             // the crack tip at every recorded step once bonds break
             if sim.broken_bonds() > 0 {
-                tracker.sample(&model.nodes, sim.state.t, &sim.damage(), sim.broken_bonds());
+                tracker.sample(&model.nodes, sim.state().t, &sim.damage(), sim.broken_bonds());
             }
         }
-        hist.push(sim.state.t, &row);
+        hist.push(sim.state().t, &row);
     };
     let mut write_field = |sim: &Simulation<'_>, pvd: &mut Vec<(f64, String)>| -> Result<(), Error> {
-        let name = format!("field_{:06}.vtu", sim.step);
+        let name = format!("field_{:06}.vtu", sim.step());
         field_vectors(model, sim, &mut u_field, &mut v_field);
         let damage = sim.damage();
         write_field_vtu(&fields_dir.join(&name), model, &u_field, &v_field, &damage)?;
         if fracture && plots {
             // a damage map next to each field file
-            let png = plots_dir.join(format!("damage_{:06}.png", sim.step));
-            let title = format!("{}: damage at t = {:.4e} s", case_name, sim.state.t);
+            let png = plots_dir.join(format!("damage_{:06}.png", sim.step()));
+            let title = format!("{}: damage at t = {:.4e} s", case_name, sim.state().t);
             crate::output::plot::plot_damage(&png, &title, &points, &damage, model.min_spacing, 1000)
                 .map_err(|e| Error::io(&png, std::io::Error::other(e.to_string())))?;
         }
-        pvd.push((sim.state.t, format!("fields/{name}")));
+        pvd.push((sim.state().t, format!("fields/{name}")));
         Ok(())
     };
     record(&sim, &mut history);
@@ -226,15 +226,15 @@ pub fn run(prep: &Prepared, settings: RunSettings, opts: &RunOptions) -> Result<
     let n_steps = sim.n_steps;
     let result = sim.run(opts.stop, |sim| {
         let t0 = Instant::now();
-        if sim.step % rec_every == 0 || sim.step == n_steps {
+        if sim.step() % rec_every == 0 || sim.step() == n_steps {
             record(sim, &mut history);
         }
-        if (field_every > 0 && sim.step % field_every == 0) || sim.step == n_steps {
+        if (field_every > 0 && sim.step() % field_every == 0) || sim.step() == n_steps {
             write_field(sim, &mut pvd)?;
         }
-        if sim.step % 16 == 0 || sim.step == n_steps {
+        if sim.step() % 16 == 0 || sim.step() == n_steps {
             let elapsed = t_step.elapsed().as_secs_f64();
-            bar.tick(sim.step, sim.state.t, elapsed);
+            bar.tick(sim.step(), sim.state().t, elapsed);
             // Checkpoint: a killed run keeps its history up to the last few
             // seconds (atomic rewrite; Ctrl-C and divergence write it fully).
             if elapsed > last_checkpoint + CHECKPOINT_S {
@@ -251,7 +251,7 @@ pub fn run(prep: &Prepared, settings: RunSettings, opts: &RunOptions) -> Result<
         Ok(()) => None,
         Err(e @ (Error::Diverged { .. } | Error::Interrupted { .. })) => {
             // keep what was recorded, with the last state
-            if history.t.last() != Some(&sim.state.t) {
+            if history.t.last() != Some(&sim.state().t) {
                 record(&sim, &mut history);
             }
             Some(e)
@@ -288,8 +288,8 @@ pub fn run(prep: &Prepared, settings: RunSettings, opts: &RunOptions) -> Result<
         message: error.as_ref().map(|e| e.to_string()),
         dt: sim.settings().time.dt,
         t_end: sim.settings().time.t_end,
-        steps: sim.step,
-        t_reached: sim.state.t,
+        steps: sim.step(),
+        t_reached: sim.state().t,
         nodes: prep.node_counts(),
         dofs: prep.system.n(),
         bonds: BondCounts {
@@ -323,7 +323,7 @@ pub fn run(prep: &Prepared, settings: RunSettings, opts: &RunOptions) -> Result<
             factorization: stats.analyze_s + stats.factor_s,
             stepping,
             total: 0.0,
-            us_per_node_step: 1e6 * stepping / (model.n_real.max(1) as f64 * sim.step.max(1) as f64),
+            us_per_node_step: 1e6 * stepping / (model.n_real.max(1) as f64 * sim.step().max(1) as f64),
         },
         probes,
         energy,
@@ -353,13 +353,13 @@ pub fn run(prep: &Prepared, settings: RunSettings, opts: &RunOptions) -> Result<
 
 /// Fills the global displacement and velocity vectors of the current state.
 fn field_vectors(model: &Model, sim: &Simulation<'_>, u_all: &mut [f64], v_all: &mut [f64]) {
-    model.expand_into(&sim.state.u, sim.state.t, u_all);
+    model.expand_into(&sim.state().u, sim.state().t, u_all);
     v_all.fill(0.0);
     for (k, &g) in model.dofs.global_of.iter().enumerate() {
-        v_all[g] = sim.state.v[k];
+        v_all[g] = sim.state().v[k];
     }
     for p in &model.dofs.prescribed {
-        v_all[p.dof] = model.prescribed_velocity(p, sim.state.t);
+        v_all[p.dof] = model.prescribed_velocity(p, sim.state().t);
     }
 }
 

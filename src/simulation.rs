@@ -238,14 +238,15 @@ pub struct Simulation<'a> {
     kstar_coef: integrate::Coefs,
     fracture: Option<FractureState>,
     mass: MassSolver,
-    /// Current state.
-    pub state: State,
+    /// Current state (read through [`Simulation::state`]: only the time
+    /// loop changes it).
+    state: State,
     f_n: Vec<f64>,
     f_np1: Vec<f64>,
     u_p: Vec<f64>,
     ws: Workspace,
-    /// Steps taken.
-    pub step: usize,
+    /// Steps taken (read through [`Simulation::step`]).
+    step: usize,
     /// Total number of steps.
     pub n_steps: usize,
     external_work: f64,
@@ -438,6 +439,17 @@ impl<'a> Simulation<'a> {
         };
         let out = if current { &mut self.f_n } else { &mut self.f_np1 };
         self.sys.load_into(|k| model.time_fns[k].value(t), u_p, out);
+    }
+
+    /// The current state: displacement, velocity and acceleration on the
+    /// free DOFs at the time reached.
+    pub fn state(&self) -> &State {
+        &self.state
+    }
+
+    /// Steps taken.
+    pub fn step(&self) -> usize {
+        self.step
     }
 
     /// Time of step k.

@@ -25,7 +25,7 @@ fn average_acceleration_conserves_energy_and_dissipative_schemes_do_not() {
     let mut sim = Simulation::new(&prep.model, &prep.system, settings).unwrap();
     let mut worst: f64 = 0.0;
     let mut peak_work: f64 = 0.0;
-    while sim.step < sim.n_steps {
+    while sim.step() < sim.n_steps {
         sim.advance().unwrap();
         let e = sim.energy();
         peak_work = peak_work.max(e.external_work.abs());
@@ -67,7 +67,7 @@ fn rayleigh_damping_dissipates_what_the_balance_misses() {
     let settings = prep.settings(Some(Method::Newmark), None, Some(0.3), None);
     let mut sim = Simulation::new(&prep.model, &prep.system, settings).unwrap();
     let (mut worst, mut peak_work): (f64, f64) = (0.0, 0.0);
-    while sim.step < sim.n_steps {
+    while sim.step() < sim.n_steps {
         sim.advance().unwrap();
         let e = sim.energy();
         peak_work = peak_work.max(e.external_work.abs());
@@ -133,7 +133,7 @@ fn prescribed_motion_does_the_work_of_the_plane_wave_it_sends() {
     let settings = prep.settings(None, None, None, None);
     let mut sim = Simulation::new(&prep.model, &prep.system, settings).unwrap();
     let mut worst: f64 = 0.0;
-    while sim.step < sim.n_steps {
+    while sim.step() < sim.n_steps {
         sim.advance().unwrap();
         let e = sim.energy();
         worst = worst.max((e.kinetic + e.strain - e.initial - e.external_work).abs());

@@ -139,15 +139,15 @@ fn bonds_break_at_the_first_step_their_stretch_reaches_s0() {
     let mut u_all = vec![0.0; model.n_dofs()];
     let mut intact = model.bonds.intact.clone();
     let mut checked = 0;
-    while sim.step < sim.n_steps {
+    while sim.step() < sim.n_steps {
         sim.advance().unwrap();
-        model.expand_into(&sim.state.u, sim.state.t, &mut u_all);
+        model.expand_into(&sim.state().u, sim.state().t, &mut u_all);
         // the bonds that must break now: intact, breakable, s ≥ s0
         let due: Vec<usize> = (0..model.bonds.len())
             .filter(|&b| intact[b] && model.bonds.stretch(b, &u_all) >= model.bonds.critical_stretch[b])
             .collect();
         let before = intact.iter().filter(|&&x| !x).count();
-        assert_eq!(sim.broken_bonds(), before + due.len(), "step {}", sim.step);
+        assert_eq!(sim.broken_bonds(), before + due.len(), "step {}", sim.step());
         for b in due {
             intact[b] = false;
             checked += 1;
@@ -201,16 +201,21 @@ fn rechecked_steps_break_until_no_bond_is_due_and_keep_the_energy_balance() {
     assert!(settings.recheck);
     let mut sim = Simulation::new(model, &prep.system, settings).unwrap();
     let mut u_all = vec![0.0; model.n_dofs()];
-    while sim.step < sim.n_steps {
+    while sim.step() < sim.n_steps {
         sim.advance().unwrap();
-        model.expand_into(&sim.state.u, sim.state.t, &mut u_all);
+        model.expand_into(&sim.state().u, sim.state().t, &mut u_all);
         let broken = sim.broken_bonds();
         let due = (0..model.bonds.len())
             .filter(|&b| model.bonds.critical_stretch[b].is_finite())
             .filter(|&b| model.bonds.stretch(b, &u_all) >= model.bonds.critical_stretch[b])
             .filter(|&b| sim.bond_intact(b))
             .count();
-        assert_eq!(due, 0, "step {}: {due} intact bonds at s0 ({broken} broken)", sim.step);
+        assert_eq!(
+            due,
+            0,
+            "step {}: {due} intact bonds at s0 ({broken} broken)",
+            sim.step()
+        );
     }
     let e = sim.energy();
     let balance = (e.kinetic + e.strain + e.broken_bonds) / e.external_work - 1.0;
@@ -242,14 +247,14 @@ fn breaks_correct_the_acceleration_locally_as_a_fresh_evaluation_would() {
     };
     let (mut local, mut fresh) = (simulation(Method::Newmark, true), simulation(Method::Newmark, false));
     let (mut steps_with_breaks, mut worst) = (0, 0.0f64);
-    while local.step < local.n_steps {
+    while local.step() < local.n_steps {
         let before = local.broken_bonds();
         local.advance().unwrap();
         fresh.advance().unwrap();
-        assert_eq!(local.broken_bonds(), fresh.broken_bonds(), "step {}", local.step);
+        assert_eq!(local.broken_bonds(), fresh.broken_bonds(), "step {}", local.step());
         steps_with_breaks += usize::from(local.broken_bonds() > before);
-        let peak = fresh.state.a.iter().map(|v| v.abs()).fold(0.0, f64::max);
-        for (x, y) in local.state.a.iter().zip(&fresh.state.a) {
+        let peak = fresh.state().a.iter().map(|v| v.abs()).fold(0.0, f64::max);
+        for (x, y) in local.state().a.iter().zip(&fresh.state().a) {
             worst = worst.max((x - y).abs() / peak);
         }
     }
@@ -263,7 +268,7 @@ fn breaks_correct_the_acceleration_locally_as_a_fresh_evaluation_would() {
     // low-rank and refactoring paths above (1e-10).
     assert!(worst <= 1e-10, "{worst:e}");
     let mut wilson = simulation(Method::Wilson, true);
-    while wilson.step < wilson.n_steps {
+    while wilson.step() < wilson.n_steps {
         wilson.advance().unwrap();
     }
     assert!(wilson.broken_bonds() > 0);
