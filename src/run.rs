@@ -94,6 +94,7 @@ impl Prepared {
             max_rank: self.case.solver.max_rank,
             recheck: self.case.fracture.recheck,
             local_acceleration: true,
+            fused_damping: true,
         }
     }
 

@@ -10,7 +10,7 @@ use std::time::Instant;
 use crate::assembly::System;
 use crate::case::{Backend, TimeSettings};
 use crate::error::{Error, InputError};
-use crate::integrate::{self, Damping, Integrator, MassSolver, Method, State, StepCx, Workspace};
+use crate::integrate::{self, Damping, DampingMatrices, Integrator, MassSolver, Method, State, StepCx, Workspace};
 use crate::linsolve::lowrank::LowRankSolver;
 use crate::linsolve::{mul_into, new_solver_with, LinearSolver, MatrixKind, SolverChoice, SolverStats};
 use crate::model::Model;
@@ -175,6 +175,11 @@ pub struct RunSettings {
     /// whose mass is diagonal) instead of evaluating it afresh with a solve
     /// with M. On by default; off only to compare the two.
     pub local_acceleration: bool,
+    /// With damping and a Newmark scheme, multiply C once a step: at the
+    /// end of a step, by its mean velocity (its damping work) and the next
+    /// step's damp vector together ([`Simulation::damping_products`]). On
+    /// by default; off only to compare the two.
+    pub fused_damping: bool,
 }
 
 impl RunSettings {
@@ -264,10 +269,32 @@ pub struct Simulation<'a> {
     damping_work: f64,
     /// v_n during a step with damping.
     v_prev: Vec<f64>,
+    /// The damping product handed from one step to the next (None: each
+    /// step multiplies C itself, and its damping work separately).
+    fused: Option<FusedDamping>,
+    /// Products with C so far ([`Simulation::damping_products`]).
+    n_damping_products: usize,
     /// Bookkeeping of prescribed motion (None when homogeneous).
     driven: Option<Driven>,
     /// Kinetic + strain energy at t = 0, J.
     initial_energy: f64,
+}
+
+/// The product `C damp` of the next step, multiplied at the end of the last
+/// one together with its damping work ([`Simulation::fused_damping_products`]).
+struct FusedDamping {
+    /// The scheme's damp coefficients ([`Integrator::damp_coefficients`]).
+    coefs: [f64; 3],
+    /// The next step's damp vector (scratch).
+    damp: Vec<f64>,
+    /// `C damp`.
+    product: Vec<f64>,
+    /// The step count at which the product was made from the state and K
+    /// then (after that step's breaks). It serves the step that starts at
+    /// that count, once: each step takes it at its start, so a step taken
+    /// again (`fracture.recheck`: state and count set back, K changed)
+    /// finds none and multiplies C itself.
+    made_at: Option<usize>,
 }
 
 /// The energy of prescribed motion. The solved free system sees the
@@ -407,6 +434,8 @@ impl<'a> Simulation<'a> {
             damping,
             damping_work: 0.0,
             v_prev: if damping.is_zero() { Vec::new() } else { vec![0.0; n] },
+            fused: None,
+            n_damping_products: 0,
             driven: (!model.homogeneous_dirichlet()).then(|| {
                 let np = model.dofs.prescribed.len();
                 Driven {
@@ -418,6 +447,14 @@ impl<'a> Simulation<'a> {
             }),
             initial_energy: 0.0,
         };
+        if sim.settings.fused_damping && !damping.is_zero() {
+            sim.fused = sim.integrator.damp_coefficients(dt).map(|coefs| FusedDamping {
+                coefs,
+                damp: vec![0.0; n],
+                product: vec![0.0; n],
+                made_at: None,
+            });
+        }
         sim.load_at(0.0, true);
         sim.update_acceleration()?;
         let e = sim.energy();
@@ -550,6 +587,11 @@ impl<'a> Simulation<'a> {
         if let Some(d) = &mut self.driven {
             d.evaluate(self.model, &self.sys, &self.state.u, self.state.t, 0);
         }
+        let step = self.step;
+        let product = self
+            .fused
+            .as_mut()
+            .and_then(|f| (f.made_at.take() == Some(step)).then_some(&f.product[..]));
         {
             let mut cx = StepCx {
                 M: &self.sys.M_rows,
@@ -563,11 +605,12 @@ impl<'a> Simulation<'a> {
                 damping: self.damping,
                 f_n: &self.f_n,
                 f_np1: &self.f_np1,
-                damping_product: None,
+                damping_product: product,
                 n_damping_products: 0,
                 ws: &mut self.ws,
             };
             self.integrator.step(&mut cx, &mut self.state)?;
+            self.n_damping_products += cx.n_damping_products;
         }
         self.state.t = t_next;
         let mut dw = 0.0;
@@ -579,13 +622,50 @@ impl<'a> Simulation<'a> {
             d.evaluate(self.model, &self.sys, &self.state.u, t_next, 1);
             d.work += d.step_work(&self.sys, &self.ws.tmp2, &self.state.u);
         }
-        if !self.damping.is_zero() {
+        if !self.damping.is_zero() && self.fused.is_none() {
             self.damping_work += self.settings.time.dt * self.damping_power_mid();
         }
         std::mem::swap(&mut self.f_n, &mut self.f_np1);
         self.step += 1;
         self.check_divergence()?;
-        self.break_bonds()
+        let broke = self.break_bonds()?;
+        self.fused_damping_products();
+        Ok(broke)
+    }
+
+    /// The end of a step with a fused damping product, after the step's
+    /// breaks (the state and K are final): one pass over C's matrices gives
+    /// `C v̄` with the step's mean velocity `v̄ = (v_n + v_{n+1})/2`, for its
+    /// damping work `Δt v̄ᵀ C v̄`, and `C damp` with the next step's damp
+    /// vector, which that step adds instead of multiplying (uses `ws.tmp`
+    /// and `ws.damp`). The breaks left v alone but took `β k_b w wᵀ` out of
+    /// C (β K); the step was taken with those bonds, so their share
+    /// `β k_b (wᵀ v̄)²` is added back: the work is that of the unfused order,
+    /// which multiplies before the breaks.
+    fn fused_damping_products(&mut self) {
+        let Some(fd) = self.fused.as_mut() else {
+            return;
+        };
+        for ((m, a), b) in self.ws.damp.iter_mut().zip(&self.v_prev).zip(&self.state.v) {
+            *m = 0.5 * (a + b);
+        }
+        integrate::damp_vector_into(fd.coefs, &self.state, &mut fd.damp);
+        self.ws.tmp.fill(0.0);
+        fd.product.fill(0.0);
+        damping_matrices(&self.sys, &self.mass, self.damping)
+            .mul_acc2([&self.ws.damp, &fd.damp], [&mut self.ws.tmp, &mut fd.product]);
+        fd.made_at = Some(self.step);
+        self.n_damping_products += 1;
+        let mut power = dot(&self.ws.tmp, &self.ws.damp);
+        if let (Some(fr), true) = (&self.fracture, self.damping.beta != 0.0) {
+            let v = &self.ws.damp;
+            for &b in &fr.new {
+                let (w, n) = self.sys.bond_update_vector(self.model, b);
+                let wv: f64 = w[..n].iter().map(|&(d, e)| e * v[d]).sum();
+                power += self.damping.beta * self.model.bonds.stiffness[b] * wv * wv;
+            }
+        }
+        self.damping_work += self.settings.time.dt * power;
     }
 
     /// Breaks the bonds whose stretch has reached s0 in the new state (SPEC
@@ -751,8 +831,11 @@ impl<'a> Simulation<'a> {
 
     /// `v̄ᵀ C v̄` with the step's mean velocity `v̄ = (v_n + v_{n+1})/2`
     /// (uses `ws.tmp` and `ws.damp`). With it the average-acceleration
-    /// scheme's energy identity `ΔE = ΔW − Δt v̄ᵀ C v̄` is exact.
+    /// scheme's energy identity `ΔE = ΔW − Δt v̄ᵀ C v̄` is exact. (A run with
+    /// a fused damping product computes it in
+    /// [`Simulation::fused_damping_products`].)
     fn damping_power_mid(&mut self) -> f64 {
+        self.n_damping_products += 1;
         let Damping { alpha, beta, beta_bem } = self.damping;
         for ((m, a), b) in self.ws.damp.iter_mut().zip(&self.v_prev).zip(&self.state.v) {
             *m = 0.5 * (a + b);
@@ -821,6 +904,17 @@ impl<'a> Simulation<'a> {
         }
     }
 
+    /// Products with the damping matrix C so far, one with one or two
+    /// vectors counting once: two a step (the step's right-hand side and
+    /// its damping work), or one with a fused damping product
+    /// ([`RunSettings::fused_damping`]; the first step, and a step taken
+    /// again, multiply twice). The explicit schemes' `C v`, folded into
+    /// their `K u`, and the acceleration evaluated after breaks do not
+    /// count.
+    pub fn damping_products(&self) -> usize {
+        self.n_damping_products
+    }
+
     /// Counters of the K* solver (and the mass solver, when factored).
     pub fn solver_stats(&self) -> SolverStats {
         let mut st = SolverStats::default();
@@ -867,6 +961,19 @@ fn body_diameter(model: &Model) -> f64 {
         hi = [hi[0].max(p.x), hi[1].max(p.y)];
     }
     (hi[0] - lo[0]).hypot(hi[1] - lo[1])
+}
+
+/// C's matrices as the system holds them.
+fn damping_matrices<'s>(sys: &'s System, mass: &'s MassSolver, damping: Damping) -> DampingMatrices<'s> {
+    DampingMatrices {
+        M: &sys.M_rows,
+        mass,
+        K: &sys.K,
+        K_rows: sys.K_rows.as_ref(),
+        K_bem: sys.K_bem_rows.as_ref(),
+        symmetric: sys.symmetric,
+        damping,
+    }
 }
 
 fn dot(a: &[f64], b: &[f64]) -> f64 {

@@ -10,7 +10,10 @@
 //! displacements), the integrator's predict / effective right-hand side /
 //! solve with the factored K* (or the mass solve of an explicit scheme) /
 //! correct, the external-work and damping-work increments, the divergence
-//! check and the bond-break check. It does not cover what `run::run` does in
+//! check and the bond-break check. With damping, the Newmark schemes
+//! multiply C once a step (the fused damping product, asserted taken): on a
+//! diagonal M and the CSC of a symmetric K (`pd_only_driven_damped`) and on
+//! the row-major K with dense BEM blocks (`two_sub_transient_short`). It does not cover what `run::run` does in
 //! its observer between steps (history rows, VTU fields, the progress bar,
 //! checkpoints), which grows the history and writes files by design.
 //!
@@ -139,11 +142,17 @@ fn steps_after_the_first_allocate_nothing() {
             let dt = settings.time.dt;
             let mut sim = Simulation::new(&prep.model, &prep.system, settings).expect("simulation");
             let (n_first, _) = allocations(|| sim.advance().expect("first step"));
+            let products = sim.damping_products();
             let (n, bytes) = allocations(|| {
                 for _ in 0..STEPS {
                     sim.advance().expect("step");
                 }
             });
+            let damped = !Damping::of(&sim.settings().time).is_zero();
+            if damped && matches!(method, Method::Newmark | Method::NewmarkModified) {
+                // the counted steps took the fused damping product
+                assert_eq!(sim.damping_products() - products, STEPS, "{name} {method}");
+            }
             if fracture {
                 assert_eq!(
                     sim.broken_bonds(),

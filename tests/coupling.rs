@@ -13,6 +13,8 @@ use bempd::analysis::static_solve;
 use bempd::assembly::System;
 use bempd::case::{Backend, Case};
 use bempd::model::Model;
+use bempd::run::Prepared;
+use bempd::simulation::Simulation;
 
 /// Young's modulus, Pa.
 const E: f64 = 1.0e9;
@@ -538,4 +540,71 @@ fn an_unbreakable_coupled_model_multiplies_k_by_its_row_copy() {
     assert!(diff <= 1e-13 * scale, "{diff:e} of {scale:e}");
     sys.break_bond(&model, 0);
     assert!(sys.K_rows.is_none());
+}
+
+/// Newmark multiplies the damping matrix C once a step
+/// (`RunSettings::fused_damping`): at the end of a step, after its breaks,
+/// by the step's mean velocity (its damping work) and by the next step's
+/// damp vector together. On the coupled runs that use it — the
+/// two-subdomain cantilever with `C = α M + β K` (α = 2/s added, so that
+/// both M's and K's dense BEM blocks are read) and the BEM-PD notched plate
+/// with `C = β_B K_B`, at 0.2 MPa (no break) and at 12 MPa (305 bonds
+/// break) — it must give the history and the damping work of the run that
+/// multiplies twice, with one product a step (and one more in the first,
+/// which has none handed to it) instead of two.
+///
+/// Tolerance (of the peak displacement over the run, and of the damping
+/// work) 1e-12 where a run is deterministic: the products sum the same
+/// terms in another order (the dense blocks eight columns at a time, the
+/// terms of C into one vector before the right-hand side), ~1e-16 relative
+/// per entry, which the ill-scaled K*'s solves carry on from step to step
+/// (3.4e-13 and 6.3e-13 of the peak measured, the same in every run).
+/// 1e-11 with breaks: there two runs of the same code already differ by up
+/// to 3e-12 (the rent-or-buy choice between rank-one updates and
+/// refactoring is timed), and the fused against the unfused did as much in
+/// ten runs (3.0e-12).
+#[test]
+fn one_damping_product_a_step_gives_the_history_of_two() {
+    let cases = [
+        ("cases/cantilever/two_sub_transient_short.toml", 2.0, 1e-12),
+        ("cases/notched_plate/bem_pd_0.2mpa_short.toml", 0.0, 1e-12),
+        ("cases/notched_plate/bem_pd_12mpa_short.toml", 0.0, 1e-11),
+    ];
+    for (file, alpha, tol) in cases {
+        let mut prep = Prepared::from_file(&std::path::Path::new(env!("CARGO_MANIFEST_DIR")).join(file)).unwrap();
+        prep.case.time.rayleigh_alpha = alpha;
+        let simulation = |fused: bool| {
+            let mut settings = prep.settings(None, None, None, None);
+            settings.fused_damping = fused;
+            Simulation::new(&prep.model, &prep.system, settings).unwrap()
+        };
+        let (mut one, mut two) = (simulation(true), simulation(false));
+        let (mut worst, mut peak) = (0.0f64, 0.0f64);
+        while one.step() < one.n_steps {
+            one.advance().unwrap();
+            two.advance().unwrap();
+            assert_eq!(one.broken_bonds(), two.broken_bonds(), "{file}: step {}", one.step());
+            for (x, y) in one.state().u.iter().zip(&two.state().u) {
+                worst = worst.max((x - y).abs());
+                peak = peak.max(y.abs());
+            }
+        }
+        let (e1, e2) = (one.energy(), two.energy());
+        let n = one.n_steps;
+        println!(
+            "{file}: {n} steps, {} broken; |du| {:e} of the peak; damping work {:e} against {:e}",
+            one.broken_bonds(),
+            worst / peak,
+            e1.damping,
+            e2.damping
+        );
+        assert_eq!(one.damping_products(), n + 1, "{file}");
+        assert_eq!(two.damping_products(), 2 * n, "{file}");
+        assert!(e2.damping > 0.0);
+        assert!(worst <= tol * peak, "{file}: {:e}", worst / peak);
+        assert!(
+            (e1.damping - e2.damping).abs() <= tol * e2.damping,
+            "{file}: {e1:?} {e2:?}"
+        );
+    }
 }

@@ -274,3 +274,127 @@ fn breaks_correct_the_acceleration_locally_as_a_fresh_evaluation_would() {
     assert!(wilson.broken_bonds() > 0);
     assert!(wilson.acceleration_evaluations() > 0);
 }
+
+/// The fused damping product (one product with C a step, made at a step's
+/// end from its final state and K) under the pitfalls of fracture: the bar
+/// with `C = α M + β K` and `fracture.recheck`. Breaks take `β k_b w wᵀ` out
+/// of C and correct the acceleration after the step; a recheck takes the
+/// step again from its start with the changed K, and must not use the
+/// product made at the end of the undone attempt. The run must break the
+/// same bonds at the same steps as the run that multiplies twice a step,
+/// with the same displacements and damping work, and its energy balance
+/// `W = KE + SE + broken + damping` (exact for average acceleration) must
+/// hold. Products: one per attempt at a step, and one more in the first
+/// step and in each attempt taken again (they find none handed to them),
+/// against two per attempt.
+///
+/// α = 2e3/s and β = 1e-9 s damp the bar's first mode (ω ≈ 4e5 rad/s) by
+/// ξ ≈ 0.3 % and its highest (ω ≈ 2e7) by 1 %: a visible share of the work,
+/// and the bar still breaks (with α = 2e4/s and β = 5e-9 s none breaks).
+/// Tolerances: 1e-10 of the peak, as the low-rank against refactor
+/// comparison above (round-off fed back through the breaking test), and
+/// the balance's 1e-9 of the recheck test above.
+#[test]
+fn one_damping_product_a_step_survives_breaks_and_retaken_steps() {
+    let mut prep = bar_with("", "recheck = true");
+    prep.case.time.rayleigh_alpha = 2e3;
+    prep.case.time.rayleigh_beta = 1e-9;
+    let simulation = |fused: bool| {
+        let mut settings = prep.settings(None, None, None, None);
+        settings.fused_damping = fused;
+        Simulation::new(&prep.model, &prep.system, settings).unwrap()
+    };
+    let (mut one, mut two) = (simulation(true), simulation(false));
+    let (mut worst, mut peak) = (0.0f64, 0.0f64);
+    while one.step() < one.n_steps {
+        one.advance().unwrap();
+        two.advance().unwrap();
+        assert_eq!(one.broken_bonds(), two.broken_bonds(), "step {}", one.step());
+        for (x, y) in one.state().u.iter().zip(&two.state().u) {
+            worst = worst.max((x - y).abs());
+            peak = peak.max(y.abs());
+        }
+    }
+    let (e1, e2) = (one.energy(), two.energy());
+    let (n, rechecks) = (one.n_steps, one.rechecks());
+    let balance = (e1.kinetic + e1.strain + e1.broken_bonds + e1.damping) / e1.external_work - 1.0;
+    println!(
+        "broken {}, re-taken {rechecks}: |du| {:e} of the peak, damping work {:e} against {:e}, balance {balance:e}",
+        one.broken_bonds(),
+        worst / peak,
+        e1.damping,
+        e2.damping
+    );
+    assert!(one.broken_bonds() > 20 && rechecks > 0);
+    assert_eq!(two.rechecks(), rechecks);
+    assert!(e1.damping > 1e-3 * e1.external_work, "{e1:?}");
+    assert_eq!(one.damping_products(), n + 1 + 2 * rechecks);
+    assert_eq!(two.damping_products(), 2 * (n + rechecks));
+    assert!(worst <= 1e-10 * peak, "{:e}", worst / peak);
+    assert!((e1.damping - e2.damping).abs() <= 1e-10 * e2.damping, "{e1:?} {e2:?}");
+    assert!(balance.abs() < 1e-9, "{balance:e}");
+}
+
+/// A bar of 8 PD nodes (4 mm × 2 mm, Δx = 1 mm, 36 bonds) with `C = β K`
+/// under a step traction breaks 8 bonds, each a large share of `v̄ᵀ K v̄`.
+/// The step's damping work is that of the K the step was taken with: the
+/// fused product, made after the breaks, adds back the broken bonds' share
+/// `β k_b (wᵀ v̄)²`, and the average-acceleration balance
+/// `W = KE + SE + broken + damping` holds to round-off at every step
+/// (without that share it missed 2e-3 of W; with it 2e-12; 1e-9 allowed as
+/// above), as in the run that multiplies C before the breaks.
+#[test]
+fn damping_work_of_a_step_with_breaks_is_that_of_the_stiffness_before_them() {
+    let text = r#"name = "tiny_bar"
+[material]
+young = 65.0e9
+poisson = 0.3333333333333333
+density = 2235.0
+plane = "stress"
+fracture_energy = 204.0
+
+[[region]]
+kind = "pd"
+min = [0.0, 0.0]
+max = [0.004, 0.002]
+spacing = 0.001
+
+[[bc]]
+segment = [[0.0, 0.0], [0.0, 0.002]]
+
+[[load]]
+segment = [[0.004, 0.0], [0.004, 0.002]]
+traction = [90.0e6, 0.0]
+
+[fracture]
+
+[time]
+integrator = "newmark"
+dt = 2.0e-8
+t_end = 4.0e-6
+rayleigh_beta = 1.0e-8
+"#;
+    let prep = Prepared::new(Case::from_toml_str(text).unwrap()).unwrap();
+    for fused in [true, false] {
+        let mut settings = prep.settings(None, None, None, None);
+        settings.fused_damping = fused;
+        let mut sim = Simulation::new(&prep.model, &prep.system, settings).unwrap();
+        let mut worst = 0.0f64;
+        while sim.step() < sim.n_steps {
+            sim.advance().unwrap();
+            let e = sim.energy();
+            worst = worst.max(((e.kinetic + e.strain + e.broken_bonds + e.damping) / e.external_work - 1.0).abs());
+        }
+        let e = sim.energy();
+        println!(
+            "fused {fused}: {} of {} bonds broken, damping {:e} of W {:e}, balance {worst:e}",
+            sim.broken_bonds(),
+            prep.model.bonds.intact.len(),
+            e.damping,
+            e.external_work
+        );
+        assert!(sim.broken_bonds() > 4);
+        assert!(e.damping > 1e-4 * e.external_work, "{e:?}");
+        assert!(worst < 1e-9, "fused {fused}: {worst:e}");
+    }
+}

@@ -362,8 +362,8 @@ pub(crate) trait Integrator {
 /// `damp ← d0 s.u + d1 s.v + d2 s.a` with `[d0, d1, d2] = coefs`.
 pub(crate) fn damp_vector_into(coefs: [f64; 3], s: &State, damp: &mut [f64]) {
     let [d0, d1, d2] = coefs;
-    for i in 0..s.u.len() {
-        damp[i] = d0 * s.u[i] + d1 * s.v[i] + d2 * s.a[i];
+    for (((d, u), v), a) in damp.iter_mut().zip(&s.u).zip(&s.v).zip(&s.a) {
+        *d = d0 * u + d1 * v + d2 * a;
     }
 }
 
