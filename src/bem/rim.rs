@@ -110,6 +110,7 @@ pub fn spline_rbf(r: f64, d: f64) -> f64 {
 ///
 /// Along a ray `R²` is a polynomial in ρ, so the ray quadrature passes `s²` and only the odd power
 /// needs a square root (a `hypot` per point cost more than the rest of the point's work).
+#[inline(always)]
 fn spline_rbf_squared(s2: f64) -> f64 {
     // a select rather than an early return, so that loops over points stay branch-free; the
     // factored form (1 − s)³(1 + 3s) takes fewer operations and does not cancel near s = 1
@@ -317,6 +318,26 @@ impl RayQuadrature {
     /// and on a piece from the source point `ln ρ = ln L + ln u²` takes `ln u²` from the table.
     /// The sums run over the points in their order, as a plain loop would.
     fn scaled_piece(&self, ray: &ScaledRay, a: f64, b: f64, grading: Grading) -> RayIntegrals {
+        #[cfg(target_arch = "x86_64")]
+        if std::arch::is_x86_feature_detected!("avx2") && std::arch::is_x86_feature_detected!("fma") {
+            // SAFETY: the CPU has the features the function is compiled for
+            return unsafe { self.scaled_piece_avx2(ray, a, b, grading) };
+        }
+        self.scaled_piece_on(ray, a, b, grading)
+    }
+
+    /// [`scaled_piece`](Self::scaled_piece) compiled for AVX2 and FMA: its
+    /// blocks of points run four lanes wide instead of the default target's
+    /// two. The same operations in the same order, so the same bits (the
+    /// sums are not reassociated; `sqrt` is exact either way).
+    #[cfg(target_arch = "x86_64")]
+    #[target_feature(enable = "avx2,fma")]
+    fn scaled_piece_avx2(&self, ray: &ScaledRay, a: f64, b: f64, grading: Grading) -> RayIntegrals {
+        self.scaled_piece_on(ray, a, b, grading)
+    }
+
+    #[inline(always)]
+    fn scaled_piece_on(&self, ray: &ScaledRay, a: f64, b: f64, grading: Grading) -> RayIntegrals {
         let len = b - a;
         let (p, e_d) = (ray.p, ray.e_d);
         // ρ φ(|x + ρe − y_A|) times the Jacobian-weight `jw` of the point (the factor L of the
