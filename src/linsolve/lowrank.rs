@@ -70,21 +70,6 @@ fn refactor_pays(rank_after: usize, max_rank: usize, avoidable_s: f64, factor_s:
     rank_after > max_rank || avoidable_s > factor_s
 }
 
-/// `dense[i] = x` for the entries (i, x) of column c (dense zero there before).
-fn scatter(cols: &SparseColumns, c: usize, dense: &mut [f64]) {
-    let (idx, val) = cols.col(c);
-    for (&i, &x) in idx.iter().zip(val) {
-        dense[i] = x;
-    }
-}
-
-/// Zeroes `dense` again where column c scattered into it.
-fn unscatter(cols: &SparseColumns, c: usize, dense: &mut [f64]) {
-    for &i in cols.col(c).0 {
-        dense[i] = 0.0;
-    }
-}
-
 /// A factored matrix with accumulated rank-one changes.
 pub struct LowRankSolver {
     base: Box<dyn LinearSolver>,
@@ -303,18 +288,18 @@ impl LowRankSolver {
         let v = if self.split_symmetric { &*w } else { &*v };
         dense.resize(*n, 0.0);
         // (Vᵀ W)_rc = v_r · w_c, r ≤ c
-        scatter(w, c, dense);
+        w.scatter(c, dense);
         cross.extend((0..=c).map(|r| v.dot(r, dense)));
-        unscatter(w, c, dense);
+        w.unscatter(c, dense);
         // (Vᵀ W)_cr = v_c · w_r, r < c (the same as above when V = W)
         if self.split_symmetric {
             let start = c * c;
             cross.extend_from_within(start..start + c);
             return;
         }
-        scatter(v, c, dense);
+        v.scatter(c, dense);
         cross.extend((0..c).map(|r| w.dot(r, dense)));
-        unscatter(v, c, dense);
+        v.unscatter(c, dense);
     }
 
     /// `(Vᵀ W)_rc` from the shells.

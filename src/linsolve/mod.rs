@@ -203,15 +203,21 @@ pub trait LinearSolver {
 }
 
 /// Sparse columns, appended one at a time (compressed: column k's entries
-/// are `idx[ptr[k]..ptr[k + 1]]`, `val[…]`).
+/// are `idx[ptr[k]..ptr[k + 1]]`, `val[…]`), with an optional dense tail:
+/// rows `tail_start..tail_start + tail_len` of every column held densely
+/// (8 bytes an entry instead of 16), for columns whose last rows are full.
 #[derive(Debug, Clone)]
 pub struct SparseColumns {
     /// Column starts (one more than the columns).
     pub ptr: Vec<usize>,
-    /// Row indices.
+    /// Row indices (below `tail_start` where there is a tail).
     pub idx: Vec<usize>,
     /// Values.
     pub val: Vec<f64>,
+    tail_start: usize,
+    tail_len: usize,
+    /// The tails, column-major (`tail_len` values a column).
+    tail: Vec<f64>,
 }
 
 impl Default for SparseColumns {
@@ -220,14 +226,60 @@ impl Default for SparseColumns {
             ptr: vec![0],
             idx: Vec::new(),
             val: Vec::new(),
+            tail_start: 0,
+            tail_len: 0,
+            tail: Vec::new(),
         }
     }
 }
 
 impl SparseColumns {
-    /// Ends the column whose entries were pushed since the last.
+    /// Ends the column whose entries were pushed since the last (and its
+    /// tail, when there is one).
     pub fn end_column(&mut self) {
         self.ptr.push(self.idx.len());
+        debug_assert_eq!(self.tail.len(), self.tail_len * self.ncols());
+    }
+
+    /// Every column from now on has a dense tail at rows
+    /// `start..start + len`; only before the first column (or after
+    /// [`clear`](Self::clear)).
+    pub fn set_tail(&mut self, start: usize, len: usize) {
+        assert!(
+            self.ncols() == 0 || (start, len) == (self.tail_start, self.tail_len),
+            "the tail is set before the first column"
+        );
+        (self.tail_start, self.tail_len) = (start, len);
+    }
+
+    /// Appends the current column's tail.
+    pub fn push_tail(&mut self, values: impl IntoIterator<Item = f64>) {
+        self.tail.extend(values);
+    }
+
+    fn tail_of(&self, k: usize) -> &[f64] {
+        &self.tail[k * self.tail_len..(k + 1) * self.tail_len]
+    }
+
+    fn tail_rows(&self) -> std::ops::Range<usize> {
+        self.tail_start..self.tail_start + self.tail_len
+    }
+
+    /// `dense[i] = x` for the entries of column k (dense zero there before).
+    pub fn scatter(&self, k: usize, dense: &mut [f64]) {
+        let (idx, val) = self.col(k);
+        for (&i, &x) in idx.iter().zip(val) {
+            dense[i] = x;
+        }
+        dense[self.tail_rows()].copy_from_slice(self.tail_of(k));
+    }
+
+    /// Zeroes `dense` again where column k scattered into it.
+    pub fn unscatter(&self, k: usize, dense: &mut [f64]) {
+        for &i in self.col(k).0 {
+            dense[i] = 0.0;
+        }
+        dense[self.tail_rows()].fill(0.0);
     }
 
     /// Number of columns.
@@ -235,14 +287,16 @@ impl SparseColumns {
         self.ptr.len() - 1
     }
 
-    /// Removes every column.
+    /// Removes every column, and the tail.
     pub fn clear(&mut self) {
         self.ptr.truncate(1);
         self.idx.clear();
         self.val.clear();
+        self.tail.clear();
+        (self.tail_start, self.tail_len) = (0, 0);
     }
 
-    /// Column k: its row indices and values.
+    /// Column k's sparse part (without the tail): its row indices and values.
     pub fn col(&self, k: usize) -> (&[usize], &[f64]) {
         let r = self.ptr[k]..self.ptr[k + 1];
         (&self.idx[r.clone()], &self.val[r])
@@ -251,7 +305,8 @@ impl SparseColumns {
     /// `Σ_i col_k[i] x[i]`.
     pub fn dot(&self, k: usize, x: &[f64]) -> f64 {
         let (idx, val) = self.col(k);
-        idx.iter().zip(val).map(|(&i, v)| v * x[i]).sum()
+        let sparse: f64 = idx.iter().zip(val).map(|(&i, v)| v * x[i]).sum();
+        sparse + panels::dot(self.tail_of(k), &x[self.tail_rows()])
     }
 
     /// `x += a col_k`.
@@ -259,6 +314,10 @@ impl SparseColumns {
         let (idx, val) = self.col(k);
         for (&i, v) in idx.iter().zip(val) {
             x[i] += a * v;
+        }
+        let rows = self.tail_rows();
+        for (xi, t) in x[rows].iter_mut().zip(self.tail_of(k)) {
+            *xi += a * t;
         }
     }
 }
@@ -459,6 +518,45 @@ pub(crate) fn backends_for(kind: MatrixKind) -> Vec<Backend> {
 #[cfg(test)]
 mod tests {
     use super::*;
+
+    /// Columns with a dense tail (rows 4..7) multiply and scatter as their
+    /// dense form: sums of a few products of binary fractions, exact.
+    #[test]
+    fn sparse_columns_with_a_dense_tail_act_as_their_dense_form() {
+        let mut c = SparseColumns::default();
+        c.set_tail(4, 3);
+        let dense_cols = [
+            [1.0, 0.0, -2.0, 0.0, 0.5, 0.25, -1.0],
+            [0.0, 3.0, 0.0, 0.0, 0.0, 2.0, 1.5],
+        ];
+        for col in &dense_cols {
+            for (i, &x) in col[..4].iter().enumerate().filter(|(_, x)| **x != 0.0) {
+                c.idx.push(i);
+                c.val.push(x);
+            }
+            c.push_tail(col[4..].iter().copied());
+            c.end_column();
+        }
+        assert_eq!(c.ncols(), 2);
+        let x = [1.0, 2.0, 3.0, 4.0, 5.0, 6.0, 7.0];
+        for (k, col) in dense_cols.iter().enumerate() {
+            let want: f64 = col.iter().zip(&x).map(|(a, b)| a * b).sum();
+            assert_eq!(c.dot(k, &x), want);
+            let mut y = x;
+            c.axpy(k, 0.5, &mut y);
+            for i in 0..7 {
+                assert_eq!(y[i], x[i] + 0.5 * col[i]);
+            }
+            let mut d = [0.0; 7];
+            c.scatter(k, &mut d);
+            assert_eq!(&d, col);
+            c.unscatter(k, &mut d);
+            assert_eq!(d, [0.0; 7]);
+        }
+        c.clear();
+        c.set_tail(0, 0);
+        assert_eq!(c.ncols(), 0);
+    }
 
     /// 1D Laplacian-like SPD matrix plus an unsymmetric perturbation.
     fn test_matrix(n: usize, skew: f64) -> CsMat<f64> {

@@ -645,23 +645,26 @@ impl LinearSolver for FaerSchur {
             }
             qp.push((idx, val));
         }
-        let push = |cols: &mut SparseColumns, (idx, val): &(Vec<usize>, Vec<f64>), b: faer::ColRef<'_, f64>| {
-            cols.idx.extend_from_slice(idx);
-            cols.val.extend_from_slice(val);
-            for (k, &x) in b.iter().enumerate() {
+        // q's b part is t_b, nonzero on F and u_b only (sparse); p's is
+        // S⁻¹ t_b, full (a dense tail)
+        for (j, (idx, val)) in qp.iter().enumerate() {
+            q.idx.extend_from_slice(idx);
+            q.val.extend_from_slice(val);
+            for (k, &x) in t.col(j).iter().enumerate() {
                 if x != 0.0 {
-                    cols.idx.push(np + k);
-                    cols.val.push(x);
+                    q.idx.push(np + k);
+                    q.val.push(x);
                 }
             }
-            cols.end_column();
-        };
-        for (j, col) in qp.iter().enumerate() {
-            push(q, col, t.col(j));
+            q.end_column();
         }
         bl.elim.solve(t.as_mut());
-        for (j, col) in qp.iter().enumerate() {
-            push(p, col, t.col(j));
+        p.set_tail(np, nb);
+        for (j, (idx, val)) in qp.iter().enumerate() {
+            p.idx.extend_from_slice(idx);
+            p.val.extend_from_slice(val);
+            p.push_tail(t.col(j).iter().copied());
+            p.end_column();
         }
         Ok(())
     }
