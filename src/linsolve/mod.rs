@@ -11,20 +11,20 @@
 //!
 //! ¹ [`schur::FaerSchur`]: where a BEM region's DOFs sit on a large
 //! symmetric PD block, Cholesky of that block and dense LUs of the BEM
-//! Schur complement, region by region; the first factorization of a
+//! Schur complement, region by region, as a split `L̂ Û` whose halves the
+//! Woodbury corrections sit between; the first factorization of a
 //! pattern times it against the sparse LU and keeps the faster.
 //! ² [`dense::FaerDense`]: a matrix of at most [`dense::MAX_N`] DOFs (the
 //! coupled cantilevers) is factored dense.
 //! [`SolverChoice::resolve`] makes the choice after the figures measured
-//! here (PERFORMANCE.md §2): faer solves fastest on every shipped K* but
-//! one (SPD or not; UMFPACK 1.23× faster on `collocation_dx1.5`, 2–5.6×
-//! slower on the others; on SPD ones CHOLMOD's solves are at most 1.22×
-//! faster than faer's LLᵀ), and whole runs of the coupled cases are faster
-//! with faer than with UMFPACK (notched plate BEM-PD 8.4 against 15.5 s,
-//! Kalthoff–Winkler BEM-PD at 2 mm 7.6 against 15.2 s, the collocation
-//! cantilever 1.2 against 2.3 s), although UMFPACK analyses and factors
-//! five of the eight coupled K* faster (1.07–1.54×; faer's dense LU
-//! 1.5–8.7× faster on the other three);
+//! here (PERFORMANCE.md §2): faer solves fastest on every shipped K* (SPD
+//! or not; UMFPACK 2.9–9.9× slower on the coupled ones; on SPD ones
+//! CHOLMOD's solves are at most 1.20× faster than faer's LLᵀ) and analyses
+//! and factors fastest on every coupled K* but one (Kalthoff–Winkler
+//! BEM-PD at 2 mm, UMFPACK 1.09× faster), and whole runs of the coupled
+//! cases are faster with faer than with UMFPACK (notched plate BEM-PD 8.4
+//! against 15.5 s, Kalthoff–Winkler BEM-PD at 2 mm 7.6 against 15.2 s, the
+//! collocation cantilever 1.2 against 2.3 s, before the split);
 //! on SPD matrices faer's LLᵀ factors fastest, and over the breaks of the
 //! two full-PD fracture benchmarks its split Woodbury corrections stepped
 //! as fast as CHOLMOD's downdates (4.40 against 4.53 s on the notched

@@ -48,9 +48,11 @@
 //! otherwise it is faer's sparse LU ([`super::faer::FaerLu`]) and says so
 //! in its name. Where both apply, the first factorization of a pattern
 //! makes both and keeps the one whose solve is faster: the block path on
-//! the BEM-PD benchmarks (notched plate 1.2 against 4.2 ms, Kalthoff–Winkler
-//! at 2 mm 1.5 against 2.5 ms, at 1.25 mm 12 against 17 ms), the LU on the
-//! collocation cantilevers whose factors sit in cache (PERFORMANCE.md §2).
+//! the BEM-PD benchmarks (notched plate 0.95 against 3.8 ms,
+//! Kalthoff–Winkler at 2 mm 1.10 against 2.6 ms, at 1.25 mm 6.8 against
+//! 12.1 ms) and on `collocation_dx1.5` (0.021 against 0.022 ms); on
+//! `collocation_dx1`, whose factors sit in cache, the two are within 3 %
+//! (PERFORMANCE.md §2).
 //! A matrix of at most [`dense::MAX_N`] DOFs is factored dense instead
 //! ([`FaerDense`]), where that is accurate.
 
@@ -476,9 +478,7 @@ impl LinearSolver for FaerSchur {
     /// both: the block elimination (if its probe solve is accurate) and
     /// the sparse LU, and keeps the one whose solve is faster (the better
     /// of three timed probe solves each): which wins depends on the sizes
-    /// of the dense block and of the LU's fill, e.g. 1.7 against 4.1 ms on
-    /// the notched plate BEM-PD, 3.9 against 3.2 ms on Kalthoff–Winkler at
-    /// 2 mm.
+    /// of the dense block and of the LU's fill (module doc).
     fn factorize(&mut self, a: &CsMat<f64>) -> Result<(), Error> {
         // a small matrix: its dense LU, where that is accurate
         if a.rows() <= dense::MAX_N && !self.skip_dense {
