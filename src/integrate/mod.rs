@@ -2,7 +2,7 @@
 //! SPEC §1.5).
 //!
 //! The user's choice is the serializable [`Method`]; each scheme implements
-//! the crate-private [`Integrator`] trait in its own file, and [`build`] is
+//! the crate-private `Integrator` trait in its own file, and `build` is
 //! the one factory. A step reads `predict → effective_rhs → solve → correct`.
 //!
 //! | method | kind | K* | order | numerical damping |

@@ -5,7 +5,7 @@
 //!
 //! The DOFs split into `p`, those whose row equals their column (every PD
 //! node not held by a BEM region: its entries are bond stiffnesses and its
-//! lumped mass; equal to round-off, [`SYMMETRIC_TO`]), and `b`, the rest.
+//! lumped mass; equal to round-off, `SYMMETRIC_TO`), and `b`, the rest.
 //! With that order
 //!
 //! `K* = [A B; Bᵀ D]`, `A` SPD and sparse, `D` dense (the BEM blocks),
@@ -31,7 +31,7 @@
 //! entries (the bonds from `p` nodes to the interface nodes) enter W; a
 //! column of W is a forward solve from a few nonzeros, which reaches only
 //! the supernodes on their paths to the root of L's elimination tree, so
-//! W is sparse and is held by supernodes ([`super::panels`]: on the
+//! W is sparse and is held by supernodes (`linsolve::panels`: on the
 //! notched plate 0.39M entries against the 2.2M of a dense `n_p × n_F`,
 //! and 0.58M in L).
 //!
