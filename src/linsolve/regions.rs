@@ -401,6 +401,61 @@ impl RegionElimination {
         true
     }
 
+    /// True when every column of `x` is zero off the interface.
+    pub fn on_interface(&self, x: MatRef<'_, f64>) -> bool {
+        self.regions
+            .iter()
+            .all(|reg| (0..x.ncols()).all(|c| reg.i.iter().all(|&i| x[(i, c)] == 0.0)))
+    }
+
+    /// `x ← S⁻¹ x` for columns that are zero off the interface (checked
+    /// by the caller, [`on_interface`](Self::on_interface)): then
+    /// `z = D_II⁻¹ g_I = 0`, so `x_F = S_F⁻¹ g_F` and `x_I = −W x_F`,
+    /// without the regions' LUs and `D_FI` (a broken bond's column of the
+    /// split, `schur`).
+    pub fn solve_on_interface(&mut self, mut x: MatMut<'_, f64>) {
+        let ncols = x.ncols();
+        let nf = self.f.len();
+        debug_assert!(self.on_interface(x.as_ref()));
+        if self.g.ncols() < ncols {
+            self.g = Mat::zeros(nf, ncols);
+        }
+        for c in 0..ncols {
+            for (q, &k) in self.f.iter().enumerate() {
+                self.g[(q, c)] = x[(k, c)];
+            }
+        }
+        self.s_f.solve(self.g.as_mut().subcols_mut(0, ncols), &mut self.mem);
+        let widest = self.regions.iter().map(|r| r.fc.len()).max().unwrap_or(0);
+        if self.gf.nrows() < widest || self.gf.ncols() < ncols {
+            self.prod = Mat::zeros(widest, ncols);
+            self.gf = Mat::zeros(widest, ncols);
+        }
+        for reg in &mut self.regions {
+            let mut gf = self.gf.as_mut().submatrix_mut(0, 0, reg.fc.len(), ncols);
+            for c in 0..ncols {
+                for (r, &q) in reg.fc.iter().enumerate() {
+                    gf[(r, c)] = self.g[(q, c)];
+                }
+            }
+            if reg.z.ncols() < ncols {
+                reg.z = Mat::zeros(reg.i.len(), ncols);
+            }
+            let mut z = reg.z.as_mut().subcols_mut(0, ncols);
+            matmul(z.as_mut(), Accum::Replace, reg.W.as_ref(), gf.as_ref(), -1.0, Par::Seq);
+            for c in 0..ncols {
+                for (r, &i) in reg.i.iter().enumerate() {
+                    x[(i, c)] = z[(r, c)];
+                }
+            }
+        }
+        for c in 0..ncols {
+            for (q, &k) in self.f.iter().enumerate() {
+                x[(k, c)] = self.g[(q, c)];
+            }
+        }
+    }
+
     /// `x ← S⁻¹ x` for the columns of `x` (`n × ncols`); the scratch
     /// grows to the widest block seen (none after the first solve of a
     /// width).
@@ -537,6 +592,33 @@ mod tests {
     /// ~1e-15 (1e-13 allowed); one and two right-hand sides, and after a
     /// change of the interface block alone (a refactor that keeps the
     /// regions' factors).
+    #[test]
+    fn right_hand_sides_on_the_interface_skip_the_regions_lus() {
+        // the same well-conditioned system as below: both ways backward
+        // stable, so they agree to round-off (1e-13 allowed)
+        let (s, f) = bordered(0.0);
+        let n = s.nrows();
+        let mut e = RegionElimination::new(n, &f, pattern(&s).into_iter());
+        let s_ff = Mat::from_fn(f.len(), f.len(), |i, j| s[(f[i], f[j])]);
+        assert!(e.factor(s.as_ref(), s_ff.as_ref()));
+        let mut b = Mat::<f64>::zeros(n, 3);
+        for (q, &k) in f.iter().enumerate() {
+            for c in 0..3 {
+                b[(k, c)] = (q as f64 * 0.61 + c as f64).cos();
+            }
+        }
+        assert!(e.on_interface(b.as_ref()));
+        let want = dense_solve(&s, &b);
+        let mut x = b.clone();
+        e.solve_on_interface(x.as_mut());
+        assert!(rel_diff(&x, &want) < 1e-13, "{:e}", rel_diff(&x, &want));
+        let mut x1 = b.subcols(1, 1).to_owned();
+        e.solve_on_interface(x1.as_mut());
+        assert!(rel_diff(&x1, &want.subcols(1, 1).to_owned()) < 1e-13);
+        b[(e.regions[0].i[0], 2)] = 1.0;
+        assert!(!e.on_interface(b.as_ref()), "an entry off the interface");
+    }
+
     #[test]
     fn two_levels_solve_as_one_lu_of_the_block() {
         let (s, f) = bordered(0.0);
