@@ -220,6 +220,9 @@ struct Region {
     DFI: Mat<f64>,
     /// Scratch: `D_II⁻¹ g_I`, one column per right-hand side.
     z: Mat<f64>,
+    /// True when the last solve's right-hand sides were zero on this
+    /// region (its z is zero then, without its LU or D_FI).
+    zero: bool,
 }
 
 /// `S⁻¹` by the two levels of the module doc.
@@ -294,6 +297,7 @@ impl RegionElimination {
                     W: Mat::zeros(0, 0),
                     DFI: Mat::zeros(0, 0),
                     z: Mat::zeros(0, 0),
+                    zero: false,
                 });
             }
             region_of[k] = region_of[r];
@@ -401,64 +405,11 @@ impl RegionElimination {
         true
     }
 
-    /// True when every column of `x` is zero off the interface.
-    pub fn on_interface(&self, x: MatRef<'_, f64>) -> bool {
-        self.regions
-            .iter()
-            .all(|reg| (0..x.ncols()).all(|c| reg.i.iter().all(|&i| x[(i, c)] == 0.0)))
-    }
-
-    /// `x ← S⁻¹ x` for columns that are zero off the interface (checked
-    /// by the caller, [`on_interface`](Self::on_interface)): then
-    /// `z = D_II⁻¹ g_I = 0`, so `x_F = S_F⁻¹ g_F` and `x_I = −W x_F`,
-    /// without the regions' LUs and `D_FI` (a broken bond's column of the
-    /// split, `schur`).
-    pub fn solve_on_interface(&mut self, mut x: MatMut<'_, f64>) {
-        let ncols = x.ncols();
-        let nf = self.f.len();
-        debug_assert!(self.on_interface(x.as_ref()));
-        if self.g.ncols() < ncols {
-            self.g = Mat::zeros(nf, ncols);
-        }
-        for c in 0..ncols {
-            for (q, &k) in self.f.iter().enumerate() {
-                self.g[(q, c)] = x[(k, c)];
-            }
-        }
-        self.s_f.solve(self.g.as_mut().subcols_mut(0, ncols), &mut self.mem);
-        let widest = self.regions.iter().map(|r| r.fc.len()).max().unwrap_or(0);
-        if self.gf.nrows() < widest || self.gf.ncols() < ncols {
-            self.prod = Mat::zeros(widest, ncols);
-            self.gf = Mat::zeros(widest, ncols);
-        }
-        for reg in &mut self.regions {
-            let mut gf = self.gf.as_mut().submatrix_mut(0, 0, reg.fc.len(), ncols);
-            for c in 0..ncols {
-                for (r, &q) in reg.fc.iter().enumerate() {
-                    gf[(r, c)] = self.g[(q, c)];
-                }
-            }
-            if reg.z.ncols() < ncols {
-                reg.z = Mat::zeros(reg.i.len(), ncols);
-            }
-            let mut z = reg.z.as_mut().subcols_mut(0, ncols);
-            matmul(z.as_mut(), Accum::Replace, reg.W.as_ref(), gf.as_ref(), -1.0, Par::Seq);
-            for c in 0..ncols {
-                for (r, &i) in reg.i.iter().enumerate() {
-                    x[(i, c)] = z[(r, c)];
-                }
-            }
-        }
-        for c in 0..ncols {
-            for (q, &k) in self.f.iter().enumerate() {
-                x[(k, c)] = self.g[(q, c)];
-            }
-        }
-    }
-
     /// `x ← S⁻¹ x` for the columns of `x` (`n × ncols`); the scratch
     /// grows to the widest block seen (none after the first solve of a
-    /// width).
+    /// width). A region where every column is zero (a broken bond's column
+    /// of the split, nonzero on the interface alone: `schur`) has `z = 0`:
+    /// its LU and D_FI are not read.
     pub fn solve(&mut self, mut x: MatMut<'_, f64>) {
         let ncols = x.ncols();
         let nf = self.f.len();
@@ -472,7 +423,11 @@ impl RegionElimination {
                     reg.z[(r, c)] = x[(i, c)];
                 }
             }
-            reg.lu.solve(reg.z.as_mut().subcols_mut(0, ncols), &mut self.mem);
+            let mut z = reg.z.as_mut().subcols_mut(0, ncols);
+            reg.zero = (0..ncols).all(|c| z.as_ref().col(c).iter().all(|&v| v == 0.0));
+            if !reg.zero {
+                reg.lu.solve(z.as_mut(), &mut self.mem);
+            }
         }
         // x_F = S_F⁻¹ (g_F − Σ D_FI z)
         if self.g.ncols() < ncols {
@@ -488,7 +443,7 @@ impl RegionElimination {
             self.prod = Mat::zeros(widest, ncols);
             self.gf = Mat::zeros(widest, ncols);
         }
-        for reg in &self.regions {
+        for reg in self.regions.iter().filter(|r| !r.zero) {
             let mut prod = self.prod.as_mut().submatrix_mut(0, 0, reg.fc.len(), ncols);
             let z = reg.z.as_ref().subcols(0, ncols);
             matmul(prod.as_mut(), Accum::Replace, reg.DFI.as_ref(), z, 1.0, Par::Seq);
@@ -592,6 +547,13 @@ mod tests {
     /// ~1e-15 (1e-13 allowed); one and two right-hand sides, and after a
     /// change of the interface block alone (a refactor that keeps the
     /// regions' factors).
+    /// True when every column of `x` is zero off the interface.
+    fn on_interface(e: &RegionElimination, x: MatRef<'_, f64>) -> bool {
+        e.regions
+            .iter()
+            .all(|reg| (0..x.ncols()).all(|c| reg.i.iter().all(|&i| x[(i, c)] == 0.0)))
+    }
+
     #[test]
     fn right_hand_sides_on_the_interface_skip_the_regions_lus() {
         // the same well-conditioned system as below: both ways backward
@@ -607,16 +569,17 @@ mod tests {
                 b[(k, c)] = (q as f64 * 0.61 + c as f64).cos();
             }
         }
-        assert!(e.on_interface(b.as_ref()));
+        assert!(on_interface(&e, b.as_ref()));
         let want = dense_solve(&s, &b);
         let mut x = b.clone();
-        e.solve_on_interface(x.as_mut());
+        e.solve(x.as_mut());
+        assert!(e.regions.iter().all(|r| r.zero), "no region's LU was read");
         assert!(rel_diff(&x, &want) < 1e-13, "{:e}", rel_diff(&x, &want));
         let mut x1 = b.subcols(1, 1).to_owned();
-        e.solve_on_interface(x1.as_mut());
+        e.solve(x1.as_mut());
         assert!(rel_diff(&x1, &want.subcols(1, 1).to_owned()) < 1e-13);
         b[(e.regions[0].i[0], 2)] = 1.0;
-        assert!(!e.on_interface(b.as_ref()), "an entry off the interface");
+        assert!(!on_interface(&e, b.as_ref()), "an entry off the interface");
     }
 
     #[test]

@@ -658,12 +658,9 @@ impl LinearSolver for FaerSchur {
             }
             q.end_column();
         }
-        // t_b is nonzero on F alone unless a bond reaches a BEM DOF off it
-        if bl.elim.on_interface(t.as_ref()) {
-            bl.elim.solve_on_interface(t.as_mut());
-        } else {
-            bl.elim.solve(t.as_mut());
-        }
+        // t_b is nonzero on F alone unless a bond reaches a BEM DOF off
+        // it: the solve then skips the regions' LUs
+        bl.elim.solve(t.as_mut());
         p.set_tail(np, nb);
         for (j, (idx, val)) in qp.iter().enumerate() {
             p.idx.extend_from_slice(idx);
