@@ -12,6 +12,7 @@ pub mod bem;
 pub mod case;
 pub mod cli;
 pub mod compare;
+mod cpu;
 pub mod crack;
 pub mod error;
 pub mod geometry;

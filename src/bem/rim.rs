@@ -319,7 +319,7 @@ impl RayQuadrature {
     /// The sums run over the points in their order, as a plain loop would.
     fn scaled_piece(&self, ray: &ScaledRay, a: f64, b: f64, grading: Grading) -> RayIntegrals {
         #[cfg(target_arch = "x86_64")]
-        if std::arch::is_x86_feature_detected!("avx2") && std::arch::is_x86_feature_detected!("fma") {
+        if crate::cpu::has_avx2_fma() {
             // SAFETY: the CPU has the features the function is compiled for
             return unsafe { self.scaled_piece_avx2(ray, a, b, grading) };
         }

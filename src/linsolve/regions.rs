@@ -118,7 +118,7 @@ impl DenseLu {
         y.clear();
         y.extend(self.perm.iter().map(|&p| self.row_scale[p] * x[p]));
         #[cfg(target_arch = "x86_64")]
-        if std::arch::is_x86_feature_detected!("avx2") && std::arch::is_x86_feature_detected!("fma") {
+        if crate::cpu::has_avx2_fma() {
             // SAFETY: the CPU has the features the function is compiled for
             unsafe { self.substitute_avx2(y) };
         } else {

@@ -246,15 +246,15 @@ impl Rows {
 /// bits.
 fn dense_mul2_into(a: &Mat<f64>, x: [&[f64]; 2], y: [&mut [f64]; 2]) {
     #[cfg(target_arch = "x86_64")]
-    if std::arch::is_x86_feature_detected!("avx2") {
-        // SAFETY: the CPU has the feature the function is compiled for.
+    if crate::cpu::has_avx2_fma() {
+        // SAFETY: the CPU has the features the function is compiled for.
         return unsafe { dense_mul2_avx2(a, x, y) };
     }
     dense_mul2_kernel(a, x, y)
 }
 
 #[cfg(target_arch = "x86_64")]
-#[target_feature(enable = "avx2")]
+#[target_feature(enable = "avx2,fma")]
 fn dense_mul2_avx2(a: &Mat<f64>, x: [&[f64]; 2], y: [&mut [f64]; 2]) {
     dense_mul2_kernel(a, x, y)
 }
