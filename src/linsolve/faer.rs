@@ -12,8 +12,6 @@
 
 use faer::dyn_stack::{MemBuffer, MemStack, StackReq};
 use faer::linalg::cholesky::llt::factor::LltRegularization;
-use faer::linalg::matmul::matmul;
-use faer::linalg::triangular_solve::solve_lower_triangular_in_place;
 use faer::sparse::linalg::cholesky::supernodal::SupernodalLltRef;
 use faer::sparse::linalg::cholesky::{
     factorize_symbolic_cholesky, CholeskySymbolicParams, LltRef, SymbolicCholesky, SymbolicCholeskyRaw,
@@ -22,10 +20,11 @@ use faer::sparse::linalg::cholesky::{
 use faer::sparse::linalg::lu::{factorize_symbolic_lu, LuRef, NumericLu, SymbolicLu};
 use faer::sparse::linalg::SupernodalThreshold;
 use faer::sparse::{SparseColMatRef, SymbolicSparseColMatRef};
-use faer::{Accum, Conj, MatMut, MatRef, Par, Side};
+use faer::{Conj, MatMut, Par, Side};
 use sprs::CsMat;
 
 use super::panels::RowPanels;
+use super::sweep::Sweep;
 use super::{timed, LinearSolver, SolverStats, SparseColumns};
 use crate::error::Error;
 
@@ -76,7 +75,8 @@ pub struct FaerCholesky {
     work: Vec<f64>,
     mark: Vec<bool>,
     reach: Vec<usize>,
-    below: Vec<f64>,
+    /// Scratch of the one-column sweeps over L ([`Sweep`]).
+    sweep: Sweep,
     /// Always a supernodal factor, however small the matrix (the block
     /// elimination needs its split solves: `schur`).
     force_supernodal: bool,
@@ -153,6 +153,11 @@ impl LinearSolver for FaerCholesky {
     fn solve_many_in_place(&mut self, rhs: &mut [f64], ncols: usize) -> Result<(), Error> {
         if !super::solve_needed(self.factored, ncols)? {
             return Ok(());
+        }
+        if ncols == 1 && split_parts(&self.symbolic, self.factored).is_some() {
+            // one column of a supernodal factor: our own sweeps
+            self.half_solve(rhs, false)?;
+            return self.backward_in_place(rhs);
         }
         let sym = self.symbolic.as_ref().unwrap();
         let mem = grow_scratch(&mut self.solve_mem, &mut self.solve_cols, ncols, |k| {
@@ -247,29 +252,7 @@ impl FaerCholesky {
             }
         }
         reach.sort_unstable();
-        for &s in reach.iter() {
-            let node = llt.supernode(s);
-            let (start, pattern, ls) = (node.start(), node.pattern(), node.val());
-            let size = ls.ncols();
-            let (top, bottom) = ls.split_at_row(size);
-            let (head, tail) = w.split_at_mut(start + size);
-            let x = &mut head[start..];
-            solve_lower_triangular_in_place(top, MatMut::from_column_major_slice_mut(x, size, 1), Par::Seq);
-            self.below.clear();
-            self.below.resize(pattern.len(), 0.0);
-            matmul(
-                MatMut::from_column_major_slice_mut(&mut self.below, pattern.len(), 1),
-                Accum::Replace,
-                bottom,
-                MatRef::from_column_major_slice(x, size, 1),
-                1.0,
-                Par::Seq,
-            );
-            // the pattern's rows lie below the block (in `tail`)
-            for (&r, b) in pattern.iter().zip(&self.below) {
-                tail[r - start - size] -= b;
-            }
-        }
+        self.sweep.forward_nodes(llt, Some(reach), w);
         for &s in reach.iter() {
             let node = llt.supernode(s);
             let start = node.start();
@@ -311,7 +294,6 @@ impl FaerCholesky {
             Some(p) => (Some(p.arrays().0), Some(p.arrays().1)),
             None => (None, None),
         };
-        let n = rhs.len();
         let tmp = &mut self.tmp;
         if backward {
             tmp.copy_from_slice(rhs);
@@ -319,14 +301,12 @@ impl FaerCholesky {
             gather(tmp, rhs, fwd);
         }
         let llt = SupernodalLltRef::new(sn, &self.l_values);
-        let mem = self.solve_mem.as_mut().expect("allocated by analyze");
+        let sweep = &mut self.sweep;
         timed(&mut self.stats.solve_s, || {
-            let x = MatMut::from_column_major_slice_mut(tmp, n, 1);
-            let stack = MemStack::new(mem);
             if backward {
-                llt.l_transpose_solve_with_conj(Conj::No, x, Par::Seq, stack)
+                sweep.backward(llt, tmp)
             } else {
-                llt.l_solve_with_conj(Conj::No, x, Par::Seq, stack)
+                sweep.forward(llt, tmp)
             }
         });
         if backward {

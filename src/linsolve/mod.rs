@@ -48,6 +48,7 @@ pub use rows::Rows;
 pub mod schur;
 #[cfg(feature = "suitesparse")]
 pub mod suitesparse;
+mod sweep;
 
 use std::time::Instant;
 

@@ -38,6 +38,10 @@ use super::faer::power_of_two_scale;
 /// A dense LU of `R M` (R the power-of-two row scales): `R M = Pᵀ L U`.
 pub(super) struct DenseLu {
     lu: Mat<f64>,
+    /// The factors again in the order one-column substitution reads them,
+    /// one sequential stream: L's columns below the diagonal (first column
+    /// first), then U's columns down to the diagonal (last column first).
+    packed: Vec<f64>,
     row_scale: Vec<f64>,
     perm: Vec<usize>,
     perm_inv: Vec<usize>,
@@ -47,6 +51,7 @@ impl DenseLu {
     pub(super) fn empty() -> Self {
         Self {
             lu: Mat::zeros(0, 0),
+            packed: Vec::new(),
             row_scale: Vec::new(),
             perm: Vec::new(),
             perm_inv: Vec::new(),
@@ -77,6 +82,16 @@ impl DenseLu {
             Default::default(),
         );
         self.lu = m;
+        let mut packed = std::mem::take(&mut self.packed);
+        packed.clear();
+        packed.reserve(n * n);
+        for j in 0..n {
+            packed.extend_from_slice(&self.column(j)[j + 1..]);
+        }
+        for j in (0..n).rev() {
+            packed.extend_from_slice(&self.column(j)[..=j]);
+        }
+        self.packed = packed;
         (0..n).all(|i| self.lu[(i, i)] != 0.0 && self.lu[(i, i)].is_finite())
     }
 
@@ -150,14 +165,20 @@ impl DenseLu {
             }
         };
         let n = y.len();
+        let (l, u) = self.packed.split_at(n * n.saturating_sub(1) / 2);
+        let mut at = 0;
         for j in 0..n {
+            let col = &l[at..at + n - 1 - j];
+            at += col.len();
             let yj = y[j];
             if yj != 0.0 {
-                axpy(&mut y[j + 1..], &self.column(j)[j + 1..], yj);
+                axpy(&mut y[j + 1..], col, yj);
             }
         }
+        at = 0;
         for j in (0..n).rev() {
-            let col = self.column(j);
+            let col = &u[at..at + j + 1];
+            at += col.len();
             let yj = y[j] / col[j];
             y[j] = yj;
             if yj != 0.0 {
@@ -166,7 +187,7 @@ impl DenseLu {
         }
     }
 
-    /// Column j of the packed factors (L below the diagonal, U on and above).
+    /// Column j of the factors (L below the diagonal, U on and above).
     fn column(&self, j: usize) -> &[f64] {
         self.lu
             .col(j)
