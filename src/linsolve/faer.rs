@@ -287,6 +287,13 @@ impl FaerCholesky {
         ))
     }
 
+    /// The supernodal factor, for tests of the sweeps over it.
+    #[cfg(test)]
+    pub(super) fn supernodal_factor(&self) -> Option<SupernodalLltRef<'_, usize, f64>> {
+        let (_, sn) = split_parts(&self.symbolic, self.factored)?;
+        Some(SupernodalLltRef::new(sn, &self.l_values))
+    }
+
     /// `rhs ← L⁻¹ P rhs`, or with `backward` `rhs ← Pᵀ L⁻ᵀ rhs`.
     fn half_solve(&mut self, rhs: &mut [f64], backward: bool) -> Result<(), Error> {
         let (sym, sn) = split_parts(&self.symbolic, self.factored).ok_or_else(|| super::no_split(self.name()))?;

@@ -273,6 +273,61 @@ mod tests {
     }
 
     #[test]
+    fn both_builds_of_the_sweeps_match_faers_triangular_solves() {
+        use faer::dyn_stack::{MemBuffer, MemStack};
+        use faer::{Conj, MatMut, Par};
+        let a = lattice(17, 11);
+        let n = a.rows();
+        let mut chol = FaerCholesky::supernodal();
+        chol.factorize(&a).unwrap();
+        let llt = chol.supernodal_factor().unwrap();
+        let y: Vec<f64> = (0..n).map(|i| ((i * 53 % 17) as f64 - 8.0) * 0.1).collect();
+        let faers = |backward: bool| {
+            let mut x = y.clone();
+            let mut mem = MemBuffer::new(llt.symbolic().solve_in_place_scratch::<f64>(1, Par::Seq));
+            let (xm, stack) = (
+                MatMut::from_column_major_slice_mut(&mut x, n, 1),
+                MemStack::new(&mut mem),
+            );
+            if backward {
+                llt.l_transpose_solve_with_conj(Conj::No, xm, Par::Seq, stack);
+            } else {
+                llt.l_solve_with_conj(Conj::No, xm, Par::Seq, stack);
+            }
+            x
+        };
+        let (want_f, want_b) = (faers(false), faers(true));
+        let mut buf = Vec::new();
+        let mut check = |got: &[f64], want: &[f64], what: &str| {
+            // the same products summed in another order: ulps of |x| ~ 1
+            let err = got.iter().zip(want).map(|(p, q)| (p - q).abs()).fold(0.0, f64::max);
+            assert!(err < 1e-13, "{what}: {err:e}");
+        };
+        let mut x = y.clone();
+        forward::<false>(llt, None, &mut x, &mut buf);
+        check(&x, &want_f, "portable forward");
+        let mut x = y.clone();
+        backward::<false>(llt, &mut x, &mut buf);
+        check(&x, &want_b, "portable backward");
+        #[cfg(target_arch = "x86_64")]
+        if crate::cpu::has_avx2_fma() {
+            let mut x = y.clone();
+            // SAFETY: the CPU has the features
+            unsafe { forward_avx2(llt, None, &mut x, &mut buf) };
+            check(&x, &want_f, "AVX2 forward");
+            let mut x = y.clone();
+            // SAFETY: the CPU has the features
+            unsafe { backward_avx2(llt, &mut x, &mut buf) };
+            check(&x, &want_b, "AVX2 backward");
+        }
+        // supernodes wider than the eight sums of a dot product took part
+        let widest = (0..llt.symbolic().n_supernodes())
+            .map(|s| llt.supernode(s).val().ncols())
+            .max();
+        assert!(widest > Some(8), "widest supernode {widest:?}");
+    }
+
+    #[test]
     fn dot_sums_every_entry() {
         for n in [0, 3, 8, 13, 29] {
             let a: Vec<f64> = (0..n).map(|i| i as f64).collect();
