@@ -298,7 +298,7 @@ mod tests {
         };
         let (want_f, want_b) = (faers(false), faers(true));
         let mut buf = Vec::new();
-        let mut check = |got: &[f64], want: &[f64], what: &str| {
+        let check = |got: &[f64], want: &[f64], what: &str| {
             // the same products summed in another order: ulps of |x| ~ 1
             let err = got.iter().zip(want).map(|(p, q)| (p - q).abs()).fold(0.0, f64::max);
             assert!(err < 1e-13, "{what}: {err:e}");
