@@ -95,6 +95,7 @@ impl Prepared {
             recheck: self.case.fracture.recheck,
             local_acceleration: true,
             fused_damping: true,
+            tracked_products: true,
         }
     }
 

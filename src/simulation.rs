@@ -180,6 +180,12 @@ pub struct RunSettings {
     /// step's damp vector together ([`Simulation::damping_products`]). On
     /// by default; off only to compare the two.
     pub fused_damping: bool,
+    /// With a fused damping product confined to the BEM regions (β_B
+    /// only) and a factored M, carry the products of M's and K_B's dense
+    /// blocks with u, v and a from step to step instead of multiplying M
+    /// and C: one pass over K_B's blocks a step in place of one over M's
+    /// and one over K_B's (`Tracked`). On by default; off only to compare.
+    pub tracked_products: bool,
 }
 
 impl RunSettings {
@@ -274,6 +280,9 @@ pub struct Simulation<'a> {
     fused: Option<FusedDamping>,
     /// Products with C so far ([`Simulation::damping_products`]).
     n_damping_products: usize,
+    /// The dense blocks' products carried from step to step (None: the
+    /// steps multiply M and C).
+    tracked: Option<Tracked>,
     /// Bookkeeping of prescribed motion (None when homogeneous).
     driven: Option<Driven>,
     /// Kinetic + strain energy at t = 0, J.
@@ -295,6 +304,182 @@ struct FusedDamping {
     /// again (`fracture.recheck`: state and count set back, K changed)
     /// finds none and multiplies C itself.
     made_at: Option<usize>,
+}
+
+/// `M_d u`, `M_d v`, `M_d a` and `K_B u`, `K_B v`, `K_B a` of the state,
+/// `M_d` the dense blocks of M (the BEM regions' inertia), carried from
+/// step to step of a Newmark run whose damping is `C = β_B K_B`.
+///
+/// Newmark's `a_{n+1}` and `v_{n+1}` are linear in `u_{n+1}` and the step's
+/// start (`Integrator::newmark_parameters`), so any product `X a_{n+1}`,
+/// `X v_{n+1}` follows from `X u_{n+1}` and the products at the start, by
+/// the same formulas. `K_B u_{n+1}` is one pass over K_B's blocks. `M_d
+/// u_{n+1}` needs none: the step solved `K* u_{n+1} = r` with `K* = c_M M +
+/// c_K K + c_B K_B`, so on M_d's rows `c_M M_d u = r − c_M M_r u − c_K (K_B
+/// u + K_x u) − c_B K_B u`, where `M_r` is the rest of M (sparse) and `K_x
+/// = K − K_B` on those rows (the bonds of the interface nodes, a few
+/// entries). With them a step's mass term `M_d (c0 u + c1 v + c2 a)`, its
+/// `C damp` and its damping work `v̄ᵀ C v̄` take no other product: one pass
+/// over K_B's blocks a step in place of one over M's and one over K_B's.
+/// The identity holds to the solve's backward error, which the componentwise
+/// probe bounds (~1e-15 of `|K*| |u|`); the products drift from direct ones
+/// by round-off only (test `tracked_products_follow_the_direct_ones`).
+struct Tracked {
+    /// Newmark's γ, β and Δt, and K*'s coefficients.
+    gamma: f64,
+    beta: f64,
+    h: f64,
+    coef: integrate::Coefs,
+    /// True on M_d's rows.
+    on_block: Vec<bool>,
+    /// `[M_d u, M_d v, M_d a, K_B u, K_B v, K_B a]` over all DOFs (zero off
+    /// the blocks' rows).
+    x: [Vec<f64>; 6],
+    /// `K_B v` at the start of the step (for its mean velocity's product).
+    kv_start: Vec<f64>,
+    /// The entries of `K − K_B` in M_d's rows: (row, column, position in
+    /// the values of K and K_B, which share one pattern); K's follow its
+    /// breaks.
+    rest: Vec<(u32, u32, usize)>,
+    /// The right-hand side of the step's solve.
+    rhs: Vec<f64>,
+    /// The step's `M_d (c0 u + c1 v + c2 a)`.
+    mass_product: Vec<f64>,
+    /// Scratch.
+    scratch: [Vec<f64>; 2],
+    /// The products at the start of a step, for `fracture.recheck`.
+    saved: [Vec<f64>; 6],
+}
+
+impl Tracked {
+    /// Where the run qualifies: a Newmark scheme with a fused damping
+    /// product, damping `β_B K_B` alone, a factored M with dense blocks.
+    fn new(
+        sys: &System,
+        integrator: &dyn Integrator,
+        coef: integrate::Coefs,
+        damping: Damping,
+        h: f64,
+    ) -> Option<Self> {
+        let (gamma, beta) = integrator.newmark_parameters()?;
+        let kbem = sys.K_bem.as_ref()?;
+        sys.K_bem_rows.as_ref()?;
+        if damping.alpha != 0.0 || damping.beta != 0.0 || damping.beta_bem == 0.0 || sys.mass_diagonal.is_some() {
+            return None;
+        }
+        let n = sys.n();
+        let mut on_block = vec![false; n];
+        for d in sys.M_rows.dense_dofs() {
+            on_block[d] = true;
+        }
+        let (k, b) = (sys.K.data(), kbem.data());
+        if !on_block.contains(&true) || k.len() != b.len() {
+            return None;
+        }
+        let rest = sys
+            .K
+            .iter()
+            .enumerate()
+            .filter(|&(pos, (_, (r, _)))| on_block[r] && k[pos] != b[pos])
+            .map(|(pos, (_, (r, c)))| (r as u32, c as u32, pos))
+            .collect();
+        let zeros = || vec![0.0; n];
+        Some(Self {
+            gamma,
+            beta,
+            h,
+            coef,
+            on_block,
+            x: std::array::from_fn(|_| zeros()),
+            kv_start: zeros(),
+            rest,
+            rhs: zeros(),
+            mass_product: zeros(),
+            scratch: std::array::from_fn(|_| zeros()),
+            saved: std::array::from_fn(|_| zeros()),
+        })
+    }
+
+    /// The products of the state by multiplication: all six (`all`), or
+    /// those of a alone (after an acceleration evaluated afresh).
+    fn multiply(&mut self, sys: &System, s: &State, all: bool) {
+        let kb = sys.K_bem_rows.as_ref().expect("Tracked::new checked");
+        for (k, v) in [&s.u, &s.v, &s.a].into_iter().enumerate() {
+            if all || k == 2 {
+                self.x[k].fill(0.0);
+                sys.M_rows.mul_acc_dense(1.0, v, &mut self.x[k]);
+                self.x[3 + k].fill(0.0);
+                kb.mul_acc(1.0, v, &mut self.x[3 + k]);
+            }
+        }
+    }
+
+    /// The step's `M_d (c0 u + c1 v + c2 a)` into `mass_product`.
+    fn prepare(&mut self) {
+        let [c0, c1, c2] = integrate::newmark_coefficients(self.beta, self.h);
+        let [mu, mv, ma, ..] = &self.x;
+        for (((p, u), v), a) in self.mass_product.iter_mut().zip(mu).zip(mv).zip(ma) {
+            *p = c0 * u + c1 * v + c2 * a;
+        }
+    }
+
+    /// After the step solved `K* u = rhs` (with K as it was then, before the
+    /// step's breaks): the products of the new state.
+    fn advance(&mut self, sys: &System, u: &[f64]) {
+        let kb = sys.K_bem_rows.as_ref().expect("Tracked::new checked");
+        let kbem = sys.K_bem.as_ref().expect("Tracked::new checked").data();
+        let integrate::Coefs { m, k, kb: cb } = self.coef;
+        self.kv_start.copy_from_slice(&self.x[4]);
+        let [ku, mr] = &mut self.scratch;
+        ku.fill(0.0);
+        kb.mul_acc(1.0, u, ku);
+        mr.fill(0.0);
+        sys.M_rows.mul_acc_rows(1.0, u, mr);
+        // c_M M_d u = r − c_M M_r u − c_K K_x u − (c_K + c_B) K_B u on M_d's rows
+        let t = &mut self.rhs;
+        let kval = sys.K.data();
+        for &(row, col, pos) in &self.rest {
+            t[row as usize] -= k * (kval[pos] - kbem[pos]) * u[col as usize];
+        }
+        for i in 0..t.len() {
+            t[i] = if self.on_block[i] {
+                (t[i] - m * mr[i] - (k + cb) * ku[i]) / m
+            } else {
+                0.0
+            };
+        }
+        let c = integrate::newmark_coefficients(self.beta, self.h);
+        let (g, h) = (self.gamma, self.h);
+        let [mu, mv, ma, kuu, kv, ka] = &mut self.x;
+        newmark_products([mu, mv, ma], t, c, g, h);
+        newmark_products([kuu, kv, ka], ku, c, g, h);
+    }
+
+    fn save(&mut self) {
+        for (s, x) in self.saved.iter_mut().zip(&self.x) {
+            s.copy_from_slice(x);
+        }
+    }
+
+    fn restore(&mut self) {
+        for (x, s) in self.x.iter_mut().zip(&self.saved) {
+            x.copy_from_slice(s);
+        }
+    }
+}
+
+/// `[X u, X v, X a]` of the state after a Newmark step that solved `u_new`,
+/// from those at its start, by the step's own formulas
+/// (`Integrator::newmark_parameters`): `X a' = c0 (X u_new − X u) − c1 X v −
+/// c2 X a`, `X v' = X v + Δt ((1 − γ) X a + γ X a')`.
+fn newmark_products(x: [&mut Vec<f64>; 3], xu_new: &[f64], [c0, c1, c2]: [f64; 3], gamma: f64, h: f64) {
+    let [xu, xv, xa] = x;
+    for i in 0..xu.len() {
+        let a_new = c0 * (xu_new[i] - xu[i]) - c1 * xv[i] - c2 * xa[i];
+        xv[i] += h * ((1.0 - gamma) * xa[i] + gamma * a_new);
+        xa[i] = a_new;
+        xu[i] = xu_new[i];
+    }
 }
 
 /// The energy of prescribed motion. The solved free system sees the
@@ -436,6 +621,7 @@ impl<'a> Simulation<'a> {
             v_prev: if damping.is_zero() { Vec::new() } else { vec![0.0; n] },
             fused: None,
             n_damping_products: 0,
+            tracked: None,
             driven: (!model.homogeneous_dirichlet()).then(|| {
                 let np = model.dofs.prescribed.len();
                 Driven {
@@ -455,8 +641,14 @@ impl<'a> Simulation<'a> {
                 made_at: None,
             });
         }
+        if sim.settings.tracked_products && sim.fused.is_some() {
+            sim.tracked = Tracked::new(&sim.sys, &*sim.integrator, kstar_coef, damping, dt);
+        }
         sim.load_at(0.0, true);
         sim.update_acceleration()?;
+        if let Some(t) = &mut sim.tracked {
+            t.multiply(&sim.sys, &sim.state, true);
+        }
         let e = sim.energy();
         sim.initial_energy = e.kinetic + e.strain;
         sim.factor_s = t0.elapsed().as_secs_f64();
@@ -524,6 +716,9 @@ impl<'a> Simulation<'a> {
         fr.saved.4 = self.damping_work;
         fr.saved.5 = self.driven.as_ref().map_or(0.0, |d| d.work);
         self.integrator.save();
+        if let Some(t) = &mut self.tracked {
+            t.save();
+        }
     }
 
     /// Undoes the step just taken, keeping the bonds it broke broken: back
@@ -548,6 +743,9 @@ impl<'a> Simulation<'a> {
             d.work = fr.saved.5;
         }
         self.integrator.restore();
+        if let Some(t) = &mut self.tracked {
+            t.restore();
+        }
         self.step -= 1;
         s.t = self.step as f64 * self.settings.time.dt;
         std::mem::swap(&mut self.f_n, &mut self.f_np1);
@@ -559,6 +757,15 @@ impl<'a> Simulation<'a> {
     /// `a ← M⁻¹ (f_n − K u − C v)` for the current state: after K changed
     /// (broken bonds) or at the start, so that (u, v, a) are consistent.
     fn update_acceleration(&mut self) -> Result<(), Error> {
+        self.evaluate_acceleration()?;
+        if let Some(t) = &mut self.tracked {
+            t.multiply(&self.sys, &self.state, false);
+        }
+        Ok(())
+    }
+
+    /// [`Simulation::update_acceleration`] without the carried products.
+    fn evaluate_acceleration(&mut self) -> Result<(), Error> {
         let s = &mut self.state;
         integrate::damped_acceleration_into(
             &mut self.mass,
@@ -592,6 +799,13 @@ impl<'a> Simulation<'a> {
             .fused
             .as_mut()
             .and_then(|f| (f.made_at.take() == Some(step)).then_some(&f.product[..]));
+        let (mass_product, kept_rhs) = match self.tracked.as_mut() {
+            Some(t) => {
+                t.prepare();
+                (Some(&t.mass_product[..]), Some(&mut t.rhs[..]))
+            }
+            None => (None, None),
+        };
         {
             let mut cx = StepCx {
                 M: &self.sys.M_rows,
@@ -607,10 +821,16 @@ impl<'a> Simulation<'a> {
                 f_np1: &self.f_np1,
                 damping_product: product,
                 n_damping_products: 0,
+                mass_product,
+                kept_rhs,
                 ws: &mut self.ws,
             };
             self.integrator.step(&mut cx, &mut self.state)?;
             self.n_damping_products += cx.n_damping_products;
+        }
+        if let Some(t) = &mut self.tracked {
+            // with K as the step solved with it, before its breaks
+            t.advance(&self.sys, &self.state.u);
         }
         self.state.t = t_next;
         let mut dw = 0.0;
@@ -649,11 +869,22 @@ impl<'a> Simulation<'a> {
         for ((m, a), b) in self.ws.damp.iter_mut().zip(&self.v_prev).zip(&self.state.v) {
             *m = 0.5 * (a + b);
         }
-        integrate::damp_vector_into(fd.coefs, &self.state, &mut fd.damp);
-        self.ws.tmp.fill(0.0);
-        fd.product.fill(0.0);
-        damping_matrices(&self.sys, &self.mass, self.damping)
-            .mul_acc2([&self.ws.damp, &fd.damp], [&mut self.ws.tmp, &mut fd.product]);
+        if let Some(t) = &self.tracked {
+            // C = β_B K_B: both products from the carried K_B u, K_B v, K_B a
+            let bb = self.damping.beta_bem;
+            let [d0, d1, d2] = fd.coefs;
+            let [_, _, _, ku, kv, ka] = &t.x;
+            for i in 0..fd.product.len() {
+                self.ws.tmp[i] = 0.5 * bb * (t.kv_start[i] + kv[i]);
+                fd.product[i] = bb * (d0 * ku[i] + d1 * kv[i] + d2 * ka[i]);
+            }
+        } else {
+            integrate::damp_vector_into(fd.coefs, &self.state, &mut fd.damp);
+            self.ws.tmp.fill(0.0);
+            fd.product.fill(0.0);
+            damping_matrices(&self.sys, &self.mass, self.damping)
+                .mul_acc2([&self.ws.damp, &fd.damp], [&mut self.ws.tmp, &mut fd.product]);
+        }
         fd.made_at = Some(self.step);
         self.n_damping_products += 1;
         let mut power = dot(&self.ws.tmp, &self.ws.damp);
@@ -730,6 +961,8 @@ impl<'a> Simulation<'a> {
                 let force = model.bonds.stiffness[b] * ext;
                 for &(d, e) in w {
                     s.a[d] += force * e * self.sys.mass_inverse_columns[d];
+                    // off M_d's and K_B's blocks: their products of a stay
+                    debug_assert!(self.tracked.as_ref().is_none_or(|t| !t.on_block[d]));
                 }
             }
         } else {
@@ -902,6 +1135,12 @@ impl<'a> Simulation<'a> {
             broken_bonds: self.fracture.as_ref().map_or(0.0, |f| f.broken_energy),
             initial: self.initial_energy,
         }
+    }
+
+    /// True when the run carries the products of M's and K_B's dense blocks
+    /// from step to step ([`RunSettings::tracked_products`]).
+    pub fn tracks_products(&self) -> bool {
+        self.tracked.is_some()
     }
 
     /// Products with the damping matrix C so far, one with one or two

@@ -13,7 +13,9 @@
 //! check and the bond-break check. With damping, the Newmark schemes
 //! multiply C once a step (the fused damping product, asserted taken): on a
 //! diagonal M and the CSC of a symmetric K (`pd_only_driven_damped`) and on
-//! the row-major K with dense BEM blocks (`two_sub_transient_short`). It does not cover what `run::run` does in
+//! the row-major K with dense BEM blocks (`two_sub_transient_short`); on
+//! the BEM-PD notched plate (modified Newmark) the products of M's and
+//! K_B's dense blocks are carried from step to step (asserted taken). It does not cover what `run::run` does in
 //! its observer between steps (history rows, VTU fields, the progress bar,
 //! checkpoints), which grows the history and writes files by design.
 //!
@@ -169,6 +171,31 @@ fn steps_after_the_first_allocate_nothing() {
                 failures.push(format!("{name} {method}: {n} allocations ({bytes} bytes)"));
             }
         }
+    }
+    // the BEM-PD notched plate (C = β_B K_B, factored M with dense blocks):
+    // Newmark carries the blocks' products from step to step (asserted
+    // taken), with one pass over K_B a step; modified Newmark only (the
+    // other schemes multiply as in the cases above)
+    let prep =
+        Prepared::new(Case::from_toml_str(&case_text("cases/notched_plate/bem_pd_0.2mpa_short.toml")).expect("case"))
+            .expect("model");
+    let mut sim =
+        Simulation::new(&prep.model, &prep.system, prep.settings(None, None, None, None)).expect("simulation");
+    assert!(
+        sim.tracks_products(),
+        "the notched plate's BEM-PD run carries its products"
+    );
+    sim.advance().expect("first step");
+    let (n, bytes) = allocations(|| {
+        for _ in 0..STEPS {
+            sim.advance().expect("step");
+        }
+    });
+    println!("bem_pd_0.2mpa_short        newmark-modified, carried products: {n} allocations ({bytes} bytes)");
+    if n > 0 {
+        failures.push(format!(
+            "bem_pd_0.2mpa_short (carried products): {n} allocations ({bytes} bytes)"
+        ));
     }
     // faer's block elimination of a coupled K* (taken when it solves faster
     // than the sparse LU, which the cases above may or may not hit): its

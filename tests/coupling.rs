@@ -576,6 +576,7 @@ fn one_damping_product_a_step_gives_the_history_of_two() {
         let simulation = |fused: bool| {
             let mut settings = prep.settings(None, None, None, None);
             settings.fused_damping = fused;
+            settings.tracked_products = false;
             Simulation::new(&prep.model, &prep.system, settings).unwrap()
         };
         let (mut one, mut two) = (simulation(true), simulation(false));
@@ -607,4 +608,71 @@ fn one_damping_product_a_step_gives_the_history_of_two() {
             "{file}: {e1:?} {e2:?}"
         );
     }
+}
+
+/// The products of M's and K_B's dense blocks carried from step to step
+/// (`RunSettings::tracked_products`): one pass over K_B's blocks a step
+/// gives K_B u, the solve's own equation M_d u, and Newmark's formulas the
+/// products of v and a, where the untracked run multiplies M and (fused)
+/// C once each a step. On the BEM-PD notched plate (`C = β_B K_B`) at
+/// 0.2 MPa (no break) and at 12 MPa with `fracture.recheck` (breaks, steps
+/// taken again from saved products, accelerations corrected locally) it
+/// must give the history and the damping work of the untracked run, and
+/// the same bonds must break at the same steps. The two-subdomain
+/// cantilever (`C = β K`, whose K part changes with K) does not qualify.
+///
+/// Tolerance: that of the fused test above (1e-12 of the peak and of the
+/// damping work without breaks, 1e-11 with them): the identity holds to
+/// the solve's componentwise backward error (~1e-15), which the steps
+/// carry on as they carry the products' round-off.
+#[test]
+fn carried_block_products_give_the_history_of_multiplied_ones() {
+    let cases = [
+        ("cases/notched_plate/bem_pd_0.2mpa_short.toml", 1e-12),
+        ("cases/notched_plate/bem_pd_12mpa_short.toml", 1e-11),
+    ];
+    for (file, tol) in cases {
+        let mut prep = Prepared::from_file(&std::path::Path::new(env!("CARGO_MANIFEST_DIR")).join(file)).unwrap();
+        prep.case.fracture.recheck = true;
+        let simulation = |tracked: bool| {
+            let mut settings = prep.settings(None, None, None, None);
+            settings.tracked_products = tracked;
+            Simulation::new(&prep.model, &prep.system, settings).unwrap()
+        };
+        let (mut one, mut two) = (simulation(true), simulation(false));
+        assert!(one.tracks_products() && !two.tracks_products(), "{file}");
+        let (mut worst, mut peak) = (0.0f64, 0.0f64);
+        while one.step() < one.n_steps {
+            one.advance().unwrap();
+            two.advance().unwrap();
+            assert_eq!(one.broken_bonds(), two.broken_bonds(), "{file}: step {}", one.step());
+            for (x, y) in one.state().u.iter().zip(&two.state().u) {
+                worst = worst.max((x - y).abs());
+                peak = peak.max(y.abs());
+            }
+        }
+        let (e1, e2) = (one.energy(), two.energy());
+        println!(
+            "{file}: {} steps, {} broken, {} re-taken; |du| {:e} of the peak; damping work {:e} against {:e}",
+            one.n_steps,
+            one.broken_bonds(),
+            one.rechecks(),
+            worst / peak,
+            e1.damping,
+            e2.damping
+        );
+        assert_eq!(one.damping_products(), two.damping_products(), "{file}");
+        assert!(e2.damping > 0.0);
+        assert!(worst <= tol * peak, "{file}: {:e}", worst / peak);
+        assert!(
+            (e1.damping - e2.damping).abs() <= tol * e2.damping,
+            "{file}: {e1:?} {e2:?}"
+        );
+    }
+    let prep = Prepared::from_file(
+        &std::path::Path::new(env!("CARGO_MANIFEST_DIR")).join("cases/cantilever/two_sub_transient_short.toml"),
+    )
+    .unwrap();
+    let sim = Simulation::new(&prep.model, &prep.system, prep.settings(None, None, None, None)).unwrap();
+    assert!(!sim.tracks_products(), "C = β K does not qualify");
 }

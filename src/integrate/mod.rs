@@ -215,6 +215,14 @@ pub struct StepCx<'a> {
     pub damping_product: Option<&'a [f64]>,
     /// Products with C this step took (set to 0 by the caller).
     pub n_damping_products: usize,
+    /// `M_d tmp` for this step, `M_d` the dense blocks of a factored M
+    /// (BEM regions), carried from the last step by the time loop instead
+    /// of multiplied (`Simulation`'s tracked products); None: the step
+    /// multiplies M itself. Only a Newmark step is handed one.
+    pub mass_product: Option<&'a [f64]>,
+    /// Where the step leaves a copy of the right-hand side it solves K*
+    /// with (None: no copy).
+    pub kept_rhs: Option<&'a mut [f64]>,
     /// Scratch vectors of length n.
     pub ws: &'a mut Workspace,
 }
@@ -228,7 +236,13 @@ impl StepCx<'_> {
                     *r = x / mi;
                 }
             }
-            MassSolver::Factored(_) => self.M.mul_into(&self.ws.tmp, &mut self.ws.rhs),
+            MassSolver::Factored(_) => match self.mass_product {
+                Some(md) => {
+                    self.ws.rhs.copy_from_slice(md);
+                    self.M.mul_acc_rows(1.0, &self.ws.tmp, &mut self.ws.rhs);
+                }
+                None => self.M.mul_into(&self.ws.tmp, &mut self.ws.rhs),
+            },
         }
     }
 
@@ -286,8 +300,11 @@ impl StepCx<'_> {
         )
     }
 
-    /// `ws.rhs ← K*⁻¹ ws.rhs`.
+    /// `ws.rhs ← K*⁻¹ ws.rhs` (first copied to `kept_rhs` if there is one).
     fn solve_rhs(&mut self) -> Result<(), Error> {
+        if let Some(k) = self.kept_rhs.as_deref_mut() {
+            k.copy_from_slice(&self.ws.rhs);
+        }
         self.kstar
             .as_deref_mut()
             .expect("implicit scheme is given its factored K*")
@@ -357,6 +374,19 @@ pub(crate) trait Integrator {
     fn damp_coefficients(&self, _dt: f64) -> Option<[f64; 3]> {
         None
     }
+    /// `(γ, β)` of a Newmark scheme, whose step is `a_{n+1} = c0 (u_{n+1} − u_n)
+    /// − c1 v_n − c2 a_n`, `v_{n+1} = v_n + Δt ((1 − γ) a_n + γ a_{n+1})` from
+    /// the solved `u_{n+1}` and whose mass term is `M (c0 u_n + c1 v_n + c2 a_n)`
+    /// ([`newmark_coefficients`]), taking [`StepCx::mass_product`] when it is
+    /// given one. None (the default) for the other schemes.
+    fn newmark_parameters(&self) -> Option<(f64, f64)> {
+        None
+    }
+}
+
+/// Newmark's `[c0, c1, c2] = [1/(βΔt²), 1/(βΔt), 1/(2β) − 1]`.
+pub(crate) fn newmark_coefficients(beta: f64, h: f64) -> [f64; 3] {
+    [1.0 / (beta * h * h), 1.0 / (beta * h), 0.5 / beta - 1.0]
 }
 
 /// `damp ← d0 s.u + d1 s.v + d2 s.a` with `[d0, d1, d2] = coefs`.

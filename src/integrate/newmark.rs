@@ -34,6 +34,10 @@ impl Integrator for Newmark {
     fn damp_coefficients(&self, dt: f64) -> Option<[f64; 3]> {
         Some(damp_coefficients(self.gamma, self.beta, dt))
     }
+
+    fn newmark_parameters(&self) -> Option<(f64, f64)> {
+        Some((self.gamma, self.beta))
+    }
 }
 
 /// The coefficients of Newmark's damp vector
@@ -45,7 +49,7 @@ fn damp_coefficients(gamma: f64, beta: f64, h: f64) -> [f64; 3] {
 /// One Newmark step (shared with Houbolt's starter).
 pub(crate) fn newmark_step(gamma: f64, beta: f64, cx: &mut StepCx<'_>, s: &mut State) -> Result<(), Error> {
     let h = cx.dt;
-    let (c0, c1, c2) = (1.0 / (beta * h * h), 1.0 / (beta * h), 0.5 / beta - 1.0);
+    let [c0, c1, c2] = super::newmark_coefficients(beta, h);
     // predict: tmp = c0 u + c1 v + c2 a
     for i in 0..s.u.len() {
         cx.ws.tmp[i] = c0 * s.u[i] + c1 * s.v[i] + c2 * s.a[i];

@@ -133,6 +133,8 @@ pub(super) fn run_oscillator_with_bem(
             f_np1: &f_np1,
             damping_product: None,
             n_damping_products: 0,
+            mass_product: None,
+            kept_rhs: None,
             ws: &mut ws,
         };
         integrator.step(&mut cx, &mut s).unwrap();

@@ -148,6 +148,18 @@ impl Rows {
 
     /// `y += alpha A x`.
     pub fn mul_acc(&self, alpha: f64, x: &[f64], y: &mut [f64]) {
+        self.mul_acc_rows(alpha, x, y);
+        self.mul_acc_dense(alpha, x, y);
+    }
+
+    /// The DOFs the dense blocks sit on (rows and columns), block by block.
+    pub fn dense_dofs(&self) -> impl Iterator<Item = usize> + '_ {
+        self.dense.iter().flat_map(|d| d.dofs.iter().map(|&g| g as usize))
+    }
+
+    /// `y += alpha A_r x` for the part `A_r` of A held by sparse rows
+    /// (everything outside the dense blocks).
+    pub fn mul_acc_rows(&self, alpha: f64, x: &[f64], y: &mut [f64]) {
         for (i, yi) in y.iter_mut().enumerate() {
             let (lo, hi) = (self.ptr[i], self.ptr[i + 1]);
             let (cols, vals) = (self.col[lo..hi].chunks_exact(4), self.val[lo..hi].chunks_exact(4));
@@ -164,6 +176,10 @@ impl Rows {
             }
             *yi += alpha * t;
         }
+    }
+
+    /// `y += alpha A_d x` for the dense blocks `A_d` of A alone.
+    pub fn mul_acc_dense(&self, alpha: f64, x: &[f64], y: &mut [f64]) {
         for d in &self.dense {
             let m = d.dofs.len();
             let mut guard = d.scratch.lock().unwrap_or_else(|e| e.into_inner());
