@@ -2,7 +2,11 @@
 //! for SPD matrices and sparse LU (COLAMD, partial pivoting) otherwise.
 //! The symbolic factorization is computed once per pattern; numeric
 //! factorizations write into buffers that are reused; solves use a
-//! preallocated workspace and do not allocate.
+//! preallocated workspace and do not allocate. A single right-hand side
+//! through a supernodal Cholesky factor (the time loop's solves, their
+//! split halves, the sparse forward solves of correction columns) takes
+//! our own sweeps over faer's factor storage (`linsolve::sweep`), the rest
+//! faer's own solves.
 //!
 //! The LU reports no factor size (`SolverStats::factor_nnz` is None): faer
 //! 0.24's `NumericLu` keeps its supernodal or simplicial factors in private

@@ -48,11 +48,11 @@
 //! otherwise it is faer's sparse LU ([`super::faer::FaerLu`]) and says so
 //! in its name. Where both apply, the first factorization of a pattern
 //! makes both and keeps the one whose solve is faster: the block path on
-//! the BEM-PD benchmarks (notched plate 0.95 against 3.8 ms,
-//! Kalthoff–Winkler at 2 mm 1.10 against 2.6 ms, at 1.25 mm 6.8 against
-//! 12.1 ms) and on `collocation_dx1.5` (0.021 against 0.022 ms); on
-//! `collocation_dx1`, whose factors sit in cache, the two are within 3 %
-//! (PERFORMANCE.md §2).
+//! the BEM-PD benchmarks (notched plate 0.78 against 3.9 ms,
+//! Kalthoff–Winkler at 2 mm 0.84 against 3.1 ms, at 1.25 mm 6.7 against
+//! 14.0 ms) and on the collocation cantilevers over 300 DOFs (0.020
+//! against 0.026 ms on `collocation_dx1.5`, 0.038 against 0.047 ms on
+//! `collocation_dx1`; PERFORMANCE.md §2).
 //! A matrix of at most [`dense::MAX_N`] DOFs is factored dense instead
 //! ([`FaerDense`]), where that is accurate.
 
