@@ -373,7 +373,8 @@ impl Tracked {
             on_block[d] = true;
         }
         let (k, b) = (sys.K.data(), kbem.data());
-        if !on_block.contains(&true) || k.len() != b.len() {
+        let same_pattern = sys.K.indptr() == kbem.indptr() && sys.K.indices() == kbem.indices();
+        if !on_block.contains(&true) || !same_pattern || sys.K.storage() != kbem.storage() {
             return None;
         }
         let rest = sys
