@@ -11,6 +11,9 @@
 //! and a matrix–vector product per supernode, whose set-up costs more than
 //! the arithmetic on the small supernodes of the PD lattices (PERFORMANCE.md
 //! §1). The loops are compiled for AVX2 and FMA where the CPU has them.
+//! Each column multiplies by the reciprocal of its diagonal entry, which
+//! does not wait for the sweep, where a division would sit on the chain
+//! from one column to the next (3 % of the PD-only runs' stepping).
 
 use faer::sparse::linalg::cholesky::supernodal::SupernodalLltRef;
 
@@ -115,7 +118,7 @@ fn forward_node<const FMA: bool>(llt: SupernodalLltRef<'_, usize, f64>, s: usize
     buf.resize(w + pattern.len(), 0.0);
     for j in 0..w {
         let col = column(v, j);
-        let bj = buf[j] / col[j];
+        let bj = buf[j] * col[j].recip();
         buf[j] = bj;
         if bj != 0.0 {
             for (b, c) in buf[j + 1..].iter_mut().zip(&col[j + 1..]) {
@@ -152,7 +155,7 @@ fn backward<const FMA: bool>(llt: SupernodalLltRef<'_, usize, f64>, x: &mut [f64
         for j in (0..w).rev() {
             let col = column(v, j);
             let d = dot::<FMA>(&col[j + 1..w], &top[j + 1..]);
-            top[j] = (top[j] - d) / col[j];
+            top[j] = (top[j] - d) * col[j].recip();
         }
         x[start..start + w].copy_from_slice(top);
     }
