@@ -152,13 +152,79 @@ fn backward<const FMA: bool>(llt: SupernodalLltRef<'_, usize, f64>, x: &mut [f64
                 *t -= dot::<FMA>(&column(v, j)[w..], below);
             }
         }
-        for j in (0..w).rev() {
+        // the triangle, last columns first, four at a time: their dot
+        // products with the rows already solved are independent of each
+        // other (one chain per four columns instead of one per column),
+        // then their own 4 × 4 triangle
+        let mut end = w;
+        while end >= 4 {
+            let j0 = end - 4;
+            if end < w {
+                let c = [0, 1, 2, 3].map(|k| &column(v, j0 + k)[end..w]);
+                let d = dot4::<FMA>(c, &top[end..w]);
+                for k in 0..4 {
+                    top[j0 + k] -= d[k];
+                }
+            }
+            for j in (j0..end).rev() {
+                let col = column(v, j);
+                let mut t = top[j];
+                for i in j + 1..end {
+                    t -= col[i] * top[i];
+                }
+                top[j] = t * col[j].recip();
+            }
+            end = j0;
+        }
+        for j in (0..end).rev() {
             let col = column(v, j);
             let d = dot::<FMA>(&col[j + 1..w], &top[j + 1..]);
             top[j] = (top[j] - d) * col[j].recip();
         }
         x[start..start + w].copy_from_slice(top);
     }
+}
+
+/// `[c_k · x]_k` for four columns `c` of x's length (x read once).
+#[inline(always)]
+fn dot4<const FMA: bool>(c: [&[f64]; 4], x: &[f64]) -> [f64; 4] {
+    assert!(c.iter().all(|ck| ck.len() == x.len()));
+    #[cfg(target_arch = "x86_64")]
+    if FMA {
+        // SAFETY: FMA is set only in functions compiled for AVX2 and FMA,
+        // called where the CPU has them; the lengths are equal
+        return unsafe { dot4_fma(c, x) };
+    }
+    c.map(|ck| dot::<false>(ck, x))
+}
+
+/// [`dot4`] by AVX2 intrinsics: four independent sums, one register each.
+#[cfg(target_arch = "x86_64")]
+#[target_feature(enable = "avx2,fma")]
+fn dot4_fma(c: [&[f64]; 4], x: &[f64]) -> [f64; 4] {
+    use std::arch::x86_64::*;
+    let n = x.len();
+    let mut acc = [_mm256_setzero_pd(); 4];
+    let mut i = 0;
+    while i + 4 <= n {
+        // SAFETY: i + 4 <= n, the length of x and of every column
+        unsafe {
+            let xv = _mm256_loadu_pd(x.as_ptr().add(i));
+            for k in 0..4 {
+                acc[k] = _mm256_fmadd_pd(_mm256_loadu_pd(c[k].as_ptr().add(i)), xv, acc[k]);
+            }
+        }
+        i += 4;
+    }
+    let mut out = [0.0; 4];
+    for k in 0..4 {
+        let mut lanes = [0.0; 4];
+        // SAFETY: four f64 lanes into a four-element array
+        unsafe { _mm256_storeu_pd(lanes.as_mut_ptr(), acc[k]) };
+        let tail: f64 = x[i..].iter().zip(&c[k][i..]).map(|(a, b)| a * b).sum();
+        out[k] = ((lanes[0] + lanes[1]) + (lanes[2] + lanes[3])) + tail;
+    }
+    out
 }
 
 /// `Σ a_i b_i` with eight partial sums (two four-lane registers), in an
