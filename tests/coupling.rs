@@ -621,14 +621,20 @@ fn one_damping_product_a_step_gives_the_history_of_two() {
 /// the same bonds must break at the same steps. The two-subdomain
 /// cantilever (`C = β K`, whose K part changes with K) does not qualify.
 ///
-/// Tolerance: that of the fused test above (1e-12 of the peak and of the
-/// damping work without breaks, 1e-11 with them): the identity holds to
-/// the solve's componentwise backward error (~1e-15), which the steps
-/// carry on as they carry the products' round-off.
+/// Tolerance, of the peak displacement and of the damping work: 1e-11,
+/// ten times the fused test's deterministic 1e-12. A multiplied product
+/// carries ~ε |M_d| |u| of round-off per entry; the carried `M_d u` is the
+/// difference `r − c_M M_r u − c_K K_x u − (c_K + c_B) K_B u`, over `c_M`,
+/// of terms each up to `|K*| |u|` in size, with the solve's backward error
+/// (~1e-15 of `|K*| |u|`) on top: several ε per entry, every step, which the
+/// ill-scaled K*'s solves carry on as they carry the products' round-off
+/// (3.4e-13–6.3e-13 of the peak for the fused test's reordering). Measured:
+/// 7.9e-13–1.0e-12 without breaks (depending on the sweeps' order of
+/// summation), 1.1e-12–1.5e-12 with breaks.
 #[test]
 fn carried_block_products_give_the_history_of_multiplied_ones() {
     let cases = [
-        ("cases/notched_plate/bem_pd_0.2mpa_short.toml", 1e-12),
+        ("cases/notched_plate/bem_pd_0.2mpa_short.toml", 1e-11),
         ("cases/notched_plate/bem_pd_12mpa_short.toml", 1e-11),
     ];
     for (file, tol) in cases {
