@@ -12,6 +12,7 @@
 use bempd::analysis::static_solve;
 use bempd::assembly::System;
 use bempd::case::{Backend, Case};
+use bempd::integrate::Method;
 use bempd::model::Model;
 use bempd::run::Prepared;
 use bempd::simulation::Simulation;
@@ -616,8 +617,10 @@ fn one_damping_product_a_step_gives_the_history_of_two() {
 /// products of v and a, where the untracked run multiplies M and (fused)
 /// C once each a step. On the BEM-PD notched plate (`C = β_B K_B`) at
 /// 0.2 MPa (no break) and at 12 MPa with `fracture.recheck` (breaks, steps
-/// taken again from saved products, accelerations corrected locally) it
-/// must give the history and the damping work of the untracked run, and
+/// taken again from saved products, accelerations corrected locally), the
+/// latter also with average acceleration (whose recurrence for `X a` has
+/// an eigenvalue −1: its round-off does not decay, it adds up), it must
+/// give the history and the damping work of the untracked run, and
 /// the same bonds must break at the same steps. The two-subdomain
 /// cantilever (`C = β K`, whose K part changes with K) does not qualify.
 ///
@@ -630,18 +633,24 @@ fn one_damping_product_a_step_gives_the_history_of_two() {
 /// ill-scaled K*'s solves carry on as they carry the products' round-off
 /// (3.4e-13–6.3e-13 of the peak for the fused test's reordering). Measured:
 /// 7.9e-13–1.0e-12 without breaks (depending on the sweeps' order of
-/// summation), 1.1e-12–1.5e-12 with breaks.
+/// summation), 1.1e-12–1.5e-12 with breaks, 1.9e-12 with breaks and
+/// average acceleration.
 #[test]
 fn carried_block_products_give_the_history_of_multiplied_ones() {
     let cases = [
-        ("cases/notched_plate/bem_pd_0.2mpa_short.toml", 1e-11),
-        ("cases/notched_plate/bem_pd_12mpa_short.toml", 1e-11),
+        ("cases/notched_plate/bem_pd_0.2mpa_short.toml", None, 1e-11),
+        ("cases/notched_plate/bem_pd_12mpa_short.toml", None, 1e-11),
+        (
+            "cases/notched_plate/bem_pd_12mpa_short.toml",
+            Some(Method::Newmark),
+            1e-11,
+        ),
     ];
-    for (file, tol) in cases {
+    for (file, method, tol) in cases {
         let mut prep = Prepared::from_file(&std::path::Path::new(env!("CARGO_MANIFEST_DIR")).join(file)).unwrap();
         prep.case.fracture.recheck = true;
         let simulation = |tracked: bool| {
-            let mut settings = prep.settings(None, None, None, None);
+            let mut settings = prep.settings(method, None, None, None);
             settings.tracked_products = tracked;
             Simulation::new(&prep.model, &prep.system, settings).unwrap()
         };
@@ -659,7 +668,7 @@ fn carried_block_products_give_the_history_of_multiplied_ones() {
         }
         let (e1, e2) = (one.energy(), two.energy());
         println!(
-            "{file}: {} steps, {} broken, {} re-taken; |du| {:e} of the peak; damping work {:e} against {:e}",
+            "{file} ({method:?}): {} steps, {} broken, {} re-taken; |du| {:e} of the peak; damping work {:e} against {:e}",
             one.n_steps,
             one.broken_bonds(),
             one.rechecks(),
