@@ -3,10 +3,12 @@
 //!
 //! A supernode of width `w` holds its columns dense over the `w` rows of
 //! its diagonal block and the `m` rows of its pattern below, one
-//! contiguous column each. Each sweep reads every column once, as one
-//! contiguous axpy (forward) or dot product (backward) over the block and
-//! the pattern together, with the pattern's entries of `x` gathered into
-//! (backward) or scattered from (forward) a buffer beside the block's.
+//! contiguous column each. The forward sweep reads every column once, as
+//! one contiguous axpy over the block and the pattern together, and
+//! scatters the pattern's part from a buffer beside the block's; the
+//! backward sweep gathers the pattern's entries of `x` into that buffer,
+//! takes every column's dot product with them (independent of each
+//! other), then solves the block's triangle four columns at a time.
 //! faer's own single-column solve makes a recursive dense triangular solve
 //! and a matrix–vector product per supernode, whose set-up costs more than
 //! the arithmetic on the small supernodes of the PD lattices (PERFORMANCE.md
