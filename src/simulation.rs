@@ -323,7 +323,7 @@ struct FusedDamping {
 /// over K_B's blocks a step in place of one over M's and one over K_B's.
 /// The identity holds to the solve's backward error, which the componentwise
 /// probe bounds (~1e-15 of `|K*| |u|`); the products drift from direct ones
-/// by round-off only (test `tracked_products_follow_the_direct_ones`).
+/// by round-off only (test `carried_block_products_give_the_history_of_multiplied_ones`).
 struct Tracked {
     /// Newmark's γ, β and Δt, and K*'s coefficients.
     gamma: f64,
@@ -757,16 +757,8 @@ impl<'a> Simulation<'a> {
 
     /// `a ← M⁻¹ (f_n − K u − C v)` for the current state: after K changed
     /// (broken bonds) or at the start, so that (u, v, a) are consistent.
+    /// The carried products of a follow it.
     fn update_acceleration(&mut self) -> Result<(), Error> {
-        self.evaluate_acceleration()?;
-        if let Some(t) = &mut self.tracked {
-            t.multiply(&self.sys, &self.state, false);
-        }
-        Ok(())
-    }
-
-    /// [`Simulation::update_acceleration`] without the carried products.
-    fn evaluate_acceleration(&mut self) -> Result<(), Error> {
         let s = &mut self.state;
         integrate::damped_acceleration_into(
             &mut self.mass,
@@ -780,7 +772,11 @@ impl<'a> Simulation<'a> {
             &s.v,
             &mut self.ws.tmp,
             &mut s.a,
-        )
+        )?;
+        if let Some(t) = &mut self.tracked {
+            t.multiply(&self.sys, &self.state, false);
+        }
+        Ok(())
     }
 
     /// One step and its bond check; true when bonds broke.

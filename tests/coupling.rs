@@ -543,6 +543,24 @@ fn an_unbreakable_coupled_model_multiplies_k_by_its_row_copy() {
     assert!(sys.K_rows.is_none());
 }
 
+/// Runs two simulations of one case step by step to their end, asserting
+/// that they break the same bonds at the same steps; returns the largest
+/// difference of their displacements and the largest displacement of the
+/// second.
+fn lockstep(one: &mut Simulation, two: &mut Simulation, file: &str) -> (f64, f64) {
+    let (mut worst, mut peak) = (0.0f64, 0.0f64);
+    while one.step() < one.n_steps {
+        one.advance().unwrap();
+        two.advance().unwrap();
+        assert_eq!(one.broken_bonds(), two.broken_bonds(), "{file}: step {}", one.step());
+        for (x, y) in one.state().u.iter().zip(&two.state().u) {
+            worst = worst.max((x - y).abs());
+            peak = peak.max(y.abs());
+        }
+    }
+    (worst, peak)
+}
+
 /// Newmark multiplies the damping matrix C once a step
 /// (`RunSettings::fused_damping`): at the end of a step, after its breaks,
 /// by the step's mean velocity (its damping work) and by the next step's
@@ -581,16 +599,7 @@ fn one_damping_product_a_step_gives_the_history_of_two() {
             Simulation::new(&prep.model, &prep.system, settings).unwrap()
         };
         let (mut one, mut two) = (simulation(true), simulation(false));
-        let (mut worst, mut peak) = (0.0f64, 0.0f64);
-        while one.step() < one.n_steps {
-            one.advance().unwrap();
-            two.advance().unwrap();
-            assert_eq!(one.broken_bonds(), two.broken_bonds(), "{file}: step {}", one.step());
-            for (x, y) in one.state().u.iter().zip(&two.state().u) {
-                worst = worst.max((x - y).abs());
-                peak = peak.max(y.abs());
-            }
-        }
+        let (worst, peak) = lockstep(&mut one, &mut two, file);
         let (e1, e2) = (one.energy(), two.energy());
         let n = one.n_steps;
         println!(
@@ -656,16 +665,7 @@ fn carried_block_products_give_the_history_of_multiplied_ones() {
         };
         let (mut one, mut two) = (simulation(true), simulation(false));
         assert!(one.tracks_products() && !two.tracks_products(), "{file}");
-        let (mut worst, mut peak) = (0.0f64, 0.0f64);
-        while one.step() < one.n_steps {
-            one.advance().unwrap();
-            two.advance().unwrap();
-            assert_eq!(one.broken_bonds(), two.broken_bonds(), "{file}: step {}", one.step());
-            for (x, y) in one.state().u.iter().zip(&two.state().u) {
-                worst = worst.max((x - y).abs());
-                peak = peak.max(y.abs());
-            }
-        }
+        let (worst, peak) = lockstep(&mut one, &mut two, file);
         let (e1, e2) = (one.energy(), two.energy());
         println!(
             "{file} ({method:?}): {} steps, {} broken, {} re-taken; |du| {:e} of the peak; damping work {:e} against {:e}",

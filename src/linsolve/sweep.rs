@@ -220,11 +220,8 @@ fn dot4_fma(c: [&[f64]; 4], x: &[f64]) -> [f64; 4] {
     }
     let mut out = [0.0; 4];
     for k in 0..4 {
-        let mut lanes = [0.0; 4];
-        // SAFETY: four f64 lanes into a four-element array
-        unsafe { _mm256_storeu_pd(lanes.as_mut_ptr(), acc[k]) };
         let tail: f64 = x[i..].iter().zip(&c[k][i..]).map(|(a, b)| a * b).sum();
-        out[k] = ((lanes[0] + lanes[1]) + (lanes[2] + lanes[3])) + tail;
+        out[k] = lanes_sum(acc[k]) + tail;
     }
     out
 }
@@ -272,11 +269,18 @@ fn dot_fma(a: &[f64], b: &[f64]) -> f64 {
         }
         i += 8;
     }
+    let tail: f64 = a[i..].iter().zip(&b[i..]).map(|(x, y)| x * y).sum();
+    lanes_sum(_mm256_add_pd(s0, s1)) + tail
+}
+
+/// `(v0 + v1) + (v2 + v3)` of a register's four lanes.
+#[cfg(target_arch = "x86_64")]
+#[target_feature(enable = "avx2,fma")]
+fn lanes_sum(v: std::arch::x86_64::__m256d) -> f64 {
     let mut lanes = [0.0; 4];
     // SAFETY: four f64 lanes into a four-element array
-    unsafe { _mm256_storeu_pd(lanes.as_mut_ptr(), _mm256_add_pd(s0, s1)) };
-    let tail: f64 = a[i..].iter().zip(&b[i..]).map(|(x, y)| x * y).sum();
-    ((lanes[0] + lanes[1]) + (lanes[2] + lanes[3])) + tail
+    unsafe { std::arch::x86_64::_mm256_storeu_pd(lanes.as_mut_ptr(), v) };
+    (lanes[0] + lanes[1]) + (lanes[2] + lanes[3])
 }
 
 #[cfg(test)]
@@ -323,8 +327,10 @@ mod tests {
         let mut chol = FaerCholesky::supernodal();
         chol.factorize(&a).unwrap();
         let b: Vec<f64> = (0..n).map(|i| ((i * 37 % 11) as f64 - 5.0) * 0.3).collect();
-        let mut want = b.clone();
-        chol.solve_in_place(&mut want).unwrap();
+        // faer's own solve: one column would take the sweeps too, two do not
+        let mut want = [b.clone(), b.clone()].concat();
+        chol.solve_many_in_place(&mut want, 2).unwrap();
+        want.truncate(n);
         let mut x = b.clone();
         chol.forward_in_place(&mut x).unwrap();
         chol.backward_in_place(&mut x).unwrap();
