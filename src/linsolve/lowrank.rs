@@ -57,9 +57,9 @@
 
 use std::time::Instant;
 
-use nalgebra::DMatrix;
 use sprs::CsMat;
 
+use super::bordered::BorderedLu;
 use super::{LinearSolver, SolverStats, SparseColumns};
 use crate::error::Error;
 
@@ -95,10 +95,13 @@ pub struct LowRankSolver {
     cross: Vec<f64>,
     /// A zeroed scratch vector of length n.
     dense: Vec<f64>,
-    /// LU of the capacitance matrix, rebuilt when terms were added.
-    capacitance: Option<nalgebra::LU<f64, nalgebra::Dyn, nalgebra::Dyn>>,
+    /// LU of the capacitance matrix, grown by bordering when terms were
+    /// added ([`BorderedLu`]: `O(k² m)` for m new terms, where a fresh LU
+    /// at every step with a break cost `O(k³)`).
+    capacitance: BorderedLu,
     /// Scratch of length k.
-    small: nalgebra::DVector<f64>,
+    small: Vec<f64>,
+    small_y: Vec<f64>,
     /// Time of the last factorization, s.
     last_factor_s: f64,
     /// Carrying cost since then: time of the corrections in the solves and
@@ -132,8 +135,9 @@ impl LowRankSolver {
             v: SparseColumns::default(),
             cross: Vec::new(),
             dense: Vec::new(),
-            capacitance: None,
-            small: nalgebra::DVector::zeros(0),
+            capacitance: BorderedLu::default(),
+            small: Vec::new(),
+            small_y: Vec::new(),
             last_factor_s: 0.0,
             overhead_s: 0.0,
             column_s: 0.0,
@@ -186,7 +190,6 @@ impl LowRankSolver {
                 self.d.push(*d);
                 self.extend_cross();
             }
-            self.capacitance = None;
             self.count_update(terms.len(), t0);
             return Ok(());
         }
@@ -204,7 +207,6 @@ impl LowRankSolver {
             self.d.push(*d);
         }
         self.pending += terms.len();
-        self.capacitance = None;
         self.stats.low_rank_updates += terms.len();
         self.stats.update_s += t0.elapsed().as_secs_f64();
         self.sync();
@@ -311,29 +313,33 @@ impl LowRankSolver {
         }
     }
 
-    fn build_capacitance(&mut self) -> Result<(), Error> {
+    /// Grows the capacitance matrix's LU to the current rank: `S = D⁻¹ −
+    /// Uᵀ Z`, or with a split base `D⁻¹ − Vᵀ W`.
+    fn extend_capacitance(&mut self) -> Result<(), Error> {
         let k = self.rank();
-        // S = D⁻¹ − Uᵀ Z, or with a split base D⁻¹ − Vᵀ W
-        let mut S = DMatrix::<f64>::zeros(k, k);
-        for (r, ur) in self.u.iter().enumerate() {
-            for c in 0..k {
-                S[(r, c)] = if self.split {
-                    -self.cross_at(r, c)
-                } else {
-                    let zc = &self.z[c * self.n..(c + 1) * self.n];
-                    -ur.iter().map(|&(i, v)| v * zc[i]).sum::<f64>()
-                };
+        if self.capacitance.order() == k {
+            return Ok(());
+        }
+        let mut lu = std::mem::take(&mut self.capacitance);
+        let Self { u, z, d, n, split, .. } = &*self;
+        let s = |r: usize, c: usize| -> f64 {
+            let cross = if *split {
+                self.cross_at(r, c)
+            } else {
+                let zc = &z[c * n..(c + 1) * n];
+                u[r].iter().map(|&(i, v)| v * zc[i]).sum::<f64>()
+            };
+            if r == c {
+                1.0 / d[r] - cross
+            } else {
+                -cross
             }
-            S[(r, r)] += 1.0 / self.d[r];
-        }
-        let lu = S.lu();
-        if !lu.is_invertible() {
-            return Err(Error::Solver(
-                "low-rank update: the capacitance matrix is singular (the changed matrix is singular)".into(),
-            ));
-        }
-        self.capacitance = Some(lu);
-        self.small = nalgebra::DVector::zeros(k);
+        };
+        let grown = lu.extend(k, s);
+        self.capacitance = lu;
+        grown?;
+        self.small.resize(k, 0.0);
+        self.small_y.resize(k, 0.0);
         Ok(())
     }
 }
@@ -363,7 +369,7 @@ impl LinearSolver for LowRankSolver {
         self.w.clear();
         self.v.clear();
         self.cross.clear();
-        self.capacitance = None;
+        self.capacitance.clear();
         self.overhead_s = 0.0;
         self.sync();
         Ok(())
@@ -385,17 +391,12 @@ impl LinearSolver for LowRankSolver {
             return Ok(());
         }
         let t0 = Instant::now();
-        if self.capacitance.is_none() {
-            self.build_capacitance()?;
-        }
+        self.extend_capacitance()?;
         // c = S⁻¹ Uᵀ y, then y += Z c
         for (rk, uk) in self.small.iter_mut().zip(&self.u) {
             *rk = uk.iter().map(|&(i, v)| v * rhs[i]).sum::<f64>();
         }
-        self.capacitance
-            .as_ref()
-            .expect("built above")
-            .solve_mut(&mut self.small);
+        self.capacitance.solve(&mut self.small, &mut self.small_y);
         for (k, ck) in self.small.iter().enumerate() {
             let zk = &self.z[k * self.n..(k + 1) * self.n];
             for (x, z) in rhs.iter_mut().zip(zk) {
@@ -420,16 +421,11 @@ impl LowRankSolver {
     fn split_solve(&mut self, rhs: &mut [f64]) -> Result<(), Error> {
         self.base.forward_in_place(rhs)?;
         let t0 = Instant::now();
-        if self.capacitance.is_none() {
-            self.build_capacitance()?;
-        }
+        self.extend_capacitance()?;
         for k in 0..self.rank() {
             self.small[k] = self.v_cols().dot(k, rhs);
         }
-        self.capacitance
-            .as_ref()
-            .expect("built above")
-            .solve_mut(&mut self.small);
+        self.capacitance.solve(&mut self.small, &mut self.small_y);
         for k in 0..self.rank() {
             self.w.axpy(k, self.small[k], rhs);
         }

@@ -38,6 +38,7 @@
 //! CHOLMOD) takes the rank-one changes of broken bonds directly
 //! ([`LinearSolver::updown`]); the others get Woodbury corrections.
 
+mod bordered;
 pub mod dense;
 pub mod faer;
 pub mod lowrank;
