@@ -123,6 +123,7 @@ impl Bonds {
 
     /// Linearized stretch `s = e·(u_j − u_i)/|ξ|` of bond `b` (Eq. 5) for a
     /// node-major displacement vector over all nodes.
+    #[inline]
     pub fn stretch(&self, b: usize, u: &[f64]) -> f64 {
         let (i, j) = (self.i[b] as usize, self.j[b] as usize);
         let e = self.e[b];
