@@ -180,11 +180,14 @@ pub struct RunSettings {
     /// step's damp vector together ([`Simulation::damping_products`]). On
     /// by default; off only to compare the two.
     pub fused_damping: bool,
-    /// With a fused damping product confined to the BEM regions (β_B
-    /// only) and a factored M, carry the products of M's and K_B's dense
-    /// blocks with u, v and a from step to step instead of multiplying M
-    /// and C: one pass over K_B's blocks a step in place of one over M's
-    /// and one over K_B's (`Tracked`). On by default; off only to compare.
+    /// With a fused damping product and a factored M, carry products with
+    /// u, v and a from step to step instead of multiplying M and C
+    /// (`Tracked`): with damping confined to the BEM regions (β_B only),
+    /// those of M's and K_B's dense blocks, one pass over K_B's blocks a
+    /// step in place of one over M's and one over K_B's; with `C = β K`
+    /// and no breakable bond, those of all of M and K, one pass over M a
+    /// step in place of one over M and one over K. On by default; off only
+    /// to compare.
     pub tracked_products: bool,
 }
 
@@ -308,7 +311,15 @@ struct FusedDamping {
 
 /// `M_d u`, `M_d v`, `M_d a` and `K_B u`, `K_B v`, `K_B a` of the state,
 /// `M_d` the dense blocks of M (the BEM regions' inertia), carried from
-/// step to step of a Newmark run whose damping is `C = β_B K_B`.
+/// step to step of a Newmark run whose damping is `C = β_B K_B`; or, where
+/// the damping is `C = β K` and K cannot change (no breakable bonds, its
+/// row-major copy `K_rows` in place), `M u`, `M v`, `M a`, `K u`, `K v`,
+/// `K a` over all DOFs (`whole`: the coupled cantilevers), where a step
+/// makes one pass over M and takes `K u` from `c_K K u = r − c_M M u` on
+/// every row (M's dense BEM block and diagonal are fewer entries than K's
+/// BEM block and bond rows; the other way round, `M u` from a pass over K,
+/// the two-subdomain cantilever drifted from the multiplied run 2.5× as
+/// fast: 3.9e-11 against 1.6e-11 of the peak over its 10 000 steps).
 ///
 /// Newmark's `a_{n+1}` and `v_{n+1}` are linear in `u_{n+1}` and the step's
 /// start (`Integrator::newmark_parameters`), so any product `X a_{n+1}`,
@@ -330,17 +341,25 @@ struct Tracked {
     beta: f64,
     h: f64,
     coef: integrate::Coefs,
-    /// True on M_d's rows.
+    /// The products are of all of M and K (`C = β K`), not of their dense
+    /// blocks (`C = β_B K_B`).
+    whole: bool,
+    /// The damping's factor: C is this times the carried products' matrix.
+    damping_factor: f64,
+    /// True on M_d's rows (on every row when `whole`).
     on_block: Vec<bool>,
     /// `[M_d u, M_d v, M_d a, K_B u, K_B v, K_B a]` over all DOFs (zero off
     /// the blocks' rows).
     x: [Vec<f64>; 6],
     /// `K_B v` at the start of the step (for its mean velocity's product).
     kv_start: Vec<f64>,
-    /// The entries of `K − K_B` in M_d's rows: (row, column, position in
-    /// the values of K and K_B, which share one pattern); K's follow its
-    /// breaks.
-    rest: Vec<(u32, u32, usize)>,
+    /// The entries of `K − K_B` in M_d's rows: (row, column, value), and
+    /// their positions in the values of K and K_B (which share one
+    /// pattern), increasing: a break refreshes the values it changed
+    /// ([`Tracked::bond_broken`]). Held apart, a step reads them as one
+    /// stream where reading them out of K's values was a cache miss each.
+    rest: Vec<(u32, u32, f64)>,
+    rest_pos: Vec<usize>,
     /// The right-hand side of the step's solve.
     rhs: Vec<f64>,
     /// The step's `M_d (c0 u + c1 v + c2 a)`.
@@ -353,21 +372,48 @@ struct Tracked {
 
 impl Tracked {
     /// Where the run qualifies: a Newmark scheme with a fused damping
-    /// product, damping `β_B K_B` alone, a factored M with dense blocks.
+    /// product and a factored M, with damping `β_B K_B` alone and dense
+    /// blocks in M, or `β K` alone and a K that no break can change
+    /// (`breakable` false) with a row-major copy.
     fn new(
         sys: &System,
         integrator: &dyn Integrator,
         coef: integrate::Coefs,
         damping: Damping,
         h: f64,
+        breakable: bool,
     ) -> Option<Self> {
         let (gamma, beta) = integrator.newmark_parameters()?;
-        let kbem = sys.K_bem.as_ref()?;
-        sys.K_bem_rows.as_ref()?;
-        if damping.alpha != 0.0 || damping.beta != 0.0 || damping.beta_bem == 0.0 || sys.mass_diagonal.is_some() {
+        if damping.alpha != 0.0 || sys.mass_diagonal.is_some() {
             return None;
         }
         let n = sys.n();
+        let zeros = || vec![0.0; n];
+        let carried = |whole, damping_factor, on_block, rest, rest_pos| Self {
+            gamma,
+            beta,
+            h,
+            coef,
+            whole,
+            damping_factor,
+            on_block,
+            x: std::array::from_fn(|_| zeros()),
+            kv_start: zeros(),
+            rest,
+            rest_pos,
+            rhs: zeros(),
+            mass_product: zeros(),
+            scratch: std::array::from_fn(|_| zeros()),
+            saved: std::array::from_fn(|_| zeros()),
+        };
+        if damping.beta != 0.0 && damping.beta_bem == 0.0 && !breakable && sys.K_rows.is_some() {
+            return Some(carried(true, damping.beta, vec![true; n], Vec::new(), Vec::new()));
+        }
+        let kbem = sys.K_bem.as_ref()?;
+        sys.K_bem_rows.as_ref()?;
+        if damping.beta != 0.0 || damping.beta_bem == 0.0 {
+            return None;
+        }
         let mut on_block = vec![false; n];
         for d in sys.M_rows.dense_dofs() {
             on_block[d] = true;
@@ -377,38 +423,34 @@ impl Tracked {
         if !on_block.contains(&true) || !same_pattern || sys.K.storage() != kbem.storage() {
             return None;
         }
-        let rest = sys
+        let (rest, rest_pos) = sys
             .K
             .iter()
             .enumerate()
             .filter(|&(pos, (_, (r, _)))| on_block[r] && k[pos] != b[pos])
-            .map(|(pos, (_, (r, c)))| (r as u32, c as u32, pos))
-            .collect();
-        let zeros = || vec![0.0; n];
-        Some(Self {
-            gamma,
-            beta,
-            h,
-            coef,
-            on_block,
-            x: std::array::from_fn(|_| zeros()),
-            kv_start: zeros(),
-            rest,
-            rhs: zeros(),
-            mass_product: zeros(),
-            scratch: std::array::from_fn(|_| zeros()),
-            saved: std::array::from_fn(|_| zeros()),
-        })
+            .map(|(pos, (_, (r, c)))| ((r as u32, c as u32, k[pos] - b[pos]), pos))
+            .unzip();
+        Some(carried(false, damping.beta_bem, on_block, rest, rest_pos))
+    }
+
+    /// The stiffness rows the products are of: K's or K_B's.
+    fn rows<'s>(&self, sys: &'s System) -> &'s crate::linsolve::Rows {
+        let rows = if self.whole { &sys.K_rows } else { &sys.K_bem_rows };
+        rows.as_ref().expect("Tracked::new checked")
     }
 
     /// The products of the state by multiplication: all six (`all`), or
     /// those of a alone (after an acceleration evaluated afresh).
     fn multiply(&mut self, sys: &System, s: &State, all: bool) {
-        let kb = sys.K_bem_rows.as_ref().expect("Tracked::new checked");
+        let kb = self.rows(sys);
         for (k, v) in [&s.u, &s.v, &s.a].into_iter().enumerate() {
             if all || k == 2 {
-                self.x[k].fill(0.0);
-                sys.M_rows.mul_acc_dense(1.0, v, &mut self.x[k]);
+                if self.whole {
+                    sys.M_rows.mul_into(v, &mut self.x[k]);
+                } else {
+                    self.x[k].fill(0.0);
+                    sys.M_rows.mul_acc_dense(1.0, v, &mut self.x[k]);
+                }
                 self.x[3 + k].fill(0.0);
                 kb.mul_acc(1.0, v, &mut self.x[3 + k]);
             }
@@ -427,33 +469,52 @@ impl Tracked {
     /// After the step solved `K* u = rhs` (with K as it was then, before the
     /// step's breaks): the products of the new state.
     fn advance(&mut self, sys: &System, u: &[f64]) {
-        let kb = sys.K_bem_rows.as_ref().expect("Tracked::new checked");
-        let kbem = sys.K_bem.as_ref().expect("Tracked::new checked").data();
         let integrate::Coefs { m, k, kb: cb } = self.coef;
         self.kv_start.copy_from_slice(&self.x[4]);
+        let kb = self.rows(sys);
         let [ku, mr] = &mut self.scratch;
-        ku.fill(0.0);
-        kb.mul_acc(1.0, u, ku);
-        mr.fill(0.0);
-        sys.M_rows.mul_acc_rows(1.0, u, mr);
-        // c_M M_d u = r − c_M M_r u − c_K K_x u − (c_K + c_B) K_B u on M_d's rows
         let t = &mut self.rhs;
-        let kval = sys.K.data();
-        for &(row, col, pos) in &self.rest {
-            t[row as usize] -= k * (kval[pos] - kbem[pos]) * u[col as usize];
-        }
-        for i in 0..t.len() {
-            t[i] = if self.on_block[i] {
-                (t[i] - m * mr[i] - (k + cb) * ku[i]) / m
-            } else {
-                0.0
-            };
+        if self.whole {
+            // c_K K u = r − c_M M u on every row (no K_B term: β_B = 0)
+            debug_assert!(cb == 0.0 && self.rest.is_empty());
+            sys.M_rows.mul_into(u, mr);
+            for ((t, ku), mu) in t.iter_mut().zip(ku.iter_mut()).zip(mr.iter()) {
+                *ku = (*t - m * mu) / k;
+                *t = *mu;
+            }
+        } else {
+            ku.fill(0.0);
+            kb.mul_acc(1.0, u, ku);
+            mr.fill(0.0);
+            sys.M_rows.mul_acc_rows(1.0, u, mr);
+            // c_M M_d u = r − c_M M_r u − c_K K_x u − (c_K + c_B) K_B u on M_d's rows
+            for &(row, col, v) in &self.rest {
+                t[row as usize] -= k * v * u[col as usize];
+            }
+            for i in 0..t.len() {
+                t[i] = if self.on_block[i] {
+                    (t[i] - m * mr[i] - (k + cb) * ku[i]) / m
+                } else {
+                    0.0
+                };
+            }
         }
         let c = integrate::newmark_coefficients(self.beta, self.h);
         let (g, h) = (self.gamma, self.h);
         let [mu, mv, ma, kuu, kv, ka] = &mut self.x;
         newmark_products([mu, mv, ma], t, c, g, h);
         newmark_products([kuu, kv, ka], ku, c, g, h);
+    }
+
+    /// After bond b left K: the entries of `K − K_B` it changed (its
+    /// slots in K, `System::bond_slots`), read again.
+    fn bond_broken(&mut self, sys: &System, b: usize) {
+        let (kval, kbem) = (sys.K.data(), sys.K_bem.as_ref().expect("Tracked::new checked").data());
+        for &s in &sys.bond_slots[b] {
+            if let Ok(e) = self.rest_pos.binary_search(&(s as usize)) {
+                self.rest[e].2 = kval[s as usize] - kbem[s as usize];
+            }
+        }
     }
 
     fn save(&mut self) {
@@ -643,7 +704,8 @@ impl<'a> Simulation<'a> {
             });
         }
         if sim.settings.tracked_products && sim.fused.is_some() {
-            sim.tracked = Tracked::new(&sim.sys, &*sim.integrator, kstar_coef, damping, dt);
+            let breakable = sim.fracture.is_some();
+            sim.tracked = Tracked::new(&sim.sys, &*sim.integrator, kstar_coef, damping, dt, breakable);
         }
         sim.load_at(0.0, true);
         sim.update_acceleration()?;
@@ -799,7 +861,13 @@ impl<'a> Simulation<'a> {
         let (mass_product, kept_rhs) = match self.tracked.as_mut() {
             Some(t) => {
                 t.prepare();
-                (Some(&t.mass_product[..]), Some(&mut t.rhs[..]))
+                let p = &t.mass_product[..];
+                let p = if t.whole {
+                    integrate::MassProduct::Whole(p)
+                } else {
+                    integrate::MassProduct::Blocks(p)
+                };
+                (Some(p), Some(&mut t.rhs[..]))
             }
             None => (None, None),
         };
@@ -867,8 +935,8 @@ impl<'a> Simulation<'a> {
             *m = 0.5 * (a + b);
         }
         if let Some(t) = &self.tracked {
-            // C = β_B K_B: both products from the carried K_B u, K_B v, K_B a
-            let bb = self.damping.beta_bem;
+            // C = β_B K_B (or β K): both products from the carried ones
+            let bb = t.damping_factor;
             let [d0, d1, d2] = fd.coefs;
             let [_, _, _, ku, kv, ka] = &t.x;
             for i in 0..fd.product.len() {
@@ -929,6 +997,9 @@ impl<'a> Simulation<'a> {
             fr.broken += 1;
             fr.broken_energy += model.bonds.energy(b, &fr.u_all);
             sys.break_bond(model, b);
+            if let Some(t) = &mut self.tracked {
+                t.bond_broken(sys, b);
+            }
             let (w, n) = sys.bond_update_vector(model, b);
             if n > 0 {
                 updates.push((w, n, ck * model.bonds.stiffness[b]));
@@ -1134,8 +1205,8 @@ impl<'a> Simulation<'a> {
         }
     }
 
-    /// True when the run carries the products of M's and K_B's dense blocks
-    /// from step to step ([`RunSettings::tracked_products`]).
+    /// True when the run carries products of M and K (or of their dense
+    /// blocks) from step to step ([`RunSettings::tracked_products`]).
     pub fn tracks_products(&self) -> bool {
         self.tracked.is_some()
     }

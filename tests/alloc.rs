@@ -13,7 +13,8 @@
 //! check and the bond-break check. With damping, the Newmark schemes
 //! multiply C once a step (the fused damping product, asserted taken): on a
 //! diagonal M and the CSC of a symmetric K (`pd_only_driven_damped`) and on
-//! the row-major K with dense BEM blocks (`two_sub_transient_short`); on
+//! the row-major K with dense BEM blocks (`two_sub_transient_short`, whose
+//! Newmark schemes carry their products of M and K from step to step); on
 //! the BEM-PD notched plate (modified Newmark) the products of M's and
 //! K_B's dense blocks are carried from step to step (asserted taken). It does not cover what `run::run` does in
 //! its observer between steps (history rows, VTU fields, the progress bar,

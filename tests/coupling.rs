@@ -631,7 +631,10 @@ fn one_damping_product_a_step_gives_the_history_of_two() {
 /// an eigenvalue −1: its round-off does not decay, it adds up), it must
 /// give the history and the damping work of the untracked run, and
 /// the same bonds must break at the same steps. The two-subdomain
-/// cantilever (`C = β K`, whose K part changes with K) does not qualify.
+/// cantilever has `C = β K` and no breakable bond: its products are of all
+/// of M and K (`K u` from `c_K K u = r − c_M M u` on every row), and it
+/// must give the untracked history too; with `C = α M + β K` it does not
+/// qualify.
 ///
 /// Tolerance, of the peak displacement and of the damping work: 1e-11,
 /// ten times the fused test's deterministic 1e-12. A multiplied product
@@ -643,7 +646,11 @@ fn one_damping_product_a_step_gives_the_history_of_two() {
 /// (3.4e-13–6.3e-13 of the peak for the fused test's reordering). Measured:
 /// 7.9e-13–1.0e-12 without breaks (depending on the sweeps' order of
 /// summation), 1.1e-12–1.5e-12 with breaks, 1.9e-12 with breaks and
-/// average acceleration.
+/// average acceleration. The cantilever's `K u` is the same kind of
+/// difference, over `c_K`, on every row: measured 3.8e-12 over its 2500
+/// steps. Its difference grows with the step count (1.6e-11 over the full
+/// case's 10 000 steps, where the reordered sums of the fused test grow
+/// from 7.5e-13 to 1.4e-12): the bound is for runs of this length.
 #[test]
 fn carried_block_products_give_the_history_of_multiplied_ones() {
     let cases = [
@@ -654,6 +661,7 @@ fn carried_block_products_give_the_history_of_multiplied_ones() {
             Some(Method::Newmark),
             1e-11,
         ),
+        ("cases/cantilever/two_sub_transient_short.toml", None, 1e-11),
     ];
     for (file, method, tol) in cases {
         let mut prep = Prepared::from_file(&std::path::Path::new(env!("CARGO_MANIFEST_DIR")).join(file)).unwrap();
@@ -684,10 +692,11 @@ fn carried_block_products_give_the_history_of_multiplied_ones() {
             "{file}: {e1:?} {e2:?}"
         );
     }
-    let prep = Prepared::from_file(
+    let mut prep = Prepared::from_file(
         &std::path::Path::new(env!("CARGO_MANIFEST_DIR")).join("cases/cantilever/two_sub_transient_short.toml"),
     )
     .unwrap();
+    prep.case.time.rayleigh_alpha = 2.0;
     let sim = Simulation::new(&prep.model, &prep.system, prep.settings(None, None, None, None)).unwrap();
-    assert!(!sim.tracks_products(), "C = β K does not qualify");
+    assert!(!sim.tracks_products(), "C = α M + β K does not qualify");
 }

@@ -181,6 +181,16 @@ pub struct State {
     pub a: Vec<f64>,
 }
 
+/// A step's mass product `M tmp`, carried by the time loop.
+#[derive(Clone, Copy)]
+pub enum MassProduct<'a> {
+    /// `M_d tmp` on the rows of M's dense blocks (the BEM regions' inertia);
+    /// the step multiplies M's sparse rows itself.
+    Blocks(&'a [f64]),
+    /// `M tmp` on every row.
+    Whole(&'a [f64]),
+}
+
 /// What a step needs besides the state: the matrices, the factored K* (for
 /// implicit schemes) or mass solver, the loads at both ends of the step and
 /// scratch vectors. Nothing in a step allocates.
@@ -215,11 +225,10 @@ pub struct StepCx<'a> {
     pub damping_product: Option<&'a [f64]>,
     /// Products with C this step took (set to 0 by the caller).
     pub n_damping_products: usize,
-    /// `M_d tmp` for this step, `M_d` the dense blocks of a factored M
-    /// (BEM regions), carried from the last step by the time loop instead
-    /// of multiplied (`Simulation`'s tracked products); None: the step
-    /// multiplies M itself. Only a Newmark step is handed one.
-    pub mass_product: Option<&'a [f64]>,
+    /// This step's mass product, carried from the last step by the time
+    /// loop instead of multiplied (`Simulation`'s tracked products); None:
+    /// the step multiplies M itself. Only a Newmark step is handed one.
+    pub mass_product: Option<MassProduct<'a>>,
     /// Where the step leaves a copy of the right-hand side it solves K*
     /// with (None: no copy).
     pub kept_rhs: Option<&'a mut [f64]>,
@@ -237,10 +246,11 @@ impl StepCx<'_> {
                 }
             }
             MassSolver::Factored(_) => match self.mass_product {
-                Some(md) => {
+                Some(MassProduct::Blocks(md)) => {
                     self.ws.rhs.copy_from_slice(md);
                     self.M.mul_acc_rows(1.0, &self.ws.tmp, &mut self.ws.rhs);
                 }
+                Some(MassProduct::Whole(m)) => self.ws.rhs.copy_from_slice(m),
                 None => self.M.mul_into(&self.ws.tmp, &mut self.ws.rhs),
             },
         }
