@@ -573,20 +573,28 @@ fn lockstep(one: &mut Simulation, two: &mut Simulation, file: &str) -> (f64, f64
 /// which has none handed to it) instead of two.
 ///
 /// Tolerance (of the peak displacement over the run, and of the damping
-/// work) 1e-12 where a run is deterministic: the products sum the same
-/// terms in another order (the dense blocks eight columns at a time, the
-/// terms of C into one vector before the right-hand side), ~1e-16 relative
-/// per entry, which the ill-scaled K*'s solves carry on from step to step
-/// (3.4e-13 and 6.3e-13 of the peak measured, the same in every run).
-/// 1e-11 with breaks: there two runs of the same code already differ by up
-/// to 3e-12 (the rent-or-buy choice between rank-one updates and
-/// refactoring is timed), and the fused against the unfused did as much in
-/// ten runs (3.0e-12).
+/// work) 1e-11. The products sum the same terms in another order (the
+/// dense blocks eight columns at a time, the terms of C into one vector
+/// before the right-hand side), ~1e-16 relative per entry, which the
+/// ill-scaled K*'s solves carry on from step to step. How far that gets
+/// depends on the round-off of the matrices themselves, not only on the
+/// products: with the BEM matrices of 01286d2 the cantilever measured
+/// 4.4e-13 of the peak and 1.4e-13 of the damping work; after the RBF
+/// interpolation map and the condensation took faer's LU (the matrices
+/// changed in their last bits, the histories by 1e-12) 7.9e-13 and
+/// 1.45e-12, and 1.4e-12 and 2.7e-12 with libm's logarithm in the RIM
+/// in place of the block one; the notched plate 5.7e-13 and 8.5e-13
+/// without breaks, 1.3e-12 with them. With breaks two runs of the same
+/// code already differ by up to 3e-12 (the rent-or-buy choice between
+/// rank-one updates and refactoring is timed), and the fused against the
+/// unfused did as much in ten runs (3.0e-12). An error in the fused
+/// product itself (a term of C missing, the damping work taken at the
+/// wrong velocity) changes these by orders of magnitude more.
 #[test]
 fn one_damping_product_a_step_gives_the_history_of_two() {
     let cases = [
-        ("cases/cantilever/two_sub_transient_short.toml", 2.0, 1e-12),
-        ("cases/notched_plate/bem_pd_0.2mpa_short.toml", 0.0, 1e-12),
+        ("cases/cantilever/two_sub_transient_short.toml", 2.0, 1e-11),
+        ("cases/notched_plate/bem_pd_0.2mpa_short.toml", 0.0, 1e-11),
         ("cases/notched_plate/bem_pd_12mpa_short.toml", 0.0, 1e-11),
     ];
     for (file, alpha, tol) in cases {
@@ -637,17 +645,18 @@ fn one_damping_product_a_step_gives_the_history_of_two() {
 /// qualify.
 ///
 /// Tolerance, of the peak displacement and of the damping work: 1e-11,
-/// ten times the fused test's deterministic 1e-12. A multiplied product
+/// as the fused test's (whose reordered sums alone reach 1e-12–3e-12). A multiplied product
 /// carries ~ε |M_d| |u| of round-off per entry; the carried `M_d u` is the
 /// difference `r − c_M M_r u − c_K K_x u − (c_K + c_B) K_B u`, over `c_M`,
 /// of terms each up to `|K*| |u|` in size, with the solve's backward error
 /// (~1e-15 of `|K*| |u|`) on top: several ε per entry, every step, which the
 /// ill-scaled K*'s solves carry on as they carry the products' round-off
 /// (3.4e-13–6.3e-13 of the peak for the fused test's reordering). Measured:
-/// 7.9e-13–1.0e-12 without breaks (depending on the sweeps' order of
-/// summation), 1.1e-12–1.5e-12 with breaks, 1.9e-12 with breaks and
-/// average acceleration. The cantilever's `K u` is the same kind of
-/// difference, over `c_K`, on every row: measured 3.8e-12 over its 2500
+/// 7.9e-13–1.7e-12 without breaks (depending on the sweeps' order of
+/// summation and on the matrices' round-off, see the fused test),
+/// 1.1e-12–1.6e-12 with breaks, 1.9e-12–3.2e-12 with breaks and average
+/// acceleration. The cantilever's `K u` is the same kind of difference,
+/// over `c_K`, on every row: measured 3.8e-12–3.9e-12 over its 2500
 /// steps. Its difference grows with the step count (1.6e-11 over the full
 /// case's 10 000 steps, where the reordered sums of the fused test grow
 /// from 7.5e-13 to 1.4e-12): the bound is for runs of this length.

@@ -78,6 +78,11 @@ pub struct Condensed {
     pub S: DMatrix<f64>,
 }
 
+/// A faer view of a (column-major) nalgebra matrix.
+fn view(a: &DMatrix<f64>) -> faer::MatRef<'_, f64> {
+    faer::MatRef::from_column_major_slice(a.as_slice(), a.nrows(), a.ncols())
+}
+
 /// Condenses H, G and M_B (Eqs. 22–24).
 pub fn condense(bm: &BoundaryMatrices, M_B: &DMatrix<f64>, split: &SlotSplit) -> Result<Condensed, String> {
     let (nb, ni) = (bm.n_boundary, bm.n_internal);
@@ -92,19 +97,49 @@ pub fn condense(bm: &BoundaryMatrices, M_B: &DMatrix<f64>, split: &SlotSplit) ->
         out
     };
     let (Gp, Gs) = (take_cols(&split.primary), take_cols(&split.secondary));
+    // faer's blocked LU, solves and products (nalgebra's unblocked LU and
+    // solves took most of the notched plate BEM-PD's 0.19 s here)
+    use faer::linalg::solvers::SolveCore;
     let Gbp = Gp.rows(0, 2 * nb).into_owned();
-    let lu = Gbp.lu();
-    if !lu.is_invertible() {
+    let lu = view(&Gbp).partial_piv_lu();
+    if lu
+        .U()
+        .diagonal()
+        .column_vector()
+        .iter()
+        .any(|&d| d == 0.0 || !d.is_finite())
+    {
         return Err("G_bb is singular (degenerate scale? change the reference length)".into());
     }
-    let solve = |B: DMatrix<f64>| lu.solve(&B).expect("invertible");
+    let solve = |mut B: DMatrix<f64>| {
+        let (r, c) = B.shape();
+        lu.solve_in_place_with_conj(
+            faer::Conj::No,
+            faer::MatMut::from_column_major_slice_mut(B.as_mut_slice(), r, c),
+        );
+        B
+    };
     let Kb = solve(bm.H.rows(0, 2 * nb).into_owned());
     let Mb = solve(M_B.rows(0, 2 * nb).into_owned());
     let Sb = solve(Gs.rows(0, 2 * nb).into_owned());
-    let Gip = Gp.rows(2 * nb, 2 * ni);
-    let Ki = bm.H.rows(2 * nb, 2 * ni) - Gip * &Kb;
-    let Mi = M_B.rows(2 * nb, 2 * ni) - Gip * &Mb;
-    let Si = Gs.rows(2 * nb, 2 * ni) - Gip * &Sb;
+    let Gip = Gp.rows(2 * nb, 2 * ni).into_owned();
+    // X_i − G_ip X_b
+    let below = |Xi: DMatrix<f64>, Xb: &DMatrix<f64>| {
+        let mut out = Xi;
+        let (r, c) = out.shape();
+        faer::linalg::matmul::matmul(
+            faer::MatMut::from_column_major_slice_mut(out.as_mut_slice(), r, c),
+            faer::Accum::Add,
+            view(&Gip),
+            view(Xb),
+            -1.0,
+            faer::Par::Seq,
+        );
+        out
+    };
+    let Ki = below(bm.H.rows(2 * nb, 2 * ni).into_owned(), &Kb);
+    let Mi = below(M_B.rows(2 * nb, 2 * ni).into_owned(), &Mb);
+    let Si = below(Gs.rows(2 * nb, 2 * ni).into_owned(), &Sb);
     let stack = |top: DMatrix<f64>, bottom: DMatrix<f64>| {
         let mut out = DMatrix::<f64>::zeros(top.nrows() + bottom.nrows(), top.ncols());
         out.rows_mut(0, top.nrows()).copy_from(&top);

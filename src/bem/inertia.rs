@@ -42,8 +42,9 @@ pub fn application_points(mesh: &RectangleMesh) -> Vec<[f64; 2]> {
 /// polynomial coefficients of the interpolant. None if the interpolation
 /// system is singular.
 pub fn interpolation_map(points: &[[f64; 2]], support: f64) -> Option<DMatrix<f64>> {
+    use faer::linalg::solvers::SolveCore;
     let n = points.len();
-    let mut A = DMatrix::<f64>::zeros(n + 3, n + 3);
+    let mut A = faer::Mat::<f64>::zeros(n + 3, n + 3);
     for (b, pb) in points.iter().enumerate() {
         for (a, pa) in points.iter().enumerate() {
             A[(b, a)] = spline_rbf((pb[0] - pa[0]).hypot(pb[1] - pa[1]), support);
@@ -54,11 +55,13 @@ pub fn interpolation_map(points: &[[f64; 2]], support: f64) -> Option<DMatrix<f6
             A[(n + m, b)] = p[m];
         }
     }
-    let mut rhs = DMatrix::<f64>::zeros(n + 3, n);
-    for b in 0..n {
-        rhs[(b, b)] = 1.0;
-    }
-    A.lu().solve(&rhs)
+    // faer's blocked LU and solve: nalgebra's unblocked ones took 2 % of
+    // the notched plate BEM-PD run for its regions of ~600 nodes
+    let mut E = faer::Mat::<f64>::from_fn(n + 3, n, |r, c| if r == c { 1.0 } else { 0.0 });
+    A.partial_piv_lu().solve_in_place_with_conj(faer::Conj::No, E.as_mut());
+    // a singular system leaves a zero pivot: infinities or NaNs in E
+    let finite = E.col_iter().all(|c| c.iter().all(|x| x.is_finite()));
+    finite.then(|| DMatrix::from_fn(n + 3, n, |r, c| E[(r, c)]))
 }
 
 /// Weights `w_B` of the RBF + linear interpolant at `p`: `f(p) = Σ_B w_B f_B`

@@ -369,9 +369,10 @@ impl RayQuadrature {
                     g_ln_u += gk[k] * ln_s[k];
                 }
             } else {
+                let ln_rho = ln_block(&rho);
                 for k in 0..BLOCK {
                     acc.rho += gk[k];
-                    acc.rho_ln_rho += gk[k] * rho[k].ln();
+                    acc.rho_ln_rho += gk[k] * ln_rho[k];
                 }
             }
         }
@@ -405,6 +406,46 @@ impl ScaledRay {
 
 /// Points per block of [`GradedTable`].
 const BLOCK: usize = 8;
+
+/// `ln x` of a block of positive, normal `x`, branch-free so that the
+/// compiler takes the block in vector lanes (libm's `ln`, one call per
+/// point, was a fifth of the RIM's time). With `x = 2^k m`, `m ∈ [√½, √2)`
+/// and `f = m − 1`: `ln x = k ln 2 + ln(1 + f)`, `ln(1 + f) = 2 atanh(s)`
+/// with `s = f / (2 + f)`, `|s| < 0.172`, by its series `2 Σ s^(2j+1) /
+/// (2j + 1)` to j = 11 (the next term is below 2⁻⁶⁰ of the sum). `k ln 2`
+/// is split into a part exact in k (ln 2 to 32 bits) and a correction. Within 2 ulp of the
+/// correctly rounded value (test `block_logarithm_is_within_two_ulp`). Only
+/// plain additions and products, so the AVX2 build and the default one
+/// give the same bits.
+#[inline(always)]
+fn ln_block(x: &[f64; BLOCK]) -> [f64; BLOCK] {
+    // ln 2 to 32 bits (k LN2_HI is exact), and ln 2 − LN2_HI
+    const LN2_HI: f64 = f64::from_bits(0x3FE6_2E42_FEE0_0000);
+    const LN2_LO: f64 = f64::from_bits(0x3DEA_39EF_3579_3C76);
+    const SQRT_HALF: f64 = std::f64::consts::FRAC_1_SQRT_2;
+    let mut out = [0.0; BLOCK];
+    for i in 0..BLOCK {
+        debug_assert!(x[i].is_normal() && x[i] > 0.0, "ln_block of {}", x[i]);
+        let bits = x[i].to_bits();
+        // the biased exponent as a float, without an integer conversion
+        let e = f64::from_bits((bits >> 52) | 0x4330_0000_0000_0000) - (4_503_599_627_370_496.0 + 1023.0);
+        let m = f64::from_bits((bits & 0x000F_FFFF_FFFF_FFFF) | 0x3FF0_0000_0000_0000);
+        // m ∈ [1, 2) → [√½, √2)
+        let high = m * SQRT_HALF > 1.0;
+        let (m, k) = if high { (0.5 * m, e + 1.0) } else { (m, e) };
+        let f = m - 1.0;
+        let s = f / (2.0 + f);
+        let z = s * s;
+        let mut p = 1.0 / 23.0;
+        for c in [21.0, 19.0, 17.0, 15.0, 13.0, 11.0, 9.0, 7.0, 5.0, 3.0] {
+            p = p * z + 1.0 / c;
+        }
+        // ln(1 + f) = 2s (1 + z p)
+        let log1p = 2.0 * s + 2.0 * s * (z * p);
+        out[i] = k * LN2_HI + (log1p + k * LN2_LO);
+    }
+    out
+}
 
 /// The Gauss points of one [`Grading`] as `ρ = start ± L s`, in blocks of [`BLOCK`]: `s`, the
 /// Jacobian-weight `jw` (`|dρ/du| w / L`) and `ln s`. The last block is padded with points of
@@ -728,6 +769,76 @@ pub fn rim_integral_rectangle(
 #[cfg(test)]
 mod tests {
     use super::*;
+
+    /// Distance in units in the last place.
+    fn ulps(a: f64, b: f64) -> u64 {
+        (a.to_bits() as i64 - b.to_bits() as i64).unsigned_abs()
+    }
+
+    /// [`ln_block`] against libm's `ln` (correctly rounded to well within
+    /// an ulp) over 2·10⁵ points from 1e-12 to 1e8 (the lengths a ray
+    /// takes, in m, and far beyond), around 1 (where `ln x` is small and a
+    /// relative error shows most), around √2 and ½√2 (where the mantissa
+    /// switches) and at powers of two. 2 ulp: the series' truncation is
+    /// far below an ulp; the division for s, the sum and `k ln 2` each
+    /// round once.
+    #[test]
+    fn block_logarithm_is_within_two_ulp() {
+        let mut xs: Vec<f64> = (0..200_000)
+            .map(|i| 1e-12 * 1e20f64.powf(i as f64 / 200_000.0))
+            .collect();
+        for c in [1.0, std::f64::consts::SQRT_2, std::f64::consts::FRAC_1_SQRT_2] {
+            xs.extend((1..2000).flat_map(|i| [c * (1.0 + i as f64 * 1e-7), c * (1.0 - i as f64 * 1e-7)]));
+        }
+        xs.extend((-40..40).map(|k| 2f64.powi(k)));
+        let mut worst = 0;
+        for chunk in xs.chunks(BLOCK) {
+            let mut x = [1.0; BLOCK];
+            x[..chunk.len()].copy_from_slice(chunk);
+            let y = ln_block(&x);
+            for k in 0..chunk.len() {
+                worst = worst.max(ulps(y[k], x[k].ln()));
+            }
+        }
+        println!("ln_block: {worst} ulp at most");
+        assert!(worst <= 2, "{worst} ulp");
+    }
+
+    /// The AVX2 build of a ray piece and the default one give the same
+    /// bits (their doc): pieces from the source point and away from it, in
+    /// both gradings, on rays through and past an RBF's centre.
+    #[cfg(target_arch = "x86_64")]
+    #[test]
+    fn both_builds_of_a_ray_piece_give_the_same_bits() {
+        if !crate::cpu::has_avx2_fma() {
+            return;
+        }
+        let q = RayQuadrature::new(10);
+        let mut pieces = 0;
+        for (x, x_a) in [
+            ([0.3, 0.2], [1.0, 0.7]),
+            ([2.0, 1.0], [2.1, 0.9]),
+            ([3.5, 0.1], [0.5, 1.9]),
+        ] {
+            for t in 0..7 {
+                let angle = 0.9 * t as f64;
+                let ray = ScaledRay::new(x, [angle.cos(), angle.sin()], x_a, 1.3);
+                for (a, b, grading) in [
+                    (0.0, 0.8, Grading::TowardStart),
+                    (0.2, 1.1, Grading::TowardStart),
+                    (0.4, 1.7, Grading::TowardEnd),
+                ] {
+                    // SAFETY: the CPU has the features (checked above)
+                    let fast = unsafe { q.scaled_piece_avx2(&ray, a, b, grading) };
+                    let plain = q.scaled_piece_on(&ray, a, b, grading);
+                    assert_eq!(fast.rho.to_bits(), plain.rho.to_bits());
+                    assert_eq!(fast.rho_ln_rho.to_bits(), plain.rho_ln_rho.to_bits());
+                    pieces += 1;
+                }
+            }
+        }
+        assert_eq!(pieces, 63);
+    }
 
     const MIN: [f64; 2] = [0.0, 0.0];
     const MAX: [f64; 2] = [4.0, 2.0];
