@@ -407,7 +407,7 @@ impl ScaledRay {
 /// Points per block of [`GradedTable`].
 const BLOCK: usize = 8;
 
-/// `ln x` of a block of positive, normal `x`, branch-free so that the
+/// `ln x` of a block of positive, normal `x` (see below for 0), branch-free so that the
 /// compiler takes the block in vector lanes (libm's `ln`, one call per
 /// point, was a fifth of the RIM's time). With `x = 2^k m`, `m ∈ [√½, √2)`
 /// and `f = m − 1`: `ln x = k ln 2 + ln(1 + f)`, `ln(1 + f) = 2 atanh(s)`
@@ -425,7 +425,10 @@ fn ln_block(x: &[f64; BLOCK]) -> [f64; BLOCK] {
     const SQRT_HALF: f64 = std::f64::consts::FRAC_1_SQRT_2;
     let mut out = [0.0; BLOCK];
     for i in 0..BLOCK {
-        debug_assert!(x[i].is_normal() && x[i] > 0.0, "ln_block of {}", x[i]);
+        // (0 and subnormals, the points of a zero-length piece, whose
+        // weights are 0, give a finite value ≤ −709 where ln gives −∞: their
+        // terms add 0, not NaN)
+        debug_assert!(x[i] >= 0.0, "ln_block of {}", x[i]);
         let bits = x[i].to_bits();
         // the biased exponent as a float, without an integer conversion
         let e = f64::from_bits((bits >> 52) | 0x4330_0000_0000_0000) - (4_503_599_627_370_496.0 + 1023.0);

@@ -131,25 +131,69 @@ struct Blocks {
 /// which the probe solve's backward error covers.
 const SYMMETRIC_TO: f64 = 1e-13;
 
-/// True for each DOF whose row of `a` equals its column (to [`SYMMETRIC_TO`]
-/// of the column's largest entry).
-fn symmetric_dofs(a: &CsMat<f64>) -> Vec<bool> {
-    let t = a.transpose_view().to_csc();
-    (0..a.cols())
-        .map(|j| {
-            let (c, r) = (a.outer_view(j).expect("column"), t.outer_view(j).expect("row"));
-            let big = c.data().iter().fold(0.0f64, |m, v| m.max(v.abs()));
-            c.indices() == r.indices()
-                && c.data()
-                    .iter()
-                    .zip(r.data())
-                    .all(|(x, y)| (x - y).abs() <= SYMMETRIC_TO * big)
-        })
-        .collect()
+/// Where each stored entry's transpose sits in the values of one pattern
+/// (`u32::MAX` where the pattern has none), and each row's count: made
+/// once per pattern, so that [`SymmetryMap::symmetric_dofs`] of a
+/// refactorization (every few steps with breaks) compares values in
+/// place instead of transposing the matrix (12 ms on the notched plate's
+/// K* of 1.0M entries).
+struct SymmetryMap {
+    indptr: Vec<usize>,
+    indices: Vec<usize>,
+    transpose: Vec<u32>,
+    row_count: Vec<usize>,
+}
+
+impl SymmetryMap {
+    fn new(a: &CsMat<f64>) -> Self {
+        let (ptr, idx) = (a.indptr().raw_storage().to_vec(), a.indices().to_vec());
+        assert!(idx.len() < u32::MAX as usize, "K* has fewer than 2³² entries");
+        let mut row_count = vec![0; a.rows()];
+        let mut transpose = vec![u32::MAX; idx.len()];
+        for j in 0..a.cols() {
+            for k in ptr[j]..ptr[j + 1] {
+                let i = idx[k];
+                row_count[i] += 1;
+                // entry (j, i): row j in column i (indices sorted)
+                if let Ok(p) = idx[ptr[i]..ptr[i + 1]].binary_search(&j) {
+                    transpose[k] = (ptr[i] + p) as u32;
+                }
+            }
+        }
+        Self {
+            indptr: ptr,
+            indices: idx,
+            transpose,
+            row_count,
+        }
+    }
+
+    fn is_for(&self, a: &CsMat<f64>) -> bool {
+        a.indptr().raw_storage() == &self.indptr[..] && a.indices() == &self.indices[..]
+    }
+
+    /// True for each DOF whose row of `a` equals its column (to
+    /// [`SYMMETRIC_TO`] of the column's largest entry): the same entries
+    /// (every one of the column's has its transpose, and the row holds no
+    /// more) and the same values.
+    fn symmetric_dofs(&self, a: &CsMat<f64>) -> Vec<bool> {
+        let (ptr, v) = (&self.indptr, a.data());
+        (0..a.cols())
+            .map(|j| {
+                let col = ptr[j]..ptr[j + 1];
+                let big = v[col.clone()].iter().fold(0.0f64, |m, x| m.max(x.abs()));
+                self.row_count[j] == col.len()
+                    && col.into_iter().all(|k| {
+                        let t = self.transpose[k];
+                        t != u32::MAX && (v[k] - v[t as usize]).abs() <= SYMMETRIC_TO * big
+                    })
+            })
+            .collect()
+    }
 }
 
 impl Blocks {
-    /// The partition of `a` by [`symmetric_dofs`] and the blocks' patterns.
+    /// The partition of `a` by [`SymmetryMap::symmetric_dofs`] and the blocks' patterns.
     fn new(a: &CsMat<f64>, sym: &[bool]) -> Self {
         let n = a.rows();
         let (mut p, mut b, mut local) = (Vec::new(), Vec::new(), vec![0; n]);
@@ -249,6 +293,8 @@ fn fastest_of_three(
 pub struct FaerSchur {
     /// The symmetric DOFs of the analysed matrix.
     partition: Vec<bool>,
+    /// The transposes of the analysed pattern's entries.
+    symmetry: Option<SymmetryMap>,
     blocks: Option<Blocks>,
     chol: FaerCholesky,
     /// The sparse LU, when it is the one in use.
@@ -293,6 +339,15 @@ impl FaerSchur {
     /// True when the block elimination is in use (else faer's LU).
     pub fn uses_blocks(&self) -> bool {
         self.blocks.is_some()
+    }
+
+    /// [`SymmetryMap::symmetric_dofs`], with the map of `a`'s pattern (made
+    /// when the pattern is new).
+    fn symmetric_dofs(&mut self, a: &CsMat<f64>) -> Vec<bool> {
+        if !self.symmetry.as_ref().is_some_and(|m| m.is_for(a)) {
+            self.symmetry = Some(SymmetryMap::new(a));
+        }
+        self.symmetry.as_ref().expect("made above").symmetric_dofs(a)
     }
 
     fn use_lu(&mut self, a: &CsMat<f64>) -> Result<(), Error> {
@@ -414,7 +469,7 @@ impl FaerSchur {
     }
 
     /// Analyses `a` with its symmetric DOFs `partition` (from
-    /// [`symmetric_dofs`]): the blocks and the Cholesky symbolic of A, or
+    /// [`SymmetryMap::symmetric_dofs`]): the blocks and the Cholesky symbolic of A, or
     /// the sparse LU's where the block path does not apply.
     fn analyze_partition(&mut self, a: &CsMat<f64>, partition: Vec<bool>) -> Result<(), Error> {
         let t0 = std::time::Instant::now();
@@ -471,7 +526,8 @@ impl LinearSolver for FaerSchur {
             self.sync();
             return r;
         }
-        self.analyze_partition(a, symmetric_dofs(a))
+        let partition = self.symmetric_dofs(a);
+        self.analyze_partition(a, partition)
     }
 
     /// Factors `a` by the path chosen for its partition. The first time,
@@ -492,7 +548,7 @@ impl LinearSolver for FaerSchur {
             self.skip_dense = true;
         }
         // the partition follows the values: analyse again when it moved
-        let partition = symmetric_dofs(a);
+        let partition = self.symmetric_dofs(a);
         if partition != self.partition {
             self.analyze_partition(a, partition)?;
         }
@@ -685,6 +741,65 @@ mod tests {
     /// plus a dense unsymmetric block on its first [`NB`] DOFs, as a BEM
     /// region adds to K*; `scale` multiplies the symmetric part (−1 makes
     /// it negative definite).
+    /// The symmetric DOFs by transposing the matrix (the definition).
+    fn symmetric_dofs_by_transpose(a: &CsMat<f64>) -> Vec<bool> {
+        let t = a.transpose_view().to_csc();
+        (0..a.cols())
+            .map(|j| {
+                let (c, r) = (a.outer_view(j).expect("column"), t.outer_view(j).expect("row"));
+                let big = c.data().iter().fold(0.0f64, |m, v| m.max(v.abs()));
+                c.indices() == r.indices()
+                    && c.data()
+                        .iter()
+                        .zip(r.data())
+                        .all(|(x, y)| (x - y).abs() <= SYMMETRIC_TO * big)
+            })
+            .collect()
+    }
+
+    /// The transpose map finds the DOFs the transpose does: on the coupled
+    /// matrices (an unsymmetric dense block on a symmetric lattice, and
+    /// the regions' version), after bonds broke (same pattern, new values:
+    /// the map is reused), and with entries whose transpose the pattern
+    /// lacks or holds with another value.
+    #[test]
+    fn the_transpose_map_finds_the_symmetric_dofs_of_the_transpose() {
+        let (_, bonds, assemble) = coupled(1.0);
+        let mut intact = vec![true; bonds.len()];
+        let a = assemble(&intact);
+        let mut solver = FaerSchur::default();
+        let got = solver.symmetric_dofs(&a);
+        assert_eq!(got, symmetric_dofs_by_transpose(&a));
+        assert!(got.contains(&true) && got.contains(&false));
+        for b in (0..bonds.len()).step_by(7) {
+            intact[b] = false;
+        }
+        let broken = assemble(&intact);
+        assert!(solver.symmetry.as_ref().expect("made").is_for(&broken));
+        assert_eq!(solver.symmetric_dofs(&broken), symmetric_dofs_by_transpose(&broken));
+        let (_, regions) = coupled_with_regions();
+        assert_eq!(solver.symmetric_dofs(&regions), symmetric_dofs_by_transpose(&regions));
+        // one entry without its transpose, one whose transpose differs
+        let mut tri = sprs::TriMat::new((4, 4));
+        for (i, j, v) in [
+            (0, 0, 2.0),
+            (1, 1, 2.0),
+            (2, 2, 2.0),
+            (3, 3, 2.0),
+            (1, 0, 1.0),
+            (0, 1, 1.0),
+            (3, 2, 1.0),
+        ] {
+            tri.add_triplet(i, j, v);
+        }
+        tri.add_triplet(2, 1, 0.5);
+        tri.add_triplet(1, 2, 0.5 + 1e-9);
+        let odd: CsMat<f64> = tri.to_csc();
+        let want = symmetric_dofs_by_transpose(&odd);
+        assert_eq!(want, [true, false, false, false]);
+        assert_eq!(solver.symmetric_dofs(&odd), want);
+    }
+
     fn coupled(scale: f64) -> (usize, Bonds, impl Fn(&[bool]) -> CsMat<f64>) {
         let (n, bonds, grid) = grid_system(15, 10, 0.0);
         let assemble = move |intact: &[bool]| {
