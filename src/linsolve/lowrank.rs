@@ -4,7 +4,8 @@
 //! last factored and solves with `A − U D Uᵀ` by the Woodbury identity
 //!
 //! `(A − U D Uᵀ)⁻¹ b = y + Z S⁻¹ Uᵀ y`, `y = A⁻¹ b`, `Z = A⁻¹ U`,
-//! `S = D⁻¹ − Uᵀ Z` (the capacitance matrix, k × k, dense LU).
+//! `S = D⁻¹ − Uᵀ Z` (the capacitance matrix, k × k, a dense LU grown by
+//! bordering as terms are added, `linsolve::bordered`).
 //!
 //! Adding a term costs one solve with A (its column of Z), made with the
 //! next right-hand side in one block solve that reads the factors once (on

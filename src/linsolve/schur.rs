@@ -139,14 +139,15 @@ const SYMMETRIC_TO: f64 = 1e-13;
 /// K* of 1.0M entries).
 struct SymmetryMap {
     indptr: Vec<usize>,
-    indices: Vec<usize>,
+    /// The pattern's row indices (as u32: half the memory of a copy).
+    indices: Vec<u32>,
     transpose: Vec<u32>,
     row_count: Vec<usize>,
 }
 
 impl SymmetryMap {
     fn new(a: &CsMat<f64>) -> Self {
-        let (ptr, idx) = (a.indptr().raw_storage().to_vec(), a.indices().to_vec());
+        let (ptr, idx) = (a.indptr().raw_storage().to_vec(), a.indices());
         assert!(idx.len() < u32::MAX as usize, "K* has fewer than 2³² entries");
         let mut row_count = vec![0; a.rows()];
         let mut transpose = vec![u32::MAX; idx.len()];
@@ -162,14 +163,16 @@ impl SymmetryMap {
         }
         Self {
             indptr: ptr,
-            indices: idx,
+            indices: idx.iter().map(|&i| i as u32).collect(),
             transpose,
             row_count,
         }
     }
 
     fn is_for(&self, a: &CsMat<f64>) -> bool {
-        a.indptr().raw_storage() == &self.indptr[..] && a.indices() == &self.indices[..]
+        a.indptr().raw_storage() == &self.indptr[..]
+            && a.indices().len() == self.indices.len()
+            && a.indices().iter().zip(&self.indices).all(|(&i, &j)| i == j as usize)
     }
 
     /// True for each DOF whose row of `a` equals its column (to
