@@ -70,8 +70,8 @@ impl BorderedLu {
             let start = self.u12.len();
             for i in 0..k {
                 let row = &self.shells[i * i + i + 1..i * i + 2 * i + 1];
-                let dot: f64 = row.iter().zip(&self.u12[start..start + i]).map(|(l, y)| l * y).sum();
-                self.u12.push(s(self.perm[i], c) - dot);
+                let d = dot(row, &self.u12[start..start + i]);
+                self.u12.push(s(self.perm[i], c) - d);
             }
         }
         // S₂₁ U₁₁⁻¹ (m × k, row-major): l U₁₁ = s, column j of U a run
@@ -82,8 +82,8 @@ impl BorderedLu {
             let start = self.l21.len();
             for j in 0..k {
                 let col = &self.shells[j * j..j * j + j];
-                let dot: f64 = col.iter().zip(&self.l21[start..start + j]).map(|(u, l)| u * l).sum();
-                self.l21.push((s(r, j) - dot) / self.u(j, j));
+                let d = dot(col, &self.l21[start..start + j]);
+                self.l21.push((s(r, j) - d) / self.u(j, j));
             }
         }
         // Σ = S₂₂ − L₂₁ U₁₂ (m × m, row-major)
@@ -92,8 +92,7 @@ impl BorderedLu {
             for p in 0..m {
                 let l = &self.l21[q * k..(q + 1) * k];
                 let u = &self.u12[p * k..(p + 1) * k];
-                let dot: f64 = l.iter().zip(u).map(|(a, b)| a * b).sum();
-                self.sigma.push(s(k + q, k + p) - dot);
+                self.sigma.push(s(k + q, k + p) - dot(l, u));
             }
         }
         // P₂ Σ = L₂₂ U₂₂ in place (partial pivoting), P₂ applied to L₂₁
@@ -141,8 +140,7 @@ impl BorderedLu {
         // L y = P x
         for i in 0..k {
             let row = &self.shells[i * i + i + 1..i * i + 2 * i + 1];
-            let dot: f64 = row.iter().zip(&y[..i]).map(|(l, y)| l * y).sum();
-            y[i] = x[self.perm[i]] - dot;
+            y[i] = x[self.perm[i]] - dot(row, &y[..i]);
         }
         // U x = y, by columns
         for j in (0..k).rev() {
@@ -153,6 +151,21 @@ impl BorderedLu {
             }
         }
     }
+}
+
+/// `Σ a_i b_i` in four interleaved partial sums: a single running sum is
+/// a chain of dependent additions, one per entry (the forward
+/// substitution's rows are its only use of the k² entries).
+fn dot(a: &[f64], b: &[f64]) -> f64 {
+    let (ca, cb) = (a.chunks_exact(4), b.chunks_exact(4));
+    let tail: f64 = ca.remainder().iter().zip(cb.remainder()).map(|(x, y)| x * y).sum();
+    let mut s = [0.0; 4];
+    for (x, y) in ca.zip(cb) {
+        for k in 0..4 {
+            s[k] += x[k] * y[k];
+        }
+    }
+    (s[0] + s[1]) + (s[2] + s[3]) + tail
 }
 
 #[cfg(test)]

@@ -26,13 +26,12 @@ pub fn crosses(p: [f64; 2], q: [f64; 2], a: [f64; 2], b: [f64; 2]) -> bool {
 
 /// The intact, breakable bonds whose stretch (for the node-major
 /// displacement `u` over all nodes) has reached their critical stretch.
-///
-/// Every step checks every bond: the stretch comes first, then the rare
-/// test that it reached s0, and only then the flags.
 pub fn newly_broken(bonds: &Bonds, intact: &[bool], u: &[f64], out: &mut Vec<usize>) {
     out.clear();
     for (b, (&s0, &ok)) in bonds.critical_stretch.iter().zip(intact).enumerate() {
-        if bonds.stretch(b, u) >= s0 && ok && s0.is_finite() {
+        // the flags first: broken and unbreakable bonds (no-fail zones)
+        // skip the stretch
+        if ok && s0.is_finite() && bonds.stretch(b, u) >= s0 {
             out.push(b);
         }
     }
