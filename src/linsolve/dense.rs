@@ -8,6 +8,14 @@
 //! Rows scaled by powers of two and partial pivoting (`linsolve::regions`'s
 //! LU); [`super::schur::FaerSchur`] takes it where it applies and its
 //! probe solve is accurate.
+//!
+//! The matrix is factored in the reverse Cuthill–McKee order of its
+//! pattern (sprs) when that order's profile is the smaller: a coupled
+//! cantilever's PD block is banded, its BEM block dense, and the LU of the
+//! reordered matrix keeps most of its zeros at the ends of its columns,
+//! which the substitution skips (`DenseLu`): on the two-subdomain
+//! cantilever's 152-DOF K* it reads 9 017 entries instead of 23 104
+//! (scipy's LU of the same orderings agrees).
 
 use faer::{Mat, MatMut};
 use sprs::CsMat;
@@ -29,8 +37,50 @@ pub struct FaerDense {
     lu: Option<DenseLu>,
     /// The order analysed (None: not yet).
     analysed: Option<usize>,
+    /// The DOF factored in each position (None: the matrix's own order).
+    order: Option<Vec<usize>>,
+    /// Right-hand sides in that order.
+    permuted: Vec<f64>,
     mem: Scratch,
     stats: SolverStats,
+}
+
+/// The profile of the symmetric pattern `s` in the order `q` (the vertex in
+/// each position): for each row, the distance from the diagonal to its
+/// first entry.
+fn profile(s: &CsMat<f64>, q: &[usize]) -> usize {
+    let mut pos = vec![0; q.len()];
+    for (k, &v) in q.iter().enumerate() {
+        pos[v] = k;
+    }
+    let s = s.view();
+    (0..q.len())
+        .map(|i| {
+            let row = s.outer_view(q[i]).expect("square pattern");
+            let first = row.indices().iter().map(|&j| pos[j]).min().unwrap_or(i);
+            i - first.min(i)
+        })
+        .sum()
+}
+
+/// The reverse Cuthill–McKee order of `a`'s symmetrized pattern, if its
+/// profile is below that of `a`'s own order.
+fn banded_order(a: &CsMat<f64>) -> Option<Vec<usize>> {
+    let n = a.rows();
+    let mut tri = sprs::TriMat::new((n, n));
+    for (j, col) in a.outer_iterator().enumerate() {
+        for (i, _) in col.iter() {
+            tri.add_triplet(i, j, 1.0);
+            tri.add_triplet(j, i, 1.0);
+        }
+    }
+    for i in 0..n {
+        tri.add_triplet(i, i, 1.0);
+    }
+    let s: CsMat<f64> = tri.to_csr();
+    let rcm = sprs::linalg::reverse_cuthill_mckee(s.view()).perm.vec();
+    let natural: Vec<usize> = (0..n).collect();
+    (profile(&s, &rcm) < profile(&s, &natural)).then_some(rcm)
 }
 
 impl LinearSolver for FaerDense {
@@ -39,7 +89,7 @@ impl LinearSolver for FaerDense {
     }
 
     fn analyze(&mut self, a: &CsMat<f64>) -> Result<(), Error> {
-        // nothing to analyse but the order: the pattern is the dense one
+        self.order = banded_order(a);
         self.analysed = Some(a.rows());
         self.stats.symbolic_analyses += 1;
         Ok(())
@@ -52,9 +102,15 @@ impl LinearSolver for FaerDense {
         let t0 = std::time::Instant::now();
         let n = a.rows();
         let mut m = Mat::zeros(n, n);
+        let mut pos: Vec<usize> = (0..n).collect();
+        if let Some(q) = &self.order {
+            for (k, &v) in q.iter().enumerate() {
+                pos[v] = k;
+            }
+        }
         for (j, col) in a.outer_iterator().enumerate() {
             for (i, &v) in col.iter() {
-                m[(i, j)] = v;
+                m[(pos[i], pos[j])] = v;
             }
         }
         let mut lu = DenseLu::empty();
@@ -69,7 +125,7 @@ impl LinearSolver for FaerDense {
         self.lu = Some(lu);
         self.stats.factorizations += 1;
         self.stats.factor_nnz = Some(n * n);
-        self.stats.solve_bytes = Some(8 * n * n);
+        self.stats.solve_bytes = Some(8 * self.lu.as_ref().expect("set above").packed_len());
         let omega = super::probe_backward_error(a, |x| self.solve_in_place(x))?;
         self.stats.solves -= 1;
         self.stats.probe_backward_error = self.stats.probe_backward_error.max(omega);
@@ -87,7 +143,22 @@ impl LinearSolver for FaerDense {
         let t0 = std::time::Instant::now();
         let n = rhs.len() / ncols;
         let lu = self.lu.as_ref().expect("factored");
-        lu.solve(MatMut::from_column_major_slice_mut(rhs, n, ncols), &mut self.mem);
+        match &self.order {
+            None => lu.solve(MatMut::from_column_major_slice_mut(rhs, n, ncols), &mut self.mem),
+            Some(q) => {
+                let y = &mut self.permuted;
+                y.clear();
+                for col in rhs.chunks(n) {
+                    y.extend(q.iter().map(|&v| col[v]));
+                }
+                lu.solve(MatMut::from_column_major_slice_mut(y, n, ncols), &mut self.mem);
+                for (col, yc) in rhs.chunks_mut(n).zip(y.chunks(n)) {
+                    for (&v, &x) in q.iter().zip(yc) {
+                        col[v] = x;
+                    }
+                }
+            }
+        }
         self.stats.solves += ncols;
         self.stats.solve_s += t0.elapsed().as_secs_f64();
         Ok(())
@@ -156,6 +227,58 @@ mod tests {
             fresh.solve_in_place(&mut want).unwrap();
             assert!(rel_diff(&x, &want) <= 1e-10, "k = {k}: {:e}", rel_diff(&x, &want));
         }
+    }
+
+    /// A banded matrix given in a scrambled order is factored in its reverse
+    /// Cuthill–McKee order: the solve reads a small part of the n² entries
+    /// and equals faer's sparse LU's (both backward stable on this
+    /// well-conditioned matrix: ~1e-15, 1e-13 allowed), for one and two
+    /// right-hand sides. A dense matrix keeps its own order.
+    #[test]
+    fn a_banded_matrix_is_factored_in_its_banded_order() {
+        let n = 200;
+        // a band of half-width 4 under the permutation k -> 37 k mod 200
+        let scramble = |k: usize| (37 * k) % n;
+        let mut tri = sprs::TriMat::new((n, n));
+        for i in 0..n {
+            for j in i.saturating_sub(4)..(i + 5).min(n) {
+                let v = if i == j {
+                    6.0
+                } else {
+                    0.5 * ((i * 7 + j * 3) as f64).sin()
+                };
+                tri.add_triplet(scramble(i), scramble(j), v);
+            }
+        }
+        let a: CsMat<f64> = tri.to_csc();
+        let mut d = FaerDense::default();
+        d.factorize(&a).unwrap();
+        assert!(d.order.is_some());
+        // an LU of bandwidth 4 (with row exchanges at most 8 above) in a
+        // band a little wider than RCM's (which need not find the best)
+        let read = d.stats().solve_bytes.unwrap() / 8;
+        assert!(read < n * n / 8, "{read} of {}", n * n);
+        let mut lu = FaerLu::default();
+        lu.factorize(&a).unwrap();
+        let b = rhs(n);
+        let (mut x, mut y) = (b.clone(), b.clone());
+        d.solve_in_place(&mut x).unwrap();
+        lu.solve_in_place(&mut y).unwrap();
+        assert!(rel_diff(&x, &y) < 1e-13, "{:e}", rel_diff(&x, &y));
+        let mut two: Vec<f64> = b.iter().chain(&b).copied().collect();
+        d.solve_many_in_place(&mut two, 2).unwrap();
+        assert!(rel_diff(&two[..n], &y) < 1e-13);
+        assert!(rel_diff(&two[n..], &y) < 1e-13);
+
+        let mut full = sprs::TriMat::new((20, 20));
+        for i in 0..20 {
+            for j in 0..20 {
+                full.add_triplet(i, j, if i == j { 30.0 } else { ((i + 2 * j) as f64).cos() });
+            }
+        }
+        let mut d = FaerDense::default();
+        d.factorize(&full.to_csc()).unwrap();
+        assert!(d.order.is_none());
     }
 
     /// A singular matrix is a solver error, not a panic.

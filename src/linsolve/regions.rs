@@ -35,13 +35,43 @@ use faer::{Accum, Conj, Mat, MatMut, MatRef, Par};
 
 use super::faer::power_of_two_scale;
 
+/// Columns of the factors substituted together: their updates of the rows
+/// below (L) or above (U) them share one pass over those rows of y, where
+/// one column at a time waits on the last column's update of the next
+/// pivot and reads and writes y once per column.
+const BLOCK: usize = 4;
+
+/// The rows of `cols` (columns over the same rows) from the first to the
+/// last on which one of them is nonzero, as a range of row offsets.
+fn nonzero_span(cols: &[&[f64]]) -> std::ops::Range<usize> {
+    let first = cols.iter().filter_map(|c| c.iter().position(|&v| v != 0.0)).min();
+    let last = cols.iter().filter_map(|c| c.iter().rposition(|&v| v != 0.0)).max();
+    match (first, last) {
+        (Some(a), Some(b)) => a..b + 1,
+        _ => 0..0,
+    }
+}
+
 /// A dense LU of `R M` (R the power-of-two row scales): `R M = Pᵀ L U`.
 pub(super) struct DenseLu {
     lu: Mat<f64>,
     /// The factors again in the order one-column substitution reads them,
-    /// one sequential stream: L's columns below the diagonal (first column
-    /// first), then U's columns down to the diagonal (last column first).
+    /// one sequential stream, by blocks of [`BLOCK`] columns: L's blocks
+    /// first block first, then U's last block first. A block holds its
+    /// columns' part inside the block (the triangle, U's with its
+    /// diagonal) and then each column's part on the rows of the block's
+    /// span: the rows outside the block from the first to the last on
+    /// which one of its columns has a nonzero entry. The zeros outside
+    /// that span are skipped; skipping them is exact (an axpy with a zero
+    /// entry leaves y as it is), and every entry of y gets its updates in
+    /// the order of one column at a time, so the result has the bits of
+    /// the column-by-column substitution over whole columns. A matrix
+    /// ordered for a small profile ([`super::dense::FaerDense`]) leaves
+    /// most of its factors outside the spans.
     packed: Vec<f64>,
+    /// Each packed block's span: its first row and its number of rows. (U's
+    /// diagonal entries are packed as their reciprocals.)
+    spans: Vec<(u32, u32)>,
     row_scale: Vec<f64>,
     perm: Vec<usize>,
     perm_inv: Vec<usize>,
@@ -52,6 +82,7 @@ impl DenseLu {
         Self {
             lu: Mat::zeros(0, 0),
             packed: Vec::new(),
+            spans: Vec::new(),
             row_scale: Vec::new(),
             perm: Vec::new(),
             perm_inv: Vec::new(),
@@ -82,16 +113,7 @@ impl DenseLu {
             Default::default(),
         );
         self.lu = m;
-        let mut packed = std::mem::take(&mut self.packed);
-        packed.clear();
-        packed.reserve(n * n);
-        for j in 0..n {
-            packed.extend_from_slice(&self.column(j)[j + 1..]);
-        }
-        for j in (0..n).rev() {
-            packed.extend_from_slice(&self.column(j)[..=j]);
-        }
-        self.packed = packed;
+        self.pack();
         (0..n).all(|i| self.lu[(i, i)] != 0.0 && self.lu[(i, i)].is_finite())
     }
 
@@ -124,9 +146,9 @@ impl DenseLu {
 }
 
 impl DenseLu {
-    /// `x ← M⁻¹ x` for one column by substitution, each column of L and U
-    /// read once, contiguously (an axpy per column): `y = P R x`, then
-    /// `L y' = y`, `U x = y'`. For one right-hand side faer's blocked
+    /// `x ← M⁻¹ x` for one column by substitution, the packed factors read
+    /// once, in order (an update of y per block of columns): `y = P R x`,
+    /// then `L y' = y`, `U x = y'`. For one right-hand side faer's blocked
     /// triangular solves spend more on their recursion than on the
     /// arithmetic at these orders (PERFORMANCE.md §2).
     fn solve_column(&self, mut x: faer::ColMut<'_, f64>, y: &mut Vec<f64>) {
@@ -155,36 +177,120 @@ impl DenseLu {
         self.substitute::<true>(y)
     }
 
-    /// `y ← U⁻¹ L⁻¹ y`, column by column; `FMA`: with fused multiply-adds
-    /// (a library call where the target has none).
+    /// Fills `packed` and `spans` from the factors (field doc).
+    fn pack(&mut self) {
+        let n = self.lu.nrows();
+        let (mut packed, mut spans) = (std::mem::take(&mut self.packed), std::mem::take(&mut self.spans));
+        packed.clear();
+        spans.clear();
+        for j0 in (0..n).step_by(BLOCK) {
+            let b = BLOCK.min(n - j0);
+            for c in 0..b {
+                packed.extend_from_slice(&self.column(j0 + c)[j0 + c + 1..j0 + b]);
+            }
+            let below: Vec<&[f64]> = (0..b).map(|c| &self.column(j0 + c)[j0 + b..]).collect();
+            let span = nonzero_span(&below);
+            for col in &below {
+                packed.extend_from_slice(&col[span.clone()]);
+            }
+            spans.push(((j0 + b + span.start) as u32, span.len() as u32));
+        }
+        for j1 in (0..n).rev().step_by(BLOCK) {
+            let b = BLOCK.min(j1 + 1);
+            let lo = j1 + 1 - b;
+            for c in (lo..=j1).rev() {
+                packed.push(self.column(c)[c].recip());
+                packed.extend_from_slice(&self.column(c)[lo..c]);
+            }
+            let above: Vec<&[f64]> = (lo..=j1).rev().map(|c| &self.column(c)[..lo]).collect();
+            let span = nonzero_span(&above);
+            for col in &above {
+                packed.extend_from_slice(&col[span.clone()]);
+            }
+            spans.push((span.start as u32, span.len() as u32));
+        }
+        self.packed = packed;
+        self.spans = spans;
+    }
+
+    /// `y ← U⁻¹ L⁻¹ y` by the blocks of `packed`; `FMA`: with fused
+    /// multiply-adds (a library call where the target has none).
     #[inline(always)]
     fn substitute<const FMA: bool>(&self, y: &mut [f64]) {
-        let axpy = |y: &mut [f64], col: &[f64], a: f64| {
-            for (yi, c) in y.iter_mut().zip(col) {
-                *yi = if FMA { c.mul_add(-a, *yi) } else { *yi - c * a };
+        #[inline(always)]
+        fn sub<const FMA: bool>(y: f64, c: f64, a: f64) -> f64 {
+            if FMA {
+                c.mul_add(-a, y)
+            } else {
+                y - c * a
             }
-        };
+        }
+        /// `y[rows] −= cols · a`, each row taking the columns in order
+        /// (inlined, so that it is compiled with the caller's features).
+        #[inline(always)]
+        fn update<const FMA: bool>(y: &mut [f64], cols: &[f64], a: &[f64]) {
+            let len = y.len();
+            if let ([a0, a1, a2, a3], true) = (a, len > 0) {
+                let (c0, rest) = cols.split_at(len);
+                let (c1, rest) = rest.split_at(len);
+                let (c2, c3) = rest.split_at(len);
+                for ((((yi, &l0), &l1), &l2), &l3) in y.iter_mut().zip(c0).zip(c1).zip(c2).zip(c3) {
+                    *yi = sub::<FMA>(
+                        sub::<FMA>(sub::<FMA>(sub::<FMA>(*yi, l0, *a0), l1, *a1), l2, *a2),
+                        l3,
+                        *a3,
+                    );
+                }
+            } else {
+                for (col, &ac) in cols.chunks_exact(len.max(1)).zip(a) {
+                    for (yi, &c) in y.iter_mut().zip(col) {
+                        *yi = sub::<FMA>(*yi, c, ac);
+                    }
+                }
+            }
+        }
         let n = y.len();
-        let (l, u) = self.packed.split_at(n * n.saturating_sub(1) / 2);
+        let blocks = n.div_ceil(BLOCK);
+        let (l_spans, u_spans) = self.spans.split_at(blocks);
         let mut at = 0;
-        for j in 0..n {
-            let col = &l[at..at + n - 1 - j];
-            at += col.len();
-            let yj = y[j];
-            if yj != 0.0 {
-                axpy(&mut y[j + 1..], col, yj);
+        let mut a = [0.0; BLOCK];
+        for (j0, &(first, len)) in (0..n).step_by(BLOCK).zip(l_spans) {
+            let (b, first, len) = (BLOCK.min(n - j0), first as usize, len as usize);
+            for c in 0..b {
+                let yc = y[j0 + c];
+                a[c] = yc;
+                for (r, &v) in (j0 + c + 1..j0 + b).zip(&self.packed[at..]) {
+                    y[r] = sub::<FMA>(y[r], v, yc);
+                }
+                at += b - c - 1;
             }
-        }
-        at = 0;
-        for j in (0..n).rev() {
-            let col = &u[at..at + j + 1];
-            at += col.len();
-            let yj = y[j] / col[j];
-            y[j] = yj;
-            if yj != 0.0 {
-                axpy(&mut y[..j], &col[..j], yj);
+            if a[..b].iter().any(|&v| v != 0.0) {
+                update::<FMA>(&mut y[first..first + len], &self.packed[at..at + b * len], &a[..b]);
             }
+            at += b * len;
         }
+        for (j1, &(first, len)) in (0..n).rev().step_by(BLOCK).zip(u_spans) {
+            let (b, first, len) = (BLOCK.min(j1 + 1), first as usize, len as usize);
+            let lo = j1 + 1 - b;
+            for (k, c) in (lo..=j1).rev().enumerate() {
+                let yc = y[c] * self.packed[at];
+                y[c] = yc;
+                a[k] = yc;
+                for (r, &v) in (lo..c).zip(&self.packed[at + 1..]) {
+                    y[r] = sub::<FMA>(y[r], v, yc);
+                }
+                at += 1 + c - lo;
+            }
+            if a[..b].iter().any(|&v| v != 0.0) {
+                update::<FMA>(&mut y[first..first + len], &self.packed[at..at + b * len], &a[..b]);
+            }
+            at += b * len;
+        }
+    }
+
+    /// Entries of the factors a one-column solve reads (the packed ones).
+    pub(super) fn packed_len(&self) -> usize {
+        self.packed.len()
     }
 
     /// Column j of the factors (L below the diagonal, U on and above).
@@ -544,6 +650,68 @@ mod tests {
             }
         });
         (s, f)
+    }
+
+    /// The substitution that skips the zeros at the ends of the factors'
+    /// columns gives the same bits as one over the whole columns (an axpy
+    /// with a zero leaves y alone), on a banded matrix whose LU keeps most
+    /// of its zeros there: the packed factors hold fewer than a third of
+    /// the n² entries.
+    #[test]
+    fn trimmed_substitution_has_the_bits_of_the_whole_one() {
+        // not a multiple of BLOCK: the last blocks are narrower
+        let n = 42;
+        // bandwidth 3, unsymmetric, rows of very different scales (as the
+        // BEM traction rows): the row scaling and the pivoting both act
+        let m = Mat::from_fn(n, n, |i, j| {
+            let d = i.abs_diff(j);
+            let scale = if i % 7 == 0 { 1e12 } else { 1.0 };
+            scale
+                * match d {
+                    0 => 4.0 + (i as f64 * 0.3).sin(),
+                    1..=3 => 0.7 * ((i * 3 + j) as f64).cos(),
+                    _ => 0.0,
+                }
+        });
+        let mut lu = DenseLu::empty();
+        let mut mem = Scratch::default();
+        assert!(lu.factor(m.clone(), &mut mem));
+        assert!(lu.packed_len() * 3 < n * n, "{} of {}", lu.packed_len(), n * n);
+        let b: Vec<f64> = (0..n).map(|i| (i as f64 * 0.77).sin()).collect();
+        let mut x = Mat::from_fn(n, 1, |i, _| b[i]);
+        lu.solve(x.as_mut(), &mut mem);
+        // the whole columns of L and U, in the same order and with the same
+        // operations as `substitute` (which multiplies by the reciprocals of
+        // U's diagonal: a division sat on the chain from column to column)
+        let mut y: Vec<f64> = lu.perm.iter().map(|&p| lu.row_scale[p] * b[p]).collect();
+        let fma = cfg!(target_arch = "x86_64") && crate::cpu::has_avx2_fma();
+        let axpy = |yi: f64, c: f64, a: f64| if fma { c.mul_add(-a, yi) } else { yi - c * a };
+        for j in 0..n {
+            let yj = y[j];
+            if yj != 0.0 {
+                for (i, yi) in y.iter_mut().enumerate().skip(j + 1) {
+                    *yi = axpy(*yi, lu.lu[(i, j)], yj);
+                }
+            }
+        }
+        for j in (0..n).rev() {
+            let yj = y[j] * lu.lu[(j, j)].recip();
+            y[j] = yj;
+            if yj != 0.0 {
+                for (i, yi) in y[..j].iter_mut().enumerate() {
+                    *yi = axpy(*yi, lu.lu[(i, j)], yj);
+                }
+            }
+        }
+        for i in 0..n {
+            assert_eq!(x[(i, 0)].to_bits(), y[i].to_bits(), "row {i}");
+        }
+        // and it solves: M x = b to round-off of the scaled rows
+        let r = &m * &x;
+        for i in 0..n {
+            let scale = if i % 7 == 0 { 1e12 } else { 1.0 };
+            assert!((r[(i, 0)] - b[i]).abs() <= 1e-13 * scale, "row {i}");
+        }
     }
 
     fn pattern(s: &Mat<f64>) -> Vec<(usize, usize)> {
