@@ -1,10 +1,19 @@
-//! Atomic file replacement: write to a temporary sibling, fsync, rename.
+//! Atomic file replacement: write to a temporary sibling, rename.
 //!
 //! A reader (ParaView, a plotting script, a restarted run) never sees a
 //! half-written output file: it sees either the previous complete file or the
 //! new complete file. The temporary file lives in the same directory as the
 //! target so that the final `rename` stays on one file system (where POSIX
-//! guarantees it is atomic). Its name is `.{file}.tmp.{pid}.{n}`, hidden on
+//! guarantees it is atomic).
+//!
+//! Nothing is fsynced. The rename is atomic for every reader and for a run
+//! that is killed or interrupted (the page cache outlives the process, so
+//! the history written at the last checkpoint stays whole); what an fsync
+//! of each file and its directory adds is durability across a power loss
+//! or a kernel crash, which the output contract does not ask (SPEC §3.2).
+//! It cost a wait on the disk per file: the two-subdomain cantilever's run
+//! (25 files) took 0.096 s of wall and 0.092 s of CPU with it, 0.088 and
+//! 0.089 s without (medians of 10 alternating runs, PERFORMANCE.md §1). Its name is `.{file}.tmp.{pid}.{n}`, hidden on
 //! Unix, with `n` a per-process counter so that threads writing the same
 //! target do not collide.
 //!
@@ -26,13 +35,13 @@ const MAX_NAME_ATTEMPTS: u32 = 64;
 
 /// Writes `bytes` to `path` atomically.
 ///
-/// The data goes to a temporary file in the same directory, which is flushed
-/// to disk (`fsync`) and then renamed over `path`. On error the temporary
+/// The data goes to a temporary file in the same directory, which is then
+/// renamed over `path`. On error the temporary
 /// file is removed and any previous file at `path` is left untouched.
 ///
 /// # Errors
-/// Any I/O error from creating, writing, syncing or renaming the temporary
-/// file; `InvalidInput` if `path` has no file-name component.
+/// Any I/O error from creating, writing or renaming the temporary file;
+/// `InvalidInput` if `path` has no file-name component.
 pub fn write_atomic(path: &Path, bytes: &[u8]) -> io::Result<()> {
     write_atomic_with(path, |w| w.write_all(bytes))
 }
@@ -40,18 +49,18 @@ pub fn write_atomic(path: &Path, bytes: &[u8]) -> io::Result<()> {
 /// Streams data to `path` atomically through a buffered writer.
 ///
 /// `f` receives a [`BufWriter`] on a temporary file in the same directory as
-/// `path`. If `f` succeeds, the buffer is flushed, the file is synced to disk
-/// and renamed over `path`. If `f` (or any later step) fails, the temporary
+/// `path`. If `f` succeeds, the buffer is flushed and the file renamed over
+/// `path`. If `f` (or any later step) fails, the temporary
 /// file is removed, the error is returned and the previous file at `path`, if
 /// any, is left untouched.
 ///
 /// # Errors
-/// The error returned by `f`, or any I/O error from creating, flushing,
-/// syncing or renaming the temporary file; `InvalidInput` if `path` has no
+/// The error returned by `f`, or any I/O error from creating, flushing or
+/// renaming the temporary file; `InvalidInput` if `path` has no
 /// file-name component.
 pub fn write_atomic_with(path: &Path, f: impl FnOnce(&mut dyn Write) -> io::Result<()>) -> io::Result<()> {
     let (tmp_path, file) = create_temp_sibling(path, "")?;
-    let result = write_and_sync(file, f).and_then(|()| commit_temp(&tmp_path, path));
+    let result = write_and_flush(file, f).and_then(|()| commit_temp(&tmp_path, path));
     if result.is_err() {
         // Best effort: the original error is more useful than a cleanup error.
         let _ = fs::remove_file(&tmp_path);
@@ -59,12 +68,12 @@ pub fn write_atomic_with(path: &Path, f: impl FnOnce(&mut dyn Write) -> io::Resu
     result
 }
 
-/// Runs `f` on a buffered writer over `file`, then flushes and fsyncs it.
-fn write_and_sync(file: File, f: impl FnOnce(&mut dyn Write) -> io::Result<()>) -> io::Result<()> {
+/// Runs `f` on a buffered writer over `file`, then flushes it.
+fn write_and_flush(file: File, f: impl FnOnce(&mut dyn Write) -> io::Result<()>) -> io::Result<()> {
     let mut writer = BufWriter::new(file);
     f(&mut writer)?;
-    let file = writer.into_inner().map_err(|e| e.into_error())?;
-    file.sync_all()
+    writer.into_inner().map_err(|e| e.into_error())?;
+    Ok(())
 }
 
 /// Returns a fresh temporary path next to `path`, named
@@ -104,26 +113,12 @@ fn create_temp_sibling(path: &Path, suffix: &str) -> io::Result<(PathBuf, File)>
     Err(last_err.unwrap_or_else(|| io::Error::other("could not create a temporary file")))
 }
 
-/// Renames the complete temporary file `tmp` over `path`, then (on Unix,
-/// best effort) fsyncs the directory so the rename itself is durable.
+/// Renames the complete temporary file `tmp` over `path`.
 ///
-/// The caller is responsible for having synced `tmp` and for removing it if
-/// this fails.
+/// The caller is responsible for having written `tmp` whole and for
+/// removing it if this fails.
 pub(crate) fn commit_temp(tmp: &Path, path: &Path) -> io::Result<()> {
-    fs::rename(tmp, path)?;
-    #[cfg(unix)]
-    {
-        let dir = match path.parent() {
-            Some(p) if !p.as_os_str().is_empty() => p,
-            _ => Path::new("."),
-        };
-        // Some file systems refuse fsync on directories; the data itself is
-        // already synced, so a failure here is not worth reporting.
-        if let Ok(d) = File::open(dir) {
-            let _ = d.sync_all();
-        }
-    }
-    Ok(())
+    fs::rename(tmp, path)
 }
 
 #[cfg(test)]

@@ -14,7 +14,6 @@
 //! temporary sibling first, and the temporaries are renamed only when all
 //! three are complete.
 
-use std::fs::File;
 use std::io::{self, BufWriter, Write};
 use std::path::{Path, PathBuf};
 
@@ -129,8 +128,8 @@ fn write_file(path: &Path, a: &CsMat<f64>) -> io::Result<()> {
     let file = std::fs::OpenOptions::new().write(true).create_new(true).open(path)?;
     let mut w = BufWriter::new(file);
     write_matrix_market_to(&mut w, a)?;
-    let file: File = w.into_inner().map_err(|e| e.into_error())?;
-    file.sync_all()
+    w.into_inner().map_err(|e| e.into_error())?;
+    Ok(())
 }
 
 #[cfg(test)]

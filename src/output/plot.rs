@@ -12,9 +12,9 @@
 //! eight colours (cycling for more series), a legend when any series has a
 //! label, and axis labels. Non-finite samples (NaN, ±inf in `x` or `y`) are
 //! skipped: the line is broken at them rather than bridged. PNG files are
-//! written atomically (rendered to a temporary sibling, synced, renamed).
+//! written atomically (rendered to a temporary sibling, renamed).
 
-use std::fs::{self, OpenOptions};
+use std::fs;
 use std::io;
 use std::path::Path;
 use std::sync::OnceLock;
@@ -175,8 +175,8 @@ fn drawing_error(e: impl std::fmt::Display) -> PlotError {
     PlotError::Drawing(e.to_string())
 }
 
-/// Renders with `draw` into a temporary `.png` next to `path`, then syncs
-/// it and renames it over `path`. The temporary file is removed on failure.
+/// Renders with `draw` into a temporary `.png` next to `path`, then renames
+/// it over `path` (`super::atomic`). The temporary file is removed on failure.
 fn render_atomic(
     path: &Path,
     size: (u32, u32),
@@ -194,7 +194,6 @@ fn render_atomic(
             // Dropping the backend here; had drawing failed, its Drop would
             // still save a partial image, which the cleanup below removes.
         }
-        OpenOptions::new().write(true).open(&tmp)?.sync_all()?;
         commit_temp(&tmp, path)?;
         Ok(())
     })();
