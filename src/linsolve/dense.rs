@@ -39,8 +39,6 @@ pub struct FaerDense {
     analysed: Option<usize>,
     /// The DOF factored in each position (None: the matrix's own order).
     order: Option<Vec<usize>>,
-    /// Right-hand sides in that order.
-    permuted: Vec<f64>,
     mem: Scratch,
     stats: SolverStats,
 }
@@ -113,7 +111,7 @@ impl LinearSolver for FaerDense {
                 m[(pos[i], pos[j])] = v;
             }
         }
-        let mut lu = DenseLu::empty();
+        let mut lu = DenseLu::with_order(self.order.clone().unwrap_or_default());
         let ok = lu.factor(m, &mut self.mem);
         self.stats.factor_s += t0.elapsed().as_secs_f64();
         if !ok {
@@ -143,22 +141,7 @@ impl LinearSolver for FaerDense {
         let t0 = std::time::Instant::now();
         let n = rhs.len() / ncols;
         let lu = self.lu.as_ref().expect("factored");
-        match &self.order {
-            None => lu.solve(MatMut::from_column_major_slice_mut(rhs, n, ncols), &mut self.mem),
-            Some(q) => {
-                let y = &mut self.permuted;
-                y.clear();
-                for col in rhs.chunks(n) {
-                    y.extend(q.iter().map(|&v| col[v]));
-                }
-                lu.solve(MatMut::from_column_major_slice_mut(y, n, ncols), &mut self.mem);
-                for (col, yc) in rhs.chunks_mut(n).zip(y.chunks(n)) {
-                    for (&v, &x) in q.iter().zip(yc) {
-                        col[v] = x;
-                    }
-                }
-            }
-        }
+        lu.solve(MatMut::from_column_major_slice_mut(rhs, n, ncols), &mut self.mem);
         self.stats.solves += ncols;
         self.stats.solve_s += t0.elapsed().as_secs_f64();
         Ok(())

@@ -75,6 +75,11 @@ pub(super) struct DenseLu {
     row_scale: Vec<f64>,
     perm: Vec<usize>,
     perm_inv: Vec<usize>,
+    /// The DOF of each row and column of the factored matrix, when it is
+    /// a symmetric permutation of the caller's (empty: the same order).
+    order: Vec<usize>,
+    /// The caller's entry of x that each row of `P R M` takes.
+    gather: Vec<usize>,
 }
 
 impl DenseLu {
@@ -86,7 +91,15 @@ impl DenseLu {
             row_scale: Vec::new(),
             perm: Vec::new(),
             perm_inv: Vec::new(),
+            order: Vec::new(),
+            gather: Vec::new(),
         }
+    }
+
+    /// An LU of a matrix given in the order `order` (the DOF of each of its
+    /// rows and columns): its solves take and return x in the DOFs' order.
+    pub(super) fn with_order(order: Vec<usize>) -> Self {
+        Self { order, ..Self::empty() }
     }
 
     /// Factors `m` in place; false if a pivot is zero or not finite.
@@ -113,6 +126,11 @@ impl DenseLu {
             Default::default(),
         );
         self.lu = m;
+        self.gather = if self.order.is_empty() {
+            self.perm.clone()
+        } else {
+            self.perm.iter().map(|&p| self.order[p]).collect()
+        };
         self.pack();
         (0..n).all(|i| self.lu[(i, i)] != 0.0 && self.lu[(i, i)].is_finite())
     }
@@ -127,9 +145,16 @@ impl DenseLu {
             self.solve_column(x.col_mut(0), &mut mem.column);
             return;
         }
+        let t = &mut mem.column;
         for c in 0..x.ncols() {
-            for (i, &s) in self.row_scale.iter().enumerate() {
-                x[(i, c)] *= s;
+            t.clear();
+            if self.order.is_empty() {
+                t.extend((0..n).map(|i| x[(i, c)]));
+            } else {
+                t.extend(self.order.iter().map(|&o| x[(o, c)]));
+            }
+            for (i, (&s, &v)) in self.row_scale.iter().zip(t.iter()).enumerate() {
+                x[(i, c)] = s * v;
             }
         }
         let req = lu_solve::solve_in_place_scratch::<usize, f64>(n, x.ncols(), Par::Seq);
@@ -138,10 +163,20 @@ impl DenseLu {
             self.lu.as_ref(),
             PermRef::new_checked(&self.perm, &self.perm_inv, n),
             Conj::No,
-            x,
+            x.as_mut(),
             Par::Seq,
             mem.stack(req),
         );
+        if !self.order.is_empty() {
+            let t = &mut mem.column;
+            for c in 0..x.ncols() {
+                t.clear();
+                t.extend((0..n).map(|i| x[(i, c)]));
+                for (&o, &v) in self.order.iter().zip(t.iter()) {
+                    x[(o, c)] = v;
+                }
+            }
+        }
     }
 }
 
@@ -153,7 +188,12 @@ impl DenseLu {
     /// arithmetic at these orders (PERFORMANCE.md §2).
     fn solve_column(&self, mut x: faer::ColMut<'_, f64>, y: &mut Vec<f64>) {
         y.clear();
-        y.extend(self.perm.iter().map(|&p| self.row_scale[p] * x[p]));
+        y.extend(
+            self.gather
+                .iter()
+                .zip(&self.perm)
+                .map(|(&g, &p)| self.row_scale[p] * x[g]),
+        );
         #[cfg(target_arch = "x86_64")]
         if crate::cpu::has_avx2_fma() {
             // SAFETY: the CPU has the features the function is compiled for
@@ -163,8 +203,14 @@ impl DenseLu {
         }
         #[cfg(not(target_arch = "x86_64"))]
         self.substitute::<false>(y);
-        for (i, &v) in y.iter().enumerate() {
-            x[i] = v;
+        if self.order.is_empty() {
+            for (i, &v) in y.iter().enumerate() {
+                x[i] = v;
+            }
+        } else {
+            for (&o, &v) in self.order.iter().zip(y.iter()) {
+                x[o] = v;
+            }
         }
     }
 

@@ -52,7 +52,12 @@
 //! Kalthoff–Winkler at 2 mm 0.84 against 3.1 ms, at 1.25 mm 6.7 against
 //! 14.0 ms) and on the collocation cantilevers over 300 DOFs (0.020
 //! against 0.026 ms on `collocation_dx1.5`, 0.038 against 0.047 ms on
-//! `collocation_dx1`; PERFORMANCE.md §2).
+//! `collocation_dx1`; PERFORMANCE.md §2). The race is skipped, and the
+//! block path taken, when a block solve reads at most
+//! [`SURE_BYTES_RATIO`] times the bytes of K* itself: every LU of K* holds
+//! at least K*'s entries, and faer's held 8–11 times them on the BEM-PD
+//! benchmarks, whose block solves read 1.6–1.9 times K*'s bytes. The
+//! race's sparse LU cost 0.3 s of a 7 s run there.
 //! A matrix of at most [`dense::MAX_N`] DOFs is factored dense instead
 //! ([`FaerDense`]), where that is accurate.
 
@@ -76,6 +81,15 @@ pub const MAX_DENSE: usize = 2500;
 /// Most unsymmetric DOFs: their block D is held dense (`8 n²` bytes, 290 MB
 /// at this bound).
 pub const MAX_BLOCK: usize = 6000;
+
+/// The block path is taken without timing the sparse LU against it when
+/// its solve reads at most this many times the 12 bytes per entry (value
+/// and index) of K* (module doc): no LU of K* holds fewer entries than K*
+/// (the pattern of `P K*` lies in that of `L + U`), so even at that least
+/// fill its solve would need twice the block solve's speed per byte to
+/// win; faer's LU, bounded by the pattern of `K*ᵀ K*`, held 8–11 times
+/// K*'s entries on the BEM-PD benchmarks (PERFORMANCE.md §2).
+pub const SURE_BYTES_RATIO: f64 = 2.0;
 
 /// Largest componentwise backward error of the probe solve (as faer's LU's
 /// refinement threshold): above it the sparse LU is used instead.
@@ -309,6 +323,10 @@ pub struct FaerSchur {
     blocks_s: f64,
     /// Take the block path wherever it applies, without the race (tests).
     no_race: bool,
+    /// In place of [`SURE_BYTES_RATIO`] (tests).
+    sure_ratio: Option<f64>,
+    /// True once the race has been run.
+    raced: bool,
     factored: bool,
     stats: SolverStats,
     /// The dense LU of the whole matrix, when it is the one in use (small
@@ -579,10 +597,16 @@ impl LinearSolver for FaerSchur {
             self.sync();
             return r;
         }
-        if self.chose_blocks.is_none() && self.no_race {
+        let ratio = self.sure_ratio.unwrap_or(SURE_BYTES_RATIO);
+        let sure = self
+            .stats
+            .solve_bytes
+            .is_some_and(|b| b as f64 <= ratio * 12.0 * a.nnz() as f64);
+        if self.chose_blocks.is_none() && (self.no_race || sure) {
             self.chose_blocks = Some(true);
         }
         if self.chose_blocks.is_none() {
+            self.raced = true;
             let blocks_s = fastest_of_three(&probe, &mut x, |x| self.solve_blocks(x, 1))?;
             let lu = self.lu.get_or_insert_with(FaerLu::default);
             let lu_s = match lu.factorize(a) {
@@ -876,6 +900,36 @@ mod tests {
         s.forward_in_place(&mut halves).unwrap();
         s.backward_in_place(&mut halves).unwrap();
         assert_eq!(halves, x);
+    }
+
+    /// The race against the sparse LU is run where the block solve reads
+    /// more than `SURE_BYTES_RATIO` times K*'s bytes (the coupled test
+    /// system: 2.4 times, its PD block's factor being large against its
+    /// few entries): the LU is made and timed, and the faster path kept.
+    /// With the ratio at this matrix's, the race is skipped and the block
+    /// path taken.
+    #[test]
+    fn the_race_is_skipped_where_the_block_solve_reads_little() {
+        let (_, bonds, a) = coupled(1.0);
+        let a = a(&vec![true; bonds.len()]);
+        let mut raced = FaerSchur {
+            skip_dense: true,
+            ..FaerSchur::default()
+        };
+        raced.factorize(&a).unwrap();
+        let ratio = raced.stats().solve_bytes.unwrap() as f64 / (12.0 * a.nnz() as f64);
+        assert!(ratio > SURE_BYTES_RATIO, "{ratio}");
+        assert!(raced.raced);
+        assert_eq!(raced.chose_blocks, Some(raced.uses_blocks()));
+        assert_eq!(raced.lu.is_some(), !raced.uses_blocks());
+        let mut sure = FaerSchur {
+            skip_dense: true,
+            sure_ratio: Some(ratio * (1.0 + 1e-9)),
+            ..FaerSchur::default()
+        };
+        sure.factorize(&a).unwrap();
+        assert!(sure.uses_blocks() && sure.lu.is_none() && !sure.raced);
+        assert_eq!(sure.chose_blocks, Some(true));
     }
 
     /// The coupled system of [`coupled`] with two more dense regions of
