@@ -35,11 +35,19 @@ use faer::{Accum, Conj, Mat, MatMut, MatRef, Par};
 
 use super::faer::power_of_two_scale;
 
-/// Columns of the factors substituted together: their updates of the rows
-/// below (L) or above (U) them share one pass over those rows of y, where
-/// one column at a time waits on the last column's update of the next
-/// pivot and reads and writes y once per column.
+/// Columns of the factors substituted together, where the factors fit in
+/// the caches: their updates of the rows below (L) or above (U) them share
+/// one pass over those rows of y, where one column at a time waits on the
+/// last column's update of the next pivot and reads and writes y once per
+/// column (the coupled cantilever's 152-DOF K*: 2.8 against 3.1 µs). Factors
+/// that stream from memory go one column at a time: four streams at once
+/// read slower than one (the notched plate's 418-DOF region LUs: 888
+/// against 605 samples of the run).
 const BLOCK: usize = 4;
+
+/// Largest factors (bytes of `n²` entries) substituted [`BLOCK`] columns
+/// at a time: half the 512 KiB L2 of the machine measured on.
+const BLOCKED_BYTES: usize = 256 << 10;
 
 /// The rows of `cols` (columns over the same rows) from the first to the
 /// last on which one of them is nonzero, as a range of row offsets.
@@ -56,7 +64,7 @@ fn nonzero_span(cols: &[&[f64]]) -> std::ops::Range<usize> {
 pub(super) struct DenseLu {
     lu: Mat<f64>,
     /// The factors again in the order one-column substitution reads them,
-    /// one sequential stream, by blocks of [`BLOCK`] columns: L's blocks
+    /// one sequential stream, by blocks of `width` columns: L's blocks
     /// first block first, then U's last block first. A block holds its
     /// columns' part inside the block (the triangle, U's with its
     /// diagonal) and then each column's part on the rows of the block's
@@ -72,6 +80,9 @@ pub(super) struct DenseLu {
     /// Each packed block's span: its first row and its number of rows. (U's
     /// diagonal entries are packed as their reciprocals.)
     spans: Vec<(u32, u32)>,
+    /// Columns per block: [`BLOCK`], or 1 for factors of more than
+    /// [`BLOCKED_BYTES`].
+    width: usize,
     row_scale: Vec<f64>,
     perm: Vec<usize>,
     perm_inv: Vec<usize>,
@@ -88,6 +99,7 @@ impl DenseLu {
             lu: Mat::zeros(0, 0),
             packed: Vec::new(),
             spans: Vec::new(),
+            width: BLOCK,
             row_scale: Vec::new(),
             perm: Vec::new(),
             perm_inv: Vec::new(),
@@ -226,11 +238,13 @@ impl DenseLu {
     /// Fills `packed` and `spans` from the factors (field doc).
     fn pack(&mut self) {
         let n = self.lu.nrows();
+        self.width = if 8 * n * n <= BLOCKED_BYTES { BLOCK } else { 1 };
+        let width = self.width;
         let (mut packed, mut spans) = (std::mem::take(&mut self.packed), std::mem::take(&mut self.spans));
         packed.clear();
         spans.clear();
-        for j0 in (0..n).step_by(BLOCK) {
-            let b = BLOCK.min(n - j0);
+        for j0 in (0..n).step_by(width) {
+            let b = width.min(n - j0);
             for c in 0..b {
                 packed.extend_from_slice(&self.column(j0 + c)[j0 + c + 1..j0 + b]);
             }
@@ -241,8 +255,8 @@ impl DenseLu {
             }
             spans.push(((j0 + b + span.start) as u32, span.len() as u32));
         }
-        for j1 in (0..n).rev().step_by(BLOCK) {
-            let b = BLOCK.min(j1 + 1);
+        for j1 in (0..n).rev().step_by(width) {
+            let b = width.min(j1 + 1);
             let lo = j1 + 1 - b;
             for c in (lo..=j1).rev() {
                 packed.push(self.column(c)[c].recip());
@@ -296,12 +310,13 @@ impl DenseLu {
             }
         }
         let n = y.len();
-        let blocks = n.div_ceil(BLOCK);
+        let width = self.width;
+        let blocks = n.div_ceil(width);
         let (l_spans, u_spans) = self.spans.split_at(blocks);
         let mut at = 0;
         let mut a = [0.0; BLOCK];
-        for (j0, &(first, len)) in (0..n).step_by(BLOCK).zip(l_spans) {
-            let (b, first, len) = (BLOCK.min(n - j0), first as usize, len as usize);
+        for (j0, &(first, len)) in (0..n).step_by(width).zip(l_spans) {
+            let (b, first, len) = (width.min(n - j0), first as usize, len as usize);
             for c in 0..b {
                 let yc = y[j0 + c];
                 a[c] = yc;
@@ -315,8 +330,8 @@ impl DenseLu {
             }
             at += b * len;
         }
-        for (j1, &(first, len)) in (0..n).rev().step_by(BLOCK).zip(u_spans) {
-            let (b, first, len) = (BLOCK.min(j1 + 1), first as usize, len as usize);
+        for (j1, &(first, len)) in (0..n).rev().step_by(width).zip(u_spans) {
+            let (b, first, len) = (width.min(j1 + 1), first as usize, len as usize);
             let lo = j1 + 1 - b;
             for (k, c) in (lo..=j1).rev().enumerate() {
                 let yc = y[c] * self.packed[at];
@@ -702,11 +717,17 @@ mod tests {
     /// columns gives the same bits as one over the whole columns (an axpy
     /// with a zero leaves y alone), on a banded matrix whose LU keeps most
     /// of its zeros there: the packed factors hold fewer than a third of
-    /// the n² entries.
+    /// the n² entries. At 42 DOFs by blocks of `BLOCK` columns (42 is not a
+    /// multiple: the last blocks are narrower), at 200 (320 KB of n²
+    /// entries) one column at a time.
     #[test]
     fn trimmed_substitution_has_the_bits_of_the_whole_one() {
-        // not a multiple of BLOCK: the last blocks are narrower
-        let n = 42;
+        for (n, width) in [(42, BLOCK), (200, 1)] {
+            trimmed_substitution_at(n, width);
+        }
+    }
+
+    fn trimmed_substitution_at(n: usize, width: usize) {
         // bandwidth 3, unsymmetric, rows of very different scales (as the
         // BEM traction rows): the row scaling and the pivoting both act
         let m = Mat::from_fn(n, n, |i, j| {
@@ -722,6 +743,7 @@ mod tests {
         let mut lu = DenseLu::empty();
         let mut mem = Scratch::default();
         assert!(lu.factor(m.clone(), &mut mem));
+        assert_eq!(lu.width, width);
         assert!(lu.packed_len() * 3 < n * n, "{} of {}", lu.packed_len(), n * n);
         let b: Vec<f64> = (0..n).map(|i| (i as f64 * 0.77).sin()).collect();
         let mut x = Mat::from_fn(n, 1, |i, _| b[i]);
