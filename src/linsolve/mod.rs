@@ -305,9 +305,22 @@ impl SparseColumns {
     }
 
     /// `Σ_i col_k[i] x[i]`.
+    ///
+    /// The sparse part sums in four partial sums, as the tail does: one
+    /// sum waits on each addition before the next (a chain of latencies
+    /// through the column's entries, which the gathers would otherwise
+    /// overlap).
     pub fn dot(&self, k: usize, x: &[f64]) -> f64 {
         let (idx, val) = self.col(k);
-        let sparse: f64 = idx.iter().zip(val).map(|(&i, v)| v * x[i]).sum();
+        let (ic, vc) = (idx.chunks_exact(4), val.chunks_exact(4));
+        let rest: f64 = ic.remainder().iter().zip(vc.remainder()).map(|(&i, v)| v * x[i]).sum();
+        let mut s = [0.0; 4];
+        for (i, v) in ic.zip(vc) {
+            for j in 0..4 {
+                s[j] += v[j] * x[i[j]];
+            }
+        }
+        let sparse = (s[0] + s[1]) + (s[2] + s[3]) + rest;
         sparse + panels::dot(self.tail_of(k), &x[self.tail_rows()])
     }
 
