@@ -62,9 +62,15 @@ fn profile(s: &CsMat<f64>, q: &[usize]) -> usize {
 }
 
 /// The reverse Cuthill–McKee order of `a`'s symmetrized pattern, if its
-/// profile is below that of `a`'s own order.
+/// profile is below that of `a`'s own order. None for a pattern of more
+/// than half the n² entries without looking (the BEM-only cantilever's
+/// dense one: no order leaves much outside a dense matrix's profile, and
+/// sorting its pattern took 6 % of the run).
 fn banded_order(a: &CsMat<f64>) -> Option<Vec<usize>> {
     let n = a.rows();
+    if 2 * a.nnz() > n * n {
+        return None;
+    }
     let mut tri = sprs::TriMat::new((n, n));
     for (j, col) in a.outer_iterator().enumerate() {
         for (i, _) in col.iter() {

@@ -39,15 +39,16 @@ use super::faer::power_of_two_scale;
 /// the caches: their updates of the rows below (L) or above (U) them share
 /// one pass over those rows of y, where one column at a time waits on the
 /// last column's update of the next pivot and reads and writes y once per
-/// column (the coupled cantilever's 152-DOF K*: 2.8 against 3.1 µs). Factors
+/// column (the coupled cantilever's 152-DOF K*: 2.8 against 3.1 µs; the
+/// BEM-only cantilever's dense 232-DOF one: 6.3 against 10.1 µs). Factors
 /// that stream from memory go one column at a time: four streams at once
 /// read slower than one (the notched plate's 418-DOF region LUs: 888
 /// against 605 samples of the run).
 const BLOCK: usize = 4;
 
 /// Largest factors (bytes of `n²` entries) substituted [`BLOCK`] columns
-/// at a time: half the 512 KiB L2 of the machine measured on.
-const BLOCKED_BYTES: usize = 256 << 10;
+/// at a time: the 512 KiB L2 of the machine measured on.
+const BLOCKED_BYTES: usize = 512 << 10;
 
 /// The rows of `cols` (columns over the same rows) from the first to the
 /// last on which one of them is nonzero, as a range of row offsets.
@@ -718,11 +719,11 @@ mod tests {
     /// with a zero leaves y alone), on a banded matrix whose LU keeps most
     /// of its zeros there: the packed factors hold fewer than a third of
     /// the n² entries. At 42 DOFs by blocks of `BLOCK` columns (42 is not a
-    /// multiple: the last blocks are narrower), at 200 (320 KB of n²
+    /// multiple: the last blocks are narrower), at 300 (720 KB of n²
     /// entries) one column at a time.
     #[test]
     fn trimmed_substitution_has_the_bits_of_the_whole_one() {
-        for (n, width) in [(42, BLOCK), (200, 1)] {
+        for (n, width) in [(42, BLOCK), (300, 1)] {
             trimmed_substitution_at(n, width);
         }
     }
