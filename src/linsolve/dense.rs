@@ -43,19 +43,17 @@ pub struct FaerDense {
     stats: SolverStats,
 }
 
-/// The profile of the symmetric pattern `s` in the order `q` (the vertex in
-/// each position): for each row, the distance from the diagonal to its
-/// first entry.
-fn profile(s: &CsMat<f64>, q: &[usize]) -> usize {
+/// The profile of the symmetric pattern `s` (rows' sorted columns, CSR
+/// arrays) in the order `q` (the vertex in each position): for each row,
+/// the distance from the diagonal to its first entry.
+fn profile(ptr: &[usize], idx: &[usize], q: &[usize]) -> usize {
     let mut pos = vec![0; q.len()];
     for (k, &v) in q.iter().enumerate() {
         pos[v] = k;
     }
-    let s = s.view();
     (0..q.len())
         .map(|i| {
-            let row = s.outer_view(q[i]).expect("square pattern");
-            let first = row.indices().iter().map(|&j| pos[j]).min().unwrap_or(i);
+            let first = idx[ptr[q[i]]..ptr[q[i] + 1]].iter().map(|&j| pos[j]).min().unwrap_or(i);
             i - first.min(i)
         })
         .sum()
@@ -71,20 +69,30 @@ fn banded_order(a: &CsMat<f64>) -> Option<Vec<usize>> {
     if 2 * a.nnz() > n * n {
         return None;
     }
-    let mut tri = sprs::TriMat::new((n, n));
-    for (j, col) in a.outer_iterator().enumerate() {
-        for (i, _) in col.iter() {
-            tri.add_triplet(i, j, 1.0);
-            tri.add_triplet(j, i, 1.0);
+    // the pattern of A + Aᵀ with the diagonal, by rows: marked in an n × n
+    // table (n is at most `MAX_N`), read back in order
+    let (cptr, cidx) = (a.indptr().into_raw_storage(), a.indices());
+    let mut mark = vec![false; n * n];
+    for j in 0..n {
+        mark[j * n + j] = true;
+        for &i in &cidx[cptr[j]..cptr[j + 1]] {
+            mark[i * n + j] = true;
+            mark[j * n + i] = true;
         }
     }
-    for i in 0..n {
-        tri.add_triplet(i, i, 1.0);
+    let mut ptr = Vec::with_capacity(n + 1);
+    let mut idx = Vec::new();
+    ptr.push(0);
+    for row in mark.chunks_exact(n) {
+        idx.extend(row.iter().enumerate().filter(|(_, &m)| m).map(|(c, _)| c));
+        ptr.push(idx.len());
     }
-    let s: CsMat<f64> = tri.to_csr();
+    let data = vec![1.0; idx.len()];
+    let s = CsMat::new((n, n), ptr, idx, data);
     let rcm = sprs::linalg::reverse_cuthill_mckee(s.view()).perm.vec();
     let natural: Vec<usize> = (0..n).collect();
-    (profile(&s, &rcm) < profile(&s, &natural)).then_some(rcm)
+    let (ptr, idx) = (s.indptr().into_raw_storage(), s.indices());
+    (profile(ptr, idx, &rcm) < profile(ptr, idx, &natural)).then_some(rcm)
 }
 
 impl LinearSolver for FaerDense {
