@@ -173,6 +173,24 @@ mod tests {
     use crate::linsolve::lowrank::tests::{broken, grid_system, rel_diff, rhs};
     use crate::linsolve::lowrank::LowRankSolver;
 
+    /// `d` (factored from `a`) solves as faer's sparse LU of `a`, one and
+    /// two right-hand sides: both backward stable on these well-conditioned
+    /// matrices, so they agree to ~1e-15 (1e-13 allowed). Three solves.
+    fn solves_as_the_sparse_lu(d: &mut FaerDense, a: &CsMat<f64>) {
+        let n = a.rows();
+        let mut lu = FaerLu::default();
+        lu.factorize(a).unwrap();
+        let b = rhs(n);
+        let (mut x, mut y) = (b.clone(), b.clone());
+        d.solve_in_place(&mut x).unwrap();
+        lu.solve_in_place(&mut y).unwrap();
+        assert!(rel_diff(&x, &y) < 1e-13, "{:e}", rel_diff(&x, &y));
+        let mut two: Vec<f64> = b.iter().chain(&b).copied().collect();
+        d.solve_many_in_place(&mut two, 2).unwrap();
+        assert!(rel_diff(&two[..n], &y) < 1e-13);
+        assert!(rel_diff(&two[n..], &y) < 1e-13);
+    }
+
     /// On a small unsymmetric grid system the dense LU solves as faer's
     /// sparse LU: both backward stable on this well-conditioned matrix, so
     /// they agree to ~1e-15 (1e-13 allowed), with one and two right-hand
@@ -183,16 +201,7 @@ mod tests {
         let a = a(&vec![true; bonds.len()]);
         let mut d = FaerDense::default();
         d.factorize(&a).unwrap();
-        let mut lu = FaerLu::default();
-        lu.factorize(&a).unwrap();
-        let b = rhs(n);
-        let (mut x, mut y) = (b.clone(), b.clone());
-        d.solve_in_place(&mut x).unwrap();
-        lu.solve_in_place(&mut y).unwrap();
-        assert!(rel_diff(&x, &y) < 1e-13, "{:e}", rel_diff(&x, &y));
-        let mut two: Vec<f64> = b.iter().chain(&b).copied().collect();
-        d.solve_many_in_place(&mut two, 2).unwrap();
-        assert!(rel_diff(&two[n..], &y) < 1e-13);
+        solves_as_the_sparse_lu(&mut d, &a);
         assert_eq!(d.stats().solves, 3);
         assert_eq!(d.stats().factor_nnz, Some(n * n));
         assert!(d.stats().probe_backward_error < 1e-14);
@@ -255,17 +264,7 @@ mod tests {
         // band a little wider than RCM's (which need not find the best)
         let read = d.stats().solve_bytes.unwrap() / 8;
         assert!(read < n * n / 8, "{read} of {}", n * n);
-        let mut lu = FaerLu::default();
-        lu.factorize(&a).unwrap();
-        let b = rhs(n);
-        let (mut x, mut y) = (b.clone(), b.clone());
-        d.solve_in_place(&mut x).unwrap();
-        lu.solve_in_place(&mut y).unwrap();
-        assert!(rel_diff(&x, &y) < 1e-13, "{:e}", rel_diff(&x, &y));
-        let mut two: Vec<f64> = b.iter().chain(&b).copied().collect();
-        d.solve_many_in_place(&mut two, 2).unwrap();
-        assert!(rel_diff(&two[..n], &y) < 1e-13);
-        assert!(rel_diff(&two[n..], &y) < 1e-13);
+        solves_as_the_sparse_lu(&mut d, &a);
 
         let mut full = sprs::TriMat::new((20, 20));
         for i in 0..20 {

@@ -87,8 +87,9 @@ pub(super) struct DenseLu {
     row_scale: Vec<f64>,
     perm: Vec<usize>,
     perm_inv: Vec<usize>,
-    /// The DOF of each row and column of the factored matrix, when it is
-    /// a symmetric permutation of the caller's (empty: the same order).
+    /// The DOF of each row and column of the factored matrix: a symmetric
+    /// permutation of the caller's order (the identity unless given,
+    /// [`DenseLu::with_order`]).
     order: Vec<usize>,
     /// The caller's entry of x that each row of `P R M` takes.
     gather: Vec<usize>,
@@ -139,11 +140,10 @@ impl DenseLu {
             Default::default(),
         );
         self.lu = m;
-        self.gather = if self.order.is_empty() {
-            self.perm.clone()
-        } else {
-            self.perm.iter().map(|&p| self.order[p]).collect()
-        };
+        if self.order.len() != n {
+            self.order = (0..n).collect();
+        }
+        self.gather = self.perm.iter().map(|&p| self.order[p]).collect();
         self.pack();
         (0..n).all(|i| self.lu[(i, i)] != 0.0 && self.lu[(i, i)].is_finite())
     }
@@ -161,11 +161,7 @@ impl DenseLu {
         let t = &mut mem.column;
         for c in 0..x.ncols() {
             t.clear();
-            if self.order.is_empty() {
-                t.extend((0..n).map(|i| x[(i, c)]));
-            } else {
-                t.extend(self.order.iter().map(|&o| x[(o, c)]));
-            }
+            t.extend(self.order.iter().map(|&o| x[(o, c)]));
             for (i, (&s, &v)) in self.row_scale.iter().zip(t.iter()).enumerate() {
                 x[(i, c)] = s * v;
             }
@@ -180,14 +176,12 @@ impl DenseLu {
             Par::Seq,
             mem.stack(req),
         );
-        if !self.order.is_empty() {
-            let t = &mut mem.column;
-            for c in 0..x.ncols() {
-                t.clear();
-                t.extend((0..n).map(|i| x[(i, c)]));
-                for (&o, &v) in self.order.iter().zip(t.iter()) {
-                    x[(o, c)] = v;
-                }
+        let t = &mut mem.column;
+        for c in 0..x.ncols() {
+            t.clear();
+            t.extend((0..n).map(|i| x[(i, c)]));
+            for (&o, &v) in self.order.iter().zip(t.iter()) {
+                x[(o, c)] = v;
             }
         }
     }
@@ -216,14 +210,8 @@ impl DenseLu {
         }
         #[cfg(not(target_arch = "x86_64"))]
         self.substitute::<false>(y);
-        if self.order.is_empty() {
-            for (i, &v) in y.iter().enumerate() {
-                x[i] = v;
-            }
-        } else {
-            for (&o, &v) in self.order.iter().zip(y.iter()) {
-                x[o] = v;
-            }
+        for (&o, &v) in self.order.iter().zip(y.iter()) {
+            x[o] = v;
         }
     }
 
