@@ -227,14 +227,24 @@ pub fn run(prep: &Prepared, settings: RunSettings, opts: &RunOptions) -> Result<
     let mut last_checkpoint = 0.0;
     let n_steps = sim.n_steps;
     let result = sim.run(opts.stop, |sim| {
+        let last = sim.step() == n_steps;
+        let (recorded, field, ticked) = (
+            sim.step() % rec_every == 0 || last,
+            (field_every > 0 && sim.step() % field_every == 0) || last,
+            sim.step() % 16 == 0 || last,
+        );
+        if !(recorded || field || ticked) {
+            // nothing to time (a clock read a step was 1-2 % of a small run)
+            return Ok(());
+        }
         let t0 = Instant::now();
-        if sim.step() % rec_every == 0 || sim.step() == n_steps {
+        if recorded {
             record(sim, &mut history);
         }
-        if (field_every > 0 && sim.step() % field_every == 0) || sim.step() == n_steps {
+        if field {
             write_field(sim, &mut pvd)?;
         }
-        if sim.step() % 16 == 0 || sim.step() == n_steps {
+        if ticked {
             let elapsed = t_step.elapsed().as_secs_f64();
             bar.tick(sim.step(), sim.state().t, elapsed);
             // Checkpoint: a killed run keeps its history up to the last few

@@ -491,12 +491,8 @@ impl Tracked {
             for &(row, col, v) in &self.rest {
                 t[row as usize] -= k * v * u[col as usize];
             }
-            for i in 0..t.len() {
-                t[i] = if self.on_block[i] {
-                    (t[i] - m * mr[i] - (k + cb) * ku[i]) / m
-                } else {
-                    0.0
-                };
+            for (((t, &on), mr), ku) in t.iter_mut().zip(&self.on_block).zip(mr.iter()).zip(ku.iter()) {
+                *t = if on { (*t - m * mr - (k + cb) * ku) / m } else { 0.0 };
             }
         }
         let c = integrate::newmark_coefficients(self.beta, self.h);
@@ -536,11 +532,12 @@ impl Tracked {
 /// c2 X a`, `X v' = X v + Δt ((1 − γ) X a + γ X a')`.
 fn newmark_products(x: [&mut Vec<f64>; 3], xu_new: &[f64], [c0, c1, c2]: [f64; 3], gamma: f64, h: f64) {
     let [xu, xv, xa] = x;
-    for i in 0..xu.len() {
-        let a_new = c0 * (xu_new[i] - xu[i]) - c1 * xv[i] - c2 * xa[i];
-        xv[i] += h * ((1.0 - gamma) * xa[i] + gamma * a_new);
-        xa[i] = a_new;
-        xu[i] = xu_new[i];
+    // zipped slices, so that the loop vectorizes
+    for (((&un, u), v), a) in xu_new.iter().zip(xu.iter_mut()).zip(xv.iter_mut()).zip(xa.iter_mut()) {
+        let a_new = c0 * (un - *u) - c1 * *v - c2 * *a;
+        *v += h * ((1.0 - gamma) * *a + gamma * a_new);
+        *a = a_new;
+        *u = un;
     }
 }
 
@@ -899,8 +896,8 @@ impl<'a> Simulation<'a> {
         }
         self.state.t = t_next;
         let mut dw = 0.0;
-        for i in 0..self.state.u.len() {
-            dw += 0.5 * (self.f_n[i] + self.f_np1[i]) * (self.state.u[i] - self.ws.tmp2[i]);
+        for (((f0, f1), u1), u0) in self.f_n.iter().zip(&self.f_np1).zip(&self.state.u).zip(&self.ws.tmp2) {
+            dw += 0.5 * (f0 + f1) * (u1 - u0);
         }
         self.external_work += dw;
         if let Some(d) = &mut self.driven {
@@ -939,9 +936,10 @@ impl<'a> Simulation<'a> {
             let bb = t.damping_factor;
             let [d0, d1, d2] = fd.coefs;
             let [_, _, _, ku, kv, ka] = &t.x;
-            for i in 0..fd.product.len() {
-                self.ws.tmp[i] = 0.5 * bb * (t.kv_start[i] + kv[i]);
-                fd.product[i] = bb * (d0 * ku[i] + d1 * kv[i] + d2 * ka[i]);
+            let out = self.ws.tmp.iter_mut().zip(fd.product.iter_mut());
+            for ((((tmp, p), ks), kv), (ku, ka)) in out.zip(&t.kv_start).zip(kv).zip(ku.iter().zip(ka)) {
+                *tmp = 0.5 * bb * (ks + kv);
+                *p = bb * (d0 * ku + d1 * kv + d2 * ka);
             }
         } else {
             integrate::damp_vector_into(fd.coefs, &self.state, &mut fd.damp);

@@ -51,8 +51,9 @@ pub(crate) fn newmark_step(gamma: f64, beta: f64, cx: &mut StepCx<'_>, s: &mut S
     let h = cx.dt;
     let [c0, c1, c2] = super::newmark_coefficients(beta, h);
     // predict: tmp = c0 u + c1 v + c2 a
-    for i in 0..s.u.len() {
-        cx.ws.tmp[i] = c0 * s.u[i] + c1 * s.v[i] + c2 * s.a[i];
+    // (zipped slices, not indices: without bounds checks the loops vectorize)
+    for (((t, u), v), a) in cx.ws.tmp.iter_mut().zip(&s.u).zip(&s.v).zip(&s.a) {
+        *t = c0 * u + c1 * v + c2 * a;
     }
     // effective_rhs: F_{n+1} + M tmp + C damp
     cx.mass_times_tmp();
@@ -63,12 +64,11 @@ pub(crate) fn newmark_step(gamma: f64, beta: f64, cx: &mut StepCx<'_>, s: &mut S
     // solve
     cx.solve_rhs()?;
     // correct
-    for i in 0..s.u.len() {
-        let u_new = cx.ws.rhs[i];
-        let a_new = c0 * (u_new - s.u[i]) - c1 * s.v[i] - c2 * s.a[i];
-        s.v[i] += h * ((1.0 - gamma) * s.a[i] + gamma * a_new);
-        s.a[i] = a_new;
-        s.u[i] = u_new;
+    for (((&u_new, u), v), a) in cx.ws.rhs.iter().zip(&mut s.u).zip(&mut s.v).zip(&mut s.a) {
+        let a_new = c0 * (u_new - *u) - c1 * *v - c2 * *a;
+        *v += h * ((1.0 - gamma) * *a + gamma * a_new);
+        *a = a_new;
+        *u = u_new;
     }
     s.t += h;
     Ok(())

@@ -31,6 +31,9 @@ use sprs::CsMat;
 #[derive(Debug, Clone)]
 pub struct Rows {
     ptr: Vec<usize>,
+    /// The rows that hold entries (a coupled model's BEM rows are all in
+    /// dense blocks: the products skip them).
+    active: Vec<u32>,
     col: Vec<u32>,
     val: Vec<f64>,
     dense: Vec<DenseBlock>,
@@ -131,7 +134,14 @@ impl Rows {
             .zip(blocks)
             .map(|(mat, dofs)| DenseBlock::new(mat, dofs.iter().map(|&d| d as u32).collect()))
             .collect();
-        Self { ptr, col, val, dense }
+        let active = (0..n).filter(|&i| ptr[i + 1] > ptr[i]).map(|i| i as u32).collect();
+        Self {
+            ptr,
+            active,
+            col,
+            val,
+            dense,
+        }
     }
 
     /// Entries held: the nonzero entries outside the dense blocks and every
@@ -160,7 +170,10 @@ impl Rows {
     /// `y += alpha A_r x` for the part `A_r` of A held by sparse rows
     /// (everything outside the dense blocks).
     pub fn mul_acc_rows(&self, alpha: f64, x: &[f64], y: &mut [f64]) {
-        for (i, yi) in y.iter_mut().enumerate() {
+        assert_eq!(y.len() + 1, self.ptr.len());
+        for &i in &self.active {
+            let i = i as usize;
+            let yi = &mut y[i];
             let (lo, hi) = (self.ptr[i], self.ptr[i + 1]);
             let (cols, vals) = (self.col[lo..hi].chunks_exact(4), self.val[lo..hi].chunks_exact(4));
             let (rc, rv) = (cols.remainder(), vals.remainder());
@@ -207,7 +220,10 @@ impl Rows {
     pub fn mul_acc2(&self, alpha: f64, x: [&[f64]; 2], y: [&mut [f64]; 2]) {
         let [x0, x1] = x;
         let [y0, y1] = y;
-        for (i, (y0i, y1i)) in y0.iter_mut().zip(y1.iter_mut()).enumerate() {
+        assert!(y0.len() + 1 == self.ptr.len() && y1.len() == y0.len());
+        for &i in &self.active {
+            let i = i as usize;
+            let (y0i, y1i) = (&mut y0[i], &mut y1[i]);
             let (lo, hi) = (self.ptr[i], self.ptr[i + 1]);
             let (cols, vals) = (self.col[lo..hi].chunks_exact(4), self.val[lo..hi].chunks_exact(4));
             let (rc, rv) = (cols.remainder(), vals.remainder());
