@@ -95,6 +95,64 @@ fn bem_blocks(regions: &[BemRegionModel]) -> Result<Vec<BemBlock>, String> {
     Ok(blocks)
 }
 
+/// For each BEM block (its free DOFs), the earlier blocks whose DOFs'
+/// nodes it repeats under a translation, a reflection about either axis or
+/// a half turn (about the blocks' centroids), with the same component at
+/// each DOF: the candidates for sharing one matrix (the notched plate's
+/// strips are translates and each other turned by 180°, and only the turn
+/// carries their edge conditions over; Kalthoff–Winkler's left and right
+/// regions are translates). Whether their entries agree is for
+/// [`Rows::with_dense_copies`](crate::linsolve::Rows::with_dense_copies)
+/// to check.
+fn congruent_copies(model: &Model, dense: &[Vec<usize>]) -> Vec<Vec<crate::linsolve::DenseCopy>> {
+    let place = |f: usize| {
+        let g = model.dofs.global_of[f];
+        (model.nodes[g / 2].to_array(), g % 2)
+    };
+    let places: Vec<Vec<([f64; 2], usize)>> = dense.iter().map(|b| b.iter().map(|&f| place(f)).collect()).collect();
+    let centroid = |p: &[([f64; 2], usize)]| {
+        let n = p.len().max(1) as f64;
+        let s = p.iter().fold([0.0, 0.0], |s, (q, _)| [s[0] + q[0], s[1] + q[1]]);
+        [s[0] / n, s[1] / n]
+    };
+    // positions agree to 1e-9 of the model's extent
+    let (lo, hi) = model
+        .nodes
+        .iter()
+        .fold(([f64::INFINITY; 2], [f64::NEG_INFINITY; 2]), |(lo, hi), p| {
+            let q = p.to_array();
+            ([lo[0].min(q[0]), lo[1].min(q[1])], [hi[0].max(q[0]), hi[1].max(q[1])])
+        });
+    let tol = 1e-9 * (hi[0] - lo[0]).max(hi[1] - lo[1]);
+    let matched = |of: usize, b: usize, flip: [bool; 2]| -> Option<crate::linsolve::DenseCopy> {
+        let (c0, c1) = (centroid(&places[of]), centroid(&places[b]));
+        let mut order = Vec::with_capacity(places[of].len());
+        let mut signs = Vec::with_capacity(places[of].len());
+        for (q, c) in &places[of] {
+            let d = [q[0] - c0[0], q[1] - c0[1]];
+            let t = [
+                c1[0] + if flip[0] { -d[0] } else { d[0] },
+                c1[1] + if flip[1] { -d[1] } else { d[1] },
+            ];
+            let k = places[b]
+                .iter()
+                .position(|(p, cp)| cp == c && (p[0] - t[0]).abs() <= tol && (p[1] - t[1]).abs() <= tol)?;
+            order.push(k);
+            signs.push(if flip[*c] { -1.0 } else { 1.0 });
+        }
+        Some(crate::linsolve::DenseCopy { of, order, signs })
+    };
+    let flips = [[false, false], [true, false], [false, true], [true, true]];
+    (0..dense.len())
+        .map(|b| {
+            (0..b)
+                .filter(|&of| !dense[b].is_empty() && dense[of].len() == dense[b].len())
+                .flat_map(|of| flips.iter().filter_map(move |&flip| matched(of, b, flip)))
+                .collect()
+        })
+        .collect()
+}
+
 fn bem_block(r: &BemRegionModel, matrices: &RegionMatrices, copy_of: Option<usize>) -> Result<BemBlock, String> {
     let (bm, m_b, times) = matrices;
     let t2 = Instant::now();
@@ -383,12 +441,12 @@ impl System {
                     .collect()
             })
             .collect();
-        let M_rows = crate::linsolve::Rows::with_dense_blocks(&M, &dense);
-        let K_bem_rows = K_bem
-            .as_ref()
-            .map(|k| crate::linsolve::Rows::with_dense_blocks(k, &dense));
-        let K_rows =
-            (has_bem && !model.bonds.breakable()).then(|| crate::linsolve::Rows::with_dense_blocks(&K, &dense));
+        // congruent regions' blocks are multiplied as one matrix
+        let copies = congruent_copies(model, &dense);
+        let rows = |a: &CsMat<f64>| crate::linsolve::Rows::with_dense_copies(a, &dense, &copies);
+        let M_rows = rows(&M);
+        let K_bem_rows = K_bem.as_ref().map(rows);
+        let K_rows = (has_bem && !model.bonds.breakable()).then(|| rows(&K));
         Ok(Self {
             M,
             K,
@@ -637,6 +695,21 @@ t_end = 4e-7
         // the copy condensed with its own split: its interface is its
         // bottom edge, the first strip's its top edge, so the blocks differ
         assert!(rel(&blocks[1].K, &blocks[0].K) > 1e-3);
+    }
+
+    /// The strips are also each other turned by 180° (interface and all):
+    /// the products of the time loop multiply one K_B block for both
+    /// (`congruent_copies`). M's blocks stay two: the RIM's round-off
+    /// leaves them 1e-11 apart (measured on the notched plate), above
+    /// `COPY_TOLERANCE`. Strips of different heights share nothing.
+    #[test]
+    fn the_strips_share_one_stiffness_block_in_the_products() {
+        let sys = System::assemble(&strips(4.0, 4.0)).unwrap();
+        let kb = sys.K_bem_rows.as_ref().unwrap().dense_blocks();
+        assert_eq!(kb.len(), 1);
+        assert_eq!(kb[0].1, 2);
+        let other = System::assemble(&strips(4.0, 6.0)).unwrap();
+        assert!(other.K_bem_rows.unwrap().dense_blocks().iter().all(|b| b.1 == 1));
     }
 
     /// Strips of different heights are not translates: each computes its own.

@@ -45,7 +45,7 @@ pub mod lowrank;
 mod panels;
 mod regions;
 mod rows;
-pub use rows::Rows;
+pub use rows::{DenseCopy, Rows};
 pub mod schur;
 #[cfg(feature = "suitesparse")]
 pub mod suitesparse;

@@ -39,35 +39,90 @@ pub struct Rows {
     dense: Vec<DenseBlock>,
 }
 
-/// One dense block and the DOFs it sits on.
+/// One dense block and the DOFs it sits on: those of its region and of
+/// every region congruent with it ([`DenseCopy`]), which the block's
+/// matrix serves as well.
 #[derive(Debug)]
 struct DenseBlock {
     /// `m × m`, column-major.
     mat: Mat<f64>,
-    /// Its DOFs, in the block's order.
-    dofs: Vec<u32>,
-    /// The block's parts of x and of the product, two columns of m each
-    /// (the second for [`Rows::mul_acc2`]); a lock only so that a `&Rows`
-    /// product can use it (never contended: one time loop owns a system).
+    /// The DOFs of each region the block serves, in the block's order, and
+    /// their signs (None: all +1); the first is the block's own.
+    instances: Vec<(Vec<u32>, Option<Vec<f64>>)>,
+    /// Two columns of m each for x and for the product (two regions, or
+    /// two vectors, [`Rows::mul_acc2`], at a time); a lock only so that a
+    /// `&Rows` product can use it (never contended: one time loop owns a
+    /// system).
     scratch: Mutex<(Vec<f64>, Vec<f64>)>,
 }
 
 impl DenseBlock {
-    fn new(mat: Mat<f64>, dofs: Vec<u32>) -> Self {
+    fn new(mat: Mat<f64>, instances: Vec<(Vec<u32>, Option<Vec<f64>>)>) -> Self {
         let m = mat.nrows();
         Self {
             mat,
-            dofs,
+            instances,
             scratch: Mutex::new((vec![0.0; 2 * m], vec![0.0; 2 * m])),
+        }
+    }
+
+    /// `xs[..m] = S x[dofs]` for an instance.
+    fn gather(xs: &mut [f64], x: &[f64], (dofs, signs): &(Vec<u32>, Option<Vec<f64>>)) {
+        match signs {
+            None => xs.iter_mut().zip(dofs).for_each(|(v, &g)| *v = x[g as usize]),
+            Some(s) => xs
+                .iter_mut()
+                .zip(dofs)
+                .zip(s)
+                .for_each(|((v, &g), s)| *v = s * x[g as usize]),
+        }
+    }
+
+    /// `y[dofs] += alpha S ys[..m]` for an instance.
+    fn scatter(y: &mut [f64], alpha: f64, ys: &[f64], (dofs, signs): &(Vec<u32>, Option<Vec<f64>>)) {
+        match signs {
+            None => dofs.iter().zip(ys).for_each(|(&g, v)| y[g as usize] += alpha * v),
+            Some(s) => dofs
+                .iter()
+                .zip(ys)
+                .zip(s)
+                .for_each(|((&g, v), s)| y[g as usize] += alpha * (s * v)),
         }
     }
 }
 
 impl Clone for DenseBlock {
     fn clone(&self) -> Self {
-        Self::new(self.mat.clone(), self.dofs.clone())
+        Self::new(self.mat.clone(), self.instances.clone())
     }
 }
+
+/// A region's dense block that is a copy of an earlier one's up to the
+/// order and signs of its DOFs: congruent regions (translates, mirror
+/// images) with the same edge conditions. Entry k of the earlier block
+/// (`of`) is entry `order[k]` of this one, with sign `signs[k]` (−1 for a
+/// displacement component that the reflection flips); the matrices must
+/// then agree as `A[order[k], order[l]] = signs[k] signs[l] A_of[k, l]`.
+#[derive(Debug, Clone, PartialEq)]
+pub struct DenseCopy {
+    /// The block copied (an earlier index in the blocks).
+    pub of: usize,
+    /// Position in this block of each DOF of `of`'s, in `of`'s order.
+    pub order: Vec<usize>,
+    /// ±1 per DOF of `of`'s.
+    pub signs: Vec<f64>,
+}
+
+/// How far a copy's block may be from the block it copies, relative to
+/// the largest entry, and still be served by it. Assembled apart, the
+/// blocks of congruent BEM regions differ by round-off: 5.8e-15 (the
+/// notched plate's two strips, each the other turned by 180°) and 4.6e-15
+/// (Kalthoff–Winkler's left and right regions, translates) of the largest
+/// entry; any real difference (another edge condition) is of order 1e-1.
+/// 1e-12 leaves the round-off of larger regions room. (The strips' M
+/// blocks, through the RIM's rays, differ by 1e-11 and keep their own:
+/// a fracture run's time loop multiplies them only after breaks.)
+pub const COPY_TOLERANCE: f64 = 1e-12;
 
 impl Rows {
     /// The nonzero entries of the CSC matrix `a`, by rows.
@@ -79,6 +134,18 @@ impl Rows {
     /// `blocks` (sets of DOFs; an entry in several goes to the first) in
     /// dense blocks, the rest by rows.
     pub fn with_dense_blocks(a: &CsMat<f64>, blocks: &[Vec<usize>]) -> Self {
+        Self::with_dense_copies(a, blocks, &vec![Vec::new(); blocks.len()])
+    }
+
+    /// [`Rows::with_dense_blocks`], with the blocks that are copies of
+    /// earlier ones served by those: one matrix for congruent regions,
+    /// multiplied for both in one pass. `copies[b]` lists the candidate
+    /// copies of block b ([`DenseCopy`]); the first whose entries are
+    /// within [`COPY_TOLERANCE`] of its original's (of the same size, and
+    /// of a block that keeps its own matrix) is taken; with none, block b
+    /// keeps its own.
+    pub fn with_dense_copies(a: &CsMat<f64>, blocks: &[Vec<usize>], copies: &[Vec<DenseCopy>]) -> Self {
+        assert_eq!(copies.len(), blocks.len());
         assert!(a.cols() <= u32::MAX as usize);
         let n = a.rows();
         // the first block that holds each DOF, and its place there
@@ -129,11 +196,50 @@ impl Rows {
             val[next[i]] = v;
             next[i] += 1;
         }
-        let dense = mats
-            .into_iter()
-            .zip(blocks)
-            .map(|(mat, dofs)| DenseBlock::new(mat, dofs.iter().map(|&d| d as u32).collect()))
-            .collect();
+        // which blocks serve which: a copy joins its original's instances
+        let agrees = |b: usize, c: &DenseCopy, own: &[bool]| -> bool {
+            let (m, orig) = (blocks[b].len(), &mats[c.of]);
+            let fits = c.of < b
+                && own[c.of]
+                && blocks[c.of].len() == m
+                && c.order.len() == m
+                && c.signs.len() == m
+                && c.order.iter().all(|&k| k < m);
+            if !fits {
+                return false;
+            }
+            let (mut diff, mut largest) = (0.0f64, 0.0f64);
+            for l in 0..m {
+                for k in 0..m {
+                    let v = orig[(k, l)];
+                    largest = largest.max(v.abs());
+                    diff = diff.max((mats[b][(c.order[k], c.order[l])] - c.signs[k] * c.signs[l] * v).abs());
+                }
+            }
+            diff <= COPY_TOLERANCE * largest
+        };
+        let mut own = vec![true; blocks.len()];
+        let mut served: Vec<Option<&DenseCopy>> = vec![None; blocks.len()];
+        for b in 0..blocks.len() {
+            served[b] = copies[b].iter().find(|c| agrees(b, c, &own));
+            own[b] = served[b].is_none();
+        }
+        let own = |b: usize| (blocks[b].iter().map(|&d| d as u32).collect::<Vec<u32>>(), None);
+        let mut dense = Vec::new();
+        let mut held = vec![usize::MAX; blocks.len()];
+        for (b, mat) in mats.into_iter().enumerate() {
+            match served[b] {
+                None => {
+                    held[b] = dense.len();
+                    dense.push(DenseBlock::new(mat, vec![own(b)]));
+                }
+                Some(c) => {
+                    let dofs = c.order.iter().map(|&k| blocks[b][k] as u32).collect();
+                    let signs = c.signs.iter().any(|&s| s != 1.0).then(|| c.signs.clone());
+                    dense[held[c.of]].instances.push((dofs, signs));
+                }
+            }
+        }
         let active = (0..n).filter(|&i| ptr[i + 1] > ptr[i]).map(|i| i as u32).collect();
         Self {
             ptr,
@@ -145,15 +251,15 @@ impl Rows {
     }
 
     /// Entries held: the nonzero entries outside the dense blocks and every
-    /// entry of each block.
+    /// entry of each block (once for a block that serves copies).
     pub fn nnz(&self) -> usize {
         let dense: usize = self.dense.iter().map(|d| d.mat.nrows().pow(2)).sum();
         self.val.len() + dense
     }
 
-    /// The order of each dense block.
-    pub fn dense_blocks(&self) -> Vec<usize> {
-        self.dense.iter().map(|d| d.mat.nrows()).collect()
+    /// The order of each dense block held, and how many regions it serves.
+    pub fn dense_blocks(&self) -> Vec<(usize, usize)> {
+        self.dense.iter().map(|d| (d.mat.nrows(), d.instances.len())).collect()
     }
 
     /// `y += alpha A x`.
@@ -164,7 +270,11 @@ impl Rows {
 
     /// The DOFs the dense blocks sit on (rows and columns), block by block.
     pub fn dense_dofs(&self) -> impl Iterator<Item = usize> + '_ {
-        self.dense.iter().flat_map(|d| d.dofs.iter().map(|&g| g as usize))
+        self.dense.iter().flat_map(|d| {
+            d.instances
+                .iter()
+                .flat_map(|(dofs, _)| dofs.iter().map(|&g| g as usize))
+        })
     }
 
     /// `y += alpha A_r x` for the part `A_r` of A held by sparse rows
@@ -191,25 +301,35 @@ impl Rows {
         }
     }
 
-    /// `y += alpha A_d x` for the dense blocks `A_d` of A alone.
+    /// `y += alpha A_d x` for the dense blocks `A_d` of A alone. A block
+    /// that serves two regions multiplies both their parts of x in one
+    /// pass over its matrix.
     pub fn mul_acc_dense(&self, alpha: f64, x: &[f64], y: &mut [f64]) {
         for d in &self.dense {
-            let m = d.dofs.len();
+            let m = d.mat.nrows();
             let mut guard = d.scratch.lock().unwrap_or_else(|e| e.into_inner());
             let (xs, ys) = &mut *guard;
-            for (k, &g) in d.dofs.iter().enumerate() {
-                xs[k] = x[g as usize];
-            }
-            matmul(
-                MatMut::from_column_major_slice_mut(&mut ys[..m], m, 1),
-                Accum::Replace,
-                d.mat.as_ref(),
-                MatRef::from_column_major_slice(&xs[..m], m, 1),
-                1.0,
-                Par::Seq,
-            );
-            for (k, &g) in d.dofs.iter().enumerate() {
-                y[g as usize] += alpha * ys[k];
+            for pair in d.instances.chunks(2) {
+                if let [p, q] = pair {
+                    DenseBlock::gather(&mut xs[..m], x, p);
+                    DenseBlock::gather(&mut xs[m..], x, q);
+                    let (xa, xb) = xs.split_at(m);
+                    let (ya, yb) = ys.split_at_mut(m);
+                    dense_mul2_into(&d.mat, [xa, xb], [ya, yb]);
+                    DenseBlock::scatter(y, alpha, ya, p);
+                    DenseBlock::scatter(y, alpha, yb, q);
+                    continue;
+                }
+                DenseBlock::gather(&mut xs[..m], x, &pair[0]);
+                matmul(
+                    MatMut::from_column_major_slice_mut(&mut ys[..m], m, 1),
+                    Accum::Replace,
+                    d.mat.as_ref(),
+                    MatRef::from_column_major_slice(&xs[..m], m, 1),
+                    1.0,
+                    Par::Seq,
+                );
+                DenseBlock::scatter(y, alpha, &ys[..m], &pair[0]);
             }
         }
     }
@@ -244,19 +364,17 @@ impl Rows {
             *y1i += alpha * t1;
         }
         for d in &self.dense {
-            let m = d.dofs.len();
+            let m = d.mat.nrows();
             let mut guard = d.scratch.lock().unwrap_or_else(|e| e.into_inner());
             let (xs, ys) = &mut *guard;
-            for (k, &g) in d.dofs.iter().enumerate() {
-                xs[k] = x0[g as usize];
-                xs[m + k] = x1[g as usize];
-            }
-            let (xa, xb) = xs.split_at(m);
-            let (ya, yb) = ys.split_at_mut(m);
-            dense_mul2_into(&d.mat, [xa, xb], [ya, yb]);
-            for (k, &g) in d.dofs.iter().enumerate() {
-                y0[g as usize] += alpha * ya[k];
-                y1[g as usize] += alpha * yb[k];
+            for inst in &d.instances {
+                DenseBlock::gather(&mut xs[..m], x0, inst);
+                DenseBlock::gather(&mut xs[m..], x1, inst);
+                let (xa, xb) = xs.split_at(m);
+                let (ya, yb) = ys.split_at_mut(m);
+                dense_mul2_into(&d.mat, [xa, xb], [ya, yb]);
+                DenseBlock::scatter(y0, alpha, ya, inst);
+                DenseBlock::scatter(y1, alpha, yb, inst);
             }
         }
     }
@@ -357,7 +475,7 @@ mod tests {
         tri.add_triplet(5, 20, 0.0);
         let a: CsMat<f64> = tri.to_csc();
         let rows = Rows::with_dense_blocks(&a, &blocks);
-        assert_eq!(rows.dense_blocks(), vec![6, 6, 6]);
+        assert_eq!(rows.dense_blocks(), vec![(6, 1); 3]);
         // every nonzero entry is held once: in a block (whose 108 entries
         // all count) or by rows
         let in_blocks = a
@@ -421,6 +539,70 @@ mod tests {
                         assert!((a - b).abs() < 1e-13, "{a} {b}");
                     }
                 }
+            }
+        }
+    }
+
+    /// Blocks that are signed, reordered copies of an earlier one share its
+    /// matrix and multiply as the CSC matrix (1e-13, as above: the copies
+    /// differ from the original by 1e-15 of the largest entry, round-off of
+    /// an assembly). The matrix: three 7-DOF blocks, the second a copy of
+    /// the first with its DOFs reversed and every other one's sign flipped
+    /// (a reflection), the third a copy whose entries differ by 1e-6
+    /// (another edge condition), which keeps its own matrix; a candidate of
+    /// the wrong size is passed over.
+    #[test]
+    fn congruent_blocks_share_one_matrix() {
+        let (n, m) = (30, 7);
+        let blocks: Vec<Vec<usize>> = vec![(0..m).collect(), (10..10 + m).collect(), (20..20 + m).collect()];
+        let entry = |p: usize, q: usize| (0.7 * p as f64 - 0.3 * q as f64 + 0.1).sin() + if p == q { 3.0 } else { 0.0 };
+        // block 1's DOF order[k] is block 0's k-th, with sign signs[k]
+        let order: Vec<usize> = (0..m).rev().collect();
+        let signs: Vec<f64> = (0..m).map(|k| if k % 2 == 0 { 1.0 } else { -1.0 }).collect();
+        let mut tri = sprs::TriMat::new((n, n));
+        for i in 0..n {
+            tri.add_triplet(i, (i + 11) % n, 0.1 * (i as f64).cos());
+        }
+        for p in 0..m {
+            for q in 0..m {
+                let v = entry(p, q);
+                tri.add_triplet(blocks[0][p], blocks[0][q], v);
+                let v1 = signs[p] * signs[q] * v * (1.0 + 1e-15 * ((p + q) % 3) as f64);
+                tri.add_triplet(blocks[1][order[p]], blocks[1][order[q]], v1);
+                tri.add_triplet(blocks[2][p], blocks[2][q], v + if p == q { 1e-6 } else { 0.0 });
+            }
+        }
+        let a: CsMat<f64> = tri.to_csc();
+        let copy = |of: usize, order: &[usize], signs: &[f64]| DenseCopy {
+            of,
+            order: order.to_vec(),
+            signs: signs.to_vec(),
+        };
+        let plus = vec![1.0; m];
+        let identity: Vec<usize> = (0..m).collect();
+        let copies = vec![
+            Vec::new(),
+            vec![copy(0, &identity, &plus), copy(0, &order, &signs)],
+            vec![copy(0, &identity[..m - 1], &plus[..m - 1]), copy(0, &identity, &plus)],
+        ];
+        let rows = Rows::with_dense_copies(&a, &blocks, &copies);
+        // block 0 serves block 1 (the second candidate); block 2 holds its own
+        assert_eq!(rows.dense_blocks(), vec![(m, 2), (m, 1)]);
+        let mut dofs: Vec<usize> = rows.dense_dofs().collect();
+        dofs.sort_unstable();
+        assert_eq!(dofs, blocks.concat());
+        let x0: Vec<f64> = (0..n).map(|i| (0.4 * i as f64).cos()).collect();
+        let x1: Vec<f64> = (0..n).map(|i| 1.0 / (2.0 + i as f64)).collect();
+        let (mut want0, mut want1) = (vec![0.5; n], vec![0.5; n]);
+        csc_mul_acc(&a, -2.0, &x0, &mut want0);
+        csc_mul_acc(&a, -2.0, &x1, &mut want1);
+        let mut got = vec![0.5; n];
+        rows.mul_acc(-2.0, &x0, &mut got);
+        let (mut got0, mut got1) = (vec![0.5; n], vec![0.5; n]);
+        rows.mul_acc2(-2.0, [&x0, &x1], [&mut got0, &mut got1]);
+        for (want, got) in [(&want0, &got), (&want0, &got0), (&want1, &got1)] {
+            for (a, b) in want.iter().zip(got.iter()) {
+                assert!((a - b).abs() < 1e-13, "{a} {b}");
             }
         }
     }
