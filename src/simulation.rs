@@ -928,29 +928,34 @@ impl<'a> Simulation<'a> {
         let Some(fd) = self.fused.as_mut() else {
             return;
         };
-        for ((m, a), b) in self.ws.damp.iter_mut().zip(&self.v_prev).zip(&self.state.v) {
-            *m = 0.5 * (a + b);
-        }
+        let mut power = 0.0;
         if let Some(t) = &self.tracked {
-            // C = β_B K_B (or β K): both products from the carried ones
+            // C = β_B K_B (or β K): both products from the carried ones, in
+            // one pass with v̄ and the power v̄ᵀ C v̄ (summed in the order of
+            // `dot`)
             let bb = t.damping_factor;
             let [d0, d1, d2] = fd.coefs;
             let [_, _, _, ku, kv, ka] = &t.x;
-            let out = self.ws.tmp.iter_mut().zip(fd.product.iter_mut());
-            for ((((tmp, p), ks), kv), (ku, ka)) in out.zip(&t.kv_start).zip(kv).zip(ku.iter().zip(ka)) {
-                *tmp = 0.5 * bb * (ks + kv);
+            let v = self.ws.damp.iter_mut().zip(self.v_prev.iter().zip(&self.state.v));
+            let carried = t.kv_start.iter().zip(kv).zip(ku.iter().zip(ka));
+            for (((m, (a, b)), p), ((ks, kv), (ku, ka))) in v.zip(fd.product.iter_mut()).zip(carried) {
+                *m = 0.5 * (a + b);
+                power += 0.5 * bb * (ks + kv) * *m;
                 *p = bb * (d0 * ku + d1 * kv + d2 * ka);
             }
         } else {
+            for ((m, a), b) in self.ws.damp.iter_mut().zip(&self.v_prev).zip(&self.state.v) {
+                *m = 0.5 * (a + b);
+            }
             integrate::damp_vector_into(fd.coefs, &self.state, &mut fd.damp);
             self.ws.tmp.fill(0.0);
             fd.product.fill(0.0);
             damping_matrices(&self.sys, &self.mass, self.damping)
                 .mul_acc2([&self.ws.damp, &fd.damp], [&mut self.ws.tmp, &mut fd.product]);
+            power = dot(&self.ws.tmp, &self.ws.damp);
         }
         fd.made_at = Some(self.step);
         self.n_damping_products += 1;
-        let mut power = dot(&self.ws.tmp, &self.ws.damp);
         if let (Some(fr), true) = (&self.fracture, self.damping.beta != 0.0) {
             let v = &self.ws.damp;
             for &b in &fr.new {

@@ -50,10 +50,13 @@ fn damp_coefficients(gamma: f64, beta: f64, h: f64) -> [f64; 3] {
 pub(crate) fn newmark_step(gamma: f64, beta: f64, cx: &mut StepCx<'_>, s: &mut State) -> Result<(), Error> {
     let h = cx.dt;
     let [c0, c1, c2] = super::newmark_coefficients(beta, h);
-    // predict: tmp = c0 u + c1 v + c2 a
-    // (zipped slices, not indices: without bounds checks the loops vectorize)
-    for (((t, u), v), a) in cx.ws.tmp.iter_mut().zip(&s.u).zip(&s.v).zip(&s.a) {
-        *t = c0 * u + c1 * v + c2 * a;
+    // predict: tmp = c0 u + c1 v + c2 a, unless the time loop carries all
+    // of M tmp (zipped slices, not indices: without bounds checks the
+    // loops vectorize)
+    if !matches!(cx.mass_product, Some(super::MassProduct::Whole(_))) {
+        for (((t, u), v), a) in cx.ws.tmp.iter_mut().zip(&s.u).zip(&s.v).zip(&s.a) {
+            *t = c0 * u + c1 * v + c2 * a;
+        }
     }
     // effective_rhs: F_{n+1} + M tmp + C damp
     cx.mass_times_tmp();

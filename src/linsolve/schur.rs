@@ -163,15 +163,39 @@ impl SymmetryMap {
     fn new(a: &CsMat<f64>) -> Self {
         let (ptr, idx) = (a.indptr().raw_storage().to_vec(), a.indices());
         assert!(idx.len() < u32::MAX as usize, "K* has fewer than 2³² entries");
-        let mut row_count = vec![0; a.rows()];
-        let mut transpose = vec![u32::MAX; idx.len()];
+        let n = a.rows();
+        // the entries by rows (column and position, columns increasing): a
+        // counting sort
+        let mut row_ptr = vec![0usize; n + 1];
+        for &i in idx {
+            row_ptr[i + 1] += 1;
+        }
+        for i in 0..n {
+            row_ptr[i + 1] += row_ptr[i];
+        }
+        let mut next = row_ptr[..n].to_vec();
+        let (mut row_col, mut row_pos) = (vec![0u32; idx.len()], vec![0u32; idx.len()]);
         for j in 0..a.cols() {
-            for k in ptr[j]..ptr[j + 1] {
-                let i = idx[k];
-                row_count[i] += 1;
-                // entry (j, i): row j in column i (indices sorted)
-                if let Ok(p) = idx[ptr[i]..ptr[i + 1]].binary_search(&j) {
-                    transpose[k] = (ptr[i] + p) as u32;
+            for (k, &i) in idx.iter().enumerate().take(ptr[j + 1]).skip(ptr[j]) {
+                row_col[next[i]] = j as u32;
+                row_pos[next[i]] = k as u32;
+                next[i] += 1;
+            }
+        }
+        // the transpose of entry (i, j) is row j of column i: one merge of
+        // column i's rows with row i's columns (both increasing) per i,
+        // where a binary search per entry missed the cache on the dense
+        // BEM blocks (22 ms a map on Kalthoff–Winkler BEM-PD at 2 mm)
+        let mut transpose = vec![u32::MAX; idx.len()];
+        for i in 0..n {
+            let (mut p, end) = (ptr[i], ptr[i + 1]);
+            for t in row_ptr[i]..row_ptr[i + 1] {
+                let j = row_col[t] as usize;
+                while p < end && idx[p] < j {
+                    p += 1;
+                }
+                if p < end && idx[p] == j {
+                    transpose[row_pos[t] as usize] = p as u32;
                 }
             }
         }
@@ -179,7 +203,7 @@ impl SymmetryMap {
             indptr: ptr,
             indices: idx.iter().map(|&i| i as u32).collect(),
             transpose,
-            row_count,
+            row_count: (0..n).map(|i| row_ptr[i + 1] - row_ptr[i]).collect(),
         }
     }
 
