@@ -162,7 +162,13 @@ fn backward<const FMA: bool>(llt: SupernodalLltRef<'_, usize, f64>, x: &mut [f64
         while end >= 4 {
             let j0 = end - 4;
             if end < w {
-                let c = [0, 1, 2, 3].map(|k| &column(v, j0 + k)[end..w]);
+                // (listed: an array `map` was once left a call per block)
+                let c = [
+                    &column(v, j0)[end..w],
+                    &column(v, j0 + 1)[end..w],
+                    &column(v, j0 + 2)[end..w],
+                    &column(v, j0 + 3)[end..w],
+                ];
                 let d = dot4::<FMA>(c, &top[end..w]);
                 for k in 0..4 {
                     top[j0 + k] -= d[k];
