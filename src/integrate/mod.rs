@@ -237,6 +237,16 @@ pub struct StepCx<'a> {
 }
 
 impl StepCx<'_> {
+    /// True when [`StepCx::mass_times_tmp`] takes all of `M tmp` from the
+    /// time loop and does not read `ws.tmp` (the predictor need not be
+    /// formed).
+    fn carries_mass_product(&self) -> bool {
+        matches!(
+            (&*self.mass, self.mass_product),
+            (MassSolver::Factored(_), Some(MassProduct::Whole(_)))
+        )
+    }
+
     /// `ws.rhs ← M ws.tmp` (elementwise for a diagonal M).
     fn mass_times_tmp(&mut self) {
         match &*self.mass {

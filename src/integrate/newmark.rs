@@ -53,7 +53,7 @@ pub(crate) fn newmark_step(gamma: f64, beta: f64, cx: &mut StepCx<'_>, s: &mut S
     // predict: tmp = c0 u + c1 v + c2 a, unless the time loop carries all
     // of M tmp (zipped slices, not indices: without bounds checks the
     // loops vectorize)
-    if !matches!(cx.mass_product, Some(super::MassProduct::Whole(_))) {
+    if !cx.carries_mass_product() {
         for (((t, u), v), a) in cx.ws.tmp.iter_mut().zip(&s.u).zip(&s.v).zip(&s.a) {
             *t = c0 * u + c1 * v + c2 * a;
         }

@@ -39,6 +39,10 @@ pub struct Rows {
     dense: Vec<DenseBlock>,
 }
 
+/// The DOFs of one region a dense block serves, in the block's order, and
+/// their signs (None: all +1).
+type Instance = (Vec<u32>, Option<Vec<f64>>);
+
 /// One dense block and the DOFs it sits on: those of its region and of
 /// every region congruent with it ([`DenseCopy`]), which the block's
 /// matrix serves as well.
@@ -46,9 +50,8 @@ pub struct Rows {
 struct DenseBlock {
     /// `m × m`, column-major.
     mat: Mat<f64>,
-    /// The DOFs of each region the block serves, in the block's order, and
-    /// their signs (None: all +1); the first is the block's own.
-    instances: Vec<(Vec<u32>, Option<Vec<f64>>)>,
+    /// The regions the block serves; the first is the block's own.
+    instances: Vec<Instance>,
     /// Two columns of m each for x and for the product (two regions, or
     /// two vectors, [`Rows::mul_acc2`], at a time); a lock only so that a
     /// `&Rows` product can use it (never contended: one time loop owns a
@@ -57,7 +60,7 @@ struct DenseBlock {
 }
 
 impl DenseBlock {
-    fn new(mat: Mat<f64>, instances: Vec<(Vec<u32>, Option<Vec<f64>>)>) -> Self {
+    fn new(mat: Mat<f64>, instances: Vec<Instance>) -> Self {
         let m = mat.nrows();
         Self {
             mat,
@@ -67,7 +70,7 @@ impl DenseBlock {
     }
 
     /// `xs[..m] = S x[dofs]` for an instance.
-    fn gather(xs: &mut [f64], x: &[f64], (dofs, signs): &(Vec<u32>, Option<Vec<f64>>)) {
+    fn gather(xs: &mut [f64], x: &[f64], (dofs, signs): &Instance) {
         match signs {
             None => xs.iter_mut().zip(dofs).for_each(|(v, &g)| *v = x[g as usize]),
             Some(s) => xs
@@ -78,8 +81,24 @@ impl DenseBlock {
         }
     }
 
+    /// The block times two gathered vectors, `[A S_a x_a[dofs_a], A S_b
+    /// x_b[dofs_b]]`, in one pass over the matrix (the halves of `ys`).
+    fn mul2_gathered<'s>(
+        &self,
+        (xs, ys): &'s mut (Vec<f64>, Vec<f64>),
+        [(xa, a), (xb, b)]: [(&[f64], &Instance); 2],
+    ) -> (&'s [f64], &'s [f64]) {
+        let m = self.mat.nrows();
+        Self::gather(&mut xs[..m], xa, a);
+        Self::gather(&mut xs[m..], xb, b);
+        let (x0, x1) = xs.split_at(m);
+        let (y0, y1) = ys.split_at_mut(m);
+        dense_mul2_into(&self.mat, [x0, x1], [&mut *y0, &mut *y1]);
+        (y0, y1)
+    }
+
     /// `y[dofs] += alpha S ys[..m]` for an instance.
-    fn scatter(y: &mut [f64], alpha: f64, ys: &[f64], (dofs, signs): &(Vec<u32>, Option<Vec<f64>>)) {
+    fn scatter(y: &mut [f64], alpha: f64, ys: &[f64], (dofs, signs): &Instance) {
         match signs {
             None => dofs.iter().zip(ys).for_each(|(&g, v)| y[g as usize] += alpha * v),
             Some(s) => dofs
@@ -308,18 +327,14 @@ impl Rows {
         for d in &self.dense {
             let m = d.mat.nrows();
             let mut guard = d.scratch.lock().unwrap_or_else(|e| e.into_inner());
-            let (xs, ys) = &mut *guard;
             for pair in d.instances.chunks(2) {
                 if let [p, q] = pair {
-                    DenseBlock::gather(&mut xs[..m], x, p);
-                    DenseBlock::gather(&mut xs[m..], x, q);
-                    let (xa, xb) = xs.split_at(m);
-                    let (ya, yb) = ys.split_at_mut(m);
-                    dense_mul2_into(&d.mat, [xa, xb], [ya, yb]);
-                    DenseBlock::scatter(y, alpha, ya, p);
-                    DenseBlock::scatter(y, alpha, yb, q);
+                    let (yp, yq) = d.mul2_gathered(&mut guard, [(x, p), (x, q)]);
+                    DenseBlock::scatter(y, alpha, yp, p);
+                    DenseBlock::scatter(y, alpha, yq, q);
                     continue;
                 }
+                let (xs, ys) = &mut *guard;
                 DenseBlock::gather(&mut xs[..m], x, &pair[0]);
                 matmul(
                     MatMut::from_column_major_slice_mut(&mut ys[..m], m, 1),
@@ -364,15 +379,9 @@ impl Rows {
             *y1i += alpha * t1;
         }
         for d in &self.dense {
-            let m = d.mat.nrows();
             let mut guard = d.scratch.lock().unwrap_or_else(|e| e.into_inner());
-            let (xs, ys) = &mut *guard;
             for inst in &d.instances {
-                DenseBlock::gather(&mut xs[..m], x0, inst);
-                DenseBlock::gather(&mut xs[m..], x1, inst);
-                let (xa, xb) = xs.split_at(m);
-                let (ya, yb) = ys.split_at_mut(m);
-                dense_mul2_into(&d.mat, [xa, xb], [ya, yb]);
+                let (ya, yb) = d.mul2_gathered(&mut guard, [(x0, inst), (x1, inst)]);
                 DenseBlock::scatter(y0, alpha, ya, inst);
                 DenseBlock::scatter(y1, alpha, yb, inst);
             }

@@ -59,7 +59,7 @@ pub fn write_atomic(path: &Path, bytes: &[u8]) -> io::Result<()> {
 /// renaming the temporary file; `InvalidInput` if `path` has no
 /// file-name component.
 pub fn write_atomic_with(path: &Path, f: impl FnOnce(&mut dyn Write) -> io::Result<()>) -> io::Result<()> {
-    let (tmp_path, file) = create_temp_sibling(path, "")?;
+    let (tmp_path, file) = create_temp_sibling(path)?;
     let result = write_and_flush(file, f).and_then(|()| commit_temp(&tmp_path, path));
     if result.is_err() {
         // Best effort: the original error is more useful than a cleanup error.
@@ -77,11 +77,8 @@ fn write_and_flush(file: File, f: impl FnOnce(&mut dyn Write) -> io::Result<()>)
 }
 
 /// Returns a fresh temporary path next to `path`, named
-/// `.{file}.tmp.{pid}.{n}{suffix}`, without creating it.
-///
-/// `suffix` lets callers whose writer picks the format from the extension
-/// (the plotters bitmap backend) keep a meaningful extension, e.g. `".png"`.
-pub(crate) fn temp_sibling_path(path: &Path, suffix: &str) -> io::Result<PathBuf> {
+/// `.{file}.tmp.{pid}.{n}`, without creating it.
+pub(crate) fn temp_sibling_path(path: &Path) -> io::Result<PathBuf> {
     let file_name = path.file_name().ok_or_else(|| {
         io::Error::new(
             io::ErrorKind::InvalidInput,
@@ -95,15 +92,15 @@ pub(crate) fn temp_sibling_path(path: &Path, suffix: &str) -> io::Result<PathBuf
     let n = TEMP_COUNTER.fetch_add(1, Ordering::Relaxed);
     let mut name = OsString::from(".");
     name.push(file_name);
-    name.push(format!(".tmp.{}.{}{}", std::process::id(), n, suffix));
+    name.push(format!(".tmp.{}.{}", std::process::id(), n));
     Ok(dir.join(name))
 }
 
 /// Creates (exclusively) a new temporary file next to `path`.
-fn create_temp_sibling(path: &Path, suffix: &str) -> io::Result<(PathBuf, File)> {
+fn create_temp_sibling(path: &Path) -> io::Result<(PathBuf, File)> {
     let mut last_err = None;
     for _ in 0..MAX_NAME_ATTEMPTS {
-        let tmp = temp_sibling_path(path, suffix)?;
+        let tmp = temp_sibling_path(path)?;
         match OpenOptions::new().write(true).create_new(true).open(&tmp) {
             Ok(file) => return Ok((tmp, file)),
             Err(e) if e.kind() == io::ErrorKind::AlreadyExists => last_err = Some(e),
@@ -220,16 +217,16 @@ mod tests {
 
     #[test]
     fn temp_names_are_hidden_siblings_and_unique() {
-        let a = temp_sibling_path(Path::new("dir/file.vtu"), "").expect("name");
-        let b = temp_sibling_path(Path::new("dir/file.vtu"), ".png").expect("name");
+        let a = temp_sibling_path(Path::new("dir/file.vtu")).expect("name");
+        let b = temp_sibling_path(Path::new("dir/file.vtu")).expect("name");
         assert_eq!(a.parent(), Some(Path::new("dir")));
         let a_name = a.file_name().expect("name").to_string_lossy().into_owned();
         let b_name = b.file_name().expect("name").to_string_lossy().into_owned();
         let prefix = format!(".file.vtu.tmp.{}.", std::process::id());
         assert!(a_name.starts_with(&prefix), "{a_name}");
-        assert!(b_name.starts_with(&prefix) && b_name.ends_with(".png"), "{b_name}");
-        assert_ne!(a_name, b_name.trim_end_matches(".png"));
-        let bare = temp_sibling_path(Path::new("file.txt"), "").expect("name");
+        assert!(b_name.starts_with(&prefix), "{b_name}");
+        assert_ne!(a_name, b_name);
+        let bare = temp_sibling_path(Path::new("file.txt")).expect("name");
         assert_eq!(bare.parent(), Some(Path::new(".")));
     }
 }

@@ -96,7 +96,7 @@ pub fn dump_system(
     let result = (|| -> Result<(), (PathBuf, io::Error)> {
         for (name, a) in &jobs {
             let path = dir.join(name);
-            let tmp = temp_sibling_path(&path, "").map_err(|e| (path.clone(), e))?;
+            let tmp = temp_sibling_path(&path).map_err(|e| (path.clone(), e))?;
             temps.push((tmp.clone(), path.clone()));
             write_file(&tmp, a).map_err(|e| (path.clone(), e))?;
         }
