@@ -194,6 +194,28 @@ fn case_file(b: &Benchmark, dir: &Path) -> PathBuf {
     path
 }
 
+/// The CPU the runs are on, from `/proc/cpuinfo` (the shared machines of
+/// this project change CPU between boots: Zen 1 and Zen 4 EPYCs were both
+/// seen under the same name).
+fn cpu_description() -> String {
+    let info = std::fs::read_to_string("/proc/cpuinfo").unwrap_or_default();
+    let field = |key: &str| {
+        info.lines()
+            .find(|l| l.split(':').next().is_some_and(|k| k.trim() == key))
+            .and_then(|l| l.split_once(':'))
+            .map_or("?".to_string(), |(_, v)| v.trim().to_string())
+    };
+    let cores = info.lines().filter(|l| l.starts_with("processor")).count();
+    let avx512 = field("flags").split_whitespace().any(|f| f == "avx512f");
+    format!(
+        "{}, family {} model {}, {cores} logical cores, {}",
+        field("model name"),
+        field("cpu family"),
+        field("model"),
+        if avx512 { "AVX-512" } else { "no AVX-512" }
+    )
+}
+
 struct Options {
     reps: usize,
     gauge: Option<PathBuf>,
@@ -231,6 +253,7 @@ fn main() {
     let dir = PathBuf::from(env!("CARGO_TARGET_TMPDIR")).join("paper");
     std::fs::create_dir_all(&dir).expect("scratch folder");
     println!("binary {}; {} run(s) per benchmark", bin.display(), o.reps);
+    println!("cpu {}", cpu_description());
     if let Some(g) = &o.gauge {
         println!("gauge {} (run beside each, alternating which goes first)", g.display());
     }
