@@ -61,6 +61,21 @@ fn nonzero_span(cols: &[&[f64]]) -> std::ops::Range<usize> {
     }
 }
 
+/// `span` widened, within `0..rows`, to a multiple of four rows where
+/// there is room: its update then runs four lanes wide to its end, with no
+/// row left to a scalar loop. The rows added hold zeros, whose updates
+/// leave y as it is (`y − 0·a = y`), as a substitution over whole columns
+/// computes them.
+fn padded(span: std::ops::Range<usize>, rows: usize) -> std::ops::Range<usize> {
+    if span.is_empty() {
+        return span;
+    }
+    let short = (4 - span.len() % 4) % 4;
+    let end = (span.end + short).min(rows);
+    let start = span.start.saturating_sub(short - (end - span.end));
+    start..end
+}
+
 /// A dense LU of `R M` (R the power-of-two row scales): `R M = Pᵀ L U`.
 pub(super) struct DenseLu {
     lu: Mat<f64>,
@@ -91,8 +106,10 @@ pub(super) struct DenseLu {
     /// permutation of the caller's order (the identity unless given,
     /// [`DenseLu::with_order`]).
     order: Vec<usize>,
-    /// The caller's entry of x that each row of `P R M` takes.
+    /// The caller's entry of x that each row of `P R M` takes, and the
+    /// scale of that row.
     gather: Vec<usize>,
+    gather_scale: Vec<f64>,
 }
 
 impl DenseLu {
@@ -107,6 +124,7 @@ impl DenseLu {
             perm_inv: Vec::new(),
             order: Vec::new(),
             gather: Vec::new(),
+            gather_scale: Vec::new(),
         }
     }
 
@@ -144,6 +162,7 @@ impl DenseLu {
             self.order = (0..n).collect();
         }
         self.gather = self.perm.iter().map(|&p| self.order[p]).collect();
+        self.gather_scale = self.perm.iter().map(|&p| self.row_scale[p]).collect();
         self.pack();
         (0..n).all(|i| self.lu[(i, i)] != 0.0 && self.lu[(i, i)].is_finite())
     }
@@ -155,8 +174,11 @@ impl DenseLu {
             return;
         }
         if x.ncols() == 1 {
-            self.solve_column(x.col_mut(0), &mut mem.column);
-            return;
+            // (a strided column, which no caller passes, takes the general path)
+            if let Some(c) = x.as_mut().col_mut(0).try_as_col_major_mut() {
+                self.solve_column(c.as_slice_mut(), &mut mem.column);
+                return;
+            }
         }
         let t = &mut mem.column;
         for c in 0..x.ncols() {
@@ -193,14 +215,9 @@ impl DenseLu {
     /// then `L y' = y`, `U x = y'`. For one right-hand side faer's blocked
     /// triangular solves spend more on their recursion than on the
     /// arithmetic at these orders (PERFORMANCE.md §2).
-    fn solve_column(&self, mut x: faer::ColMut<'_, f64>, y: &mut Vec<f64>) {
+    fn solve_column(&self, x: &mut [f64], y: &mut Vec<f64>) {
         y.clear();
-        y.extend(
-            self.gather
-                .iter()
-                .zip(&self.perm)
-                .map(|(&g, &p)| self.row_scale[p] * x[g]),
-        );
+        y.extend(self.gather.iter().zip(&self.gather_scale).map(|(&g, &s)| s * x[g]));
         #[cfg(target_arch = "x86_64")]
         if crate::cpu::has_avx2_fma() {
             // SAFETY: the CPU has the features the function is compiled for
@@ -238,7 +255,7 @@ impl DenseLu {
                 packed.extend_from_slice(&self.column(j0 + c)[j0 + c + 1..j0 + b]);
             }
             let below: Vec<&[f64]> = (0..b).map(|c| &self.column(j0 + c)[j0 + b..]).collect();
-            let span = nonzero_span(&below);
+            let span = padded(nonzero_span(&below), n - j0 - b);
             for col in &below {
                 packed.extend_from_slice(&col[span.clone()]);
             }
@@ -252,7 +269,7 @@ impl DenseLu {
                 packed.extend_from_slice(&self.column(c)[lo..c]);
             }
             let above: Vec<&[f64]> = (lo..=j1).rev().map(|c| &self.column(c)[..lo]).collect();
-            let span = nonzero_span(&above);
+            let span = padded(nonzero_span(&above), lo);
             for col in &above {
                 packed.extend_from_slice(&col[span.clone()]);
             }
@@ -304,15 +321,30 @@ impl DenseLu {
         let (l_spans, u_spans) = self.spans.split_at(blocks);
         let mut at = 0;
         let mut a = [0.0; BLOCK];
+        let p = &self.packed[..];
         for (j0, &(first, len)) in (0..n).step_by(width).zip(l_spans) {
             let (b, first, len) = (width.min(n - j0), first as usize, len as usize);
-            for c in 0..b {
-                let yc = y[j0 + c];
-                a[c] = yc;
-                for (r, &v) in (j0 + c + 1..j0 + b).zip(&self.packed[at..]) {
-                    y[r] = sub::<FMA>(y[r], v, yc);
+            if b == 4 {
+                let t: &[f64; 6] = p[at..at + 6].try_into().expect("six entries");
+                let w: &mut [f64; 4] = (&mut y[j0..j0 + 4]).try_into().expect("four rows");
+                // the block's triangle written out: the same operations in
+                // the same order as the loop below, without its bookkeeping
+                let y0 = w[0];
+                let y1 = sub::<FMA>(w[1], t[0], y0);
+                let y2 = sub::<FMA>(sub::<FMA>(w[2], t[1], y0), t[3], y1);
+                let y3 = sub::<FMA>(sub::<FMA>(sub::<FMA>(w[3], t[2], y0), t[4], y1), t[5], y2);
+                (w[1], w[2], w[3]) = (y1, y2, y3);
+                a = [y0, y1, y2, y3];
+                at += 6;
+            } else {
+                for c in 0..b {
+                    let yc = y[j0 + c];
+                    a[c] = yc;
+                    for (r, &v) in (j0 + c + 1..j0 + b).zip(&self.packed[at..]) {
+                        y[r] = sub::<FMA>(y[r], v, yc);
+                    }
+                    at += b - c - 1;
                 }
-                at += b - c - 1;
             }
             if a[..b].iter().any(|&v| v != 0.0) {
                 update::<FMA>(&mut y[first..first + len], &self.packed[at..at + b * len], &a[..b]);
@@ -322,14 +354,34 @@ impl DenseLu {
         for (j1, &(first, len)) in (0..n).rev().step_by(width).zip(u_spans) {
             let (b, first, len) = (width.min(j1 + 1), first as usize, len as usize);
             let lo = j1 + 1 - b;
-            for (k, c) in (lo..=j1).rev().enumerate() {
-                let yc = y[c] * self.packed[at];
-                y[c] = yc;
-                a[k] = yc;
-                for (r, &v) in (lo..c).zip(&self.packed[at + 1..]) {
-                    y[r] = sub::<FMA>(y[r], v, yc);
+            if b == 4 {
+                let t: &[f64; 10] = p[at..at + 10].try_into().expect("ten entries");
+                let w: &mut [f64; 4] = (&mut y[lo..lo + 4]).try_into().expect("four rows");
+                // written out as L's triangle above (U's reciprocal pivots
+                // at 0, 4, 7 and 9)
+                let x3 = w[3] * t[0];
+                let (w0, w1, w2) = (
+                    sub::<FMA>(w[0], t[1], x3),
+                    sub::<FMA>(w[1], t[2], x3),
+                    sub::<FMA>(w[2], t[3], x3),
+                );
+                let x2 = w2 * t[4];
+                let (w0, w1) = (sub::<FMA>(w0, t[5], x2), sub::<FMA>(w1, t[6], x2));
+                let x1 = w1 * t[7];
+                let x0 = sub::<FMA>(w0, t[8], x1) * t[9];
+                w.copy_from_slice(&[x0, x1, x2, x3]);
+                a = [x3, x2, x1, x0];
+                at += 10;
+            } else {
+                for (k, c) in (lo..=j1).rev().enumerate() {
+                    let yc = y[c] * self.packed[at];
+                    y[c] = yc;
+                    a[k] = yc;
+                    for (r, &v) in (lo..c).zip(&self.packed[at + 1..]) {
+                        y[r] = sub::<FMA>(y[r], v, yc);
+                    }
+                    at += 1 + c - lo;
                 }
-                at += 1 + c - lo;
             }
             if a[..b].iter().any(|&v| v != 0.0) {
                 update::<FMA>(&mut y[first..first + len], &self.packed[at..at + b * len], &a[..b]);
@@ -714,6 +766,18 @@ mod tests {
         for (n, width) in [(42, BLOCK), (300, 1)] {
             trimmed_substitution_at(n, width);
         }
+    }
+
+    /// A span grows to a multiple of four rows, first past its end, then
+    /// before its start, never out of the rows there are; an empty one
+    /// stays empty (its block updates nothing).
+    #[test]
+    fn spans_are_padded_to_whole_vectors_within_their_rows() {
+        assert_eq!(padded(3..8, 20), 3..11);
+        assert_eq!(padded(3..8, 9), 1..9);
+        assert_eq!(padded(0..3, 3), 0..3);
+        assert_eq!(padded(4..8, 20), 4..8);
+        assert_eq!(padded(5..5, 20), 5..5);
     }
 
     fn trimmed_substitution_at(n: usize, width: usize) {

@@ -3,8 +3,7 @@
 
 use std::sync::Mutex;
 
-use faer::linalg::matmul::matmul;
-use faer::{Accum, Mat, MatMut, MatRef, Par};
+use faer::Mat;
 use sprs::CsMat;
 
 /// A copy of a matrix's nonzero entries for the products of the time loop
@@ -304,6 +303,17 @@ impl Rows {
             let i = i as usize;
             let yi = &mut y[i];
             let (lo, hi) = (self.ptr[i], self.ptr[i + 1]);
+            if hi - lo < 4 {
+                // the sum below with no chunk of four, without setting the
+                // chunks up: a lumped mass row has one entry (the same terms
+                // in the same order from 0, so the same bits)
+                let mut t = 0.0;
+                for (&c, &v) in self.col[lo..hi].iter().zip(&self.val[lo..hi]) {
+                    t += v * x[c as usize];
+                }
+                *yi += alpha * t;
+                continue;
+            }
             let (cols, vals) = (self.col[lo..hi].chunks_exact(4), self.val[lo..hi].chunks_exact(4));
             let (rc, rv) = (cols.remainder(), vals.remainder());
             let mut s = [0.0f64; 4];
@@ -336,14 +346,7 @@ impl Rows {
                 }
                 let (xs, ys) = &mut *guard;
                 DenseBlock::gather(&mut xs[..m], x, &pair[0]);
-                matmul(
-                    MatMut::from_column_major_slice_mut(&mut ys[..m], m, 1),
-                    Accum::Replace,
-                    d.mat.as_ref(),
-                    MatRef::from_column_major_slice(&xs[..m], m, 1),
-                    1.0,
-                    Par::Seq,
-                );
+                dense_mul_into(&d.mat, &xs[..m], &mut ys[..m]);
                 DenseBlock::scatter(y, alpha, &ys[..m], &pair[0]);
             }
         }
@@ -392,6 +395,52 @@ impl Rows {
     pub fn mul_into(&self, x: &[f64], y: &mut [f64]) {
         y.fill(0.0);
         self.mul_acc(1.0, x, y);
+    }
+}
+
+/// `y = A x` for a square column-major A: [`dense_mul2_into`]'s loop for
+/// one vector. faer's `matmul` of one column spent 1.7 instructions an
+/// entry on the coupled cantilever's 68-DOF mass block (its dispatch and
+/// packing), this loop 0.4.
+fn dense_mul_into(a: &Mat<f64>, x: &[f64], y: &mut [f64]) {
+    #[cfg(target_arch = "x86_64")]
+    if crate::cpu::has_avx2_fma() {
+        // SAFETY: the CPU has the features the function is compiled for.
+        return unsafe { dense_mul_avx2(a, x, y) };
+    }
+    dense_mul_kernel(a, x, y)
+}
+
+#[cfg(target_arch = "x86_64")]
+#[target_feature(enable = "avx2,fma")]
+fn dense_mul_avx2(a: &Mat<f64>, x: &[f64], y: &mut [f64]) {
+    dense_mul_kernel(a, x, y)
+}
+
+/// The loop of [`dense_mul_into`]: eight columns at a time into y.
+#[inline(always)]
+fn dense_mul_kernel(a: &Mat<f64>, x: &[f64], y: &mut [f64]) {
+    const W: usize = 8;
+    let m = a.nrows();
+    let y = &mut y[..m];
+    y.fill(0.0);
+    let mut j = 0;
+    while j + W <= a.ncols() {
+        let c: [&[f64]; W] = std::array::from_fn(|k| &a.col_as_slice(j + k)[..m]);
+        let p: [f64; W] = std::array::from_fn(|k| x[j + k]);
+        for i in 0..m {
+            let mut s = 0.0;
+            for k in 0..W {
+                s += c[k][i] * p[k];
+            }
+            y[i] += s;
+        }
+        j += W;
+    }
+    for (j, &p) in x.iter().enumerate().take(a.ncols()).skip(j) {
+        for (yi, &c) in y.iter_mut().zip(&a.col_as_slice(j)[..m]) {
+            *yi += c * p;
+        }
     }
 }
 
@@ -513,6 +562,27 @@ mod tests {
     /// Blocks of 13 (one pass of eight columns and five left over) and 6
     /// DOFs (only the columns left over), sharing a DOF, and rows outside
     /// them.
+    /// The one-vector dense product sums each row as written out below:
+    /// eight columns at a time into a partial sum added to y, then the
+    /// last columns one by one; a 13 × 13 block takes one group of eight
+    /// and five single columns. Compared bit for bit (Rust does not fuse
+    /// the multiplies and adds, so the AVX2 build sums alike).
+    #[test]
+    fn one_dense_product_sums_eight_columns_at_a_time() {
+        let m = 13;
+        let a = Mat::from_fn(m, m, |i, j| {
+            ((i * 7 + j * 3) as f64 * 0.37).sin() * 10f64.powi((i % 3) as i32)
+        });
+        let x: Vec<f64> = (0..m).map(|j| (j as f64 * 1.3).cos()).collect();
+        let mut y = vec![f64::NAN; m];
+        dense_mul_into(&a, &x, &mut y);
+        for (i, &yi) in y.iter().enumerate() {
+            let s = (0..8).fold(0.0, |s, k| s + a[(i, k)] * x[k]);
+            let want = (8..m).fold(0.0 + s, |t, k| t + a[(i, k)] * x[k]);
+            assert_eq!(yi.to_bits(), want.to_bits(), "row {i}");
+        }
+    }
+
     #[test]
     fn two_vectors_in_one_pass_multiply_as_one_at_a_time() {
         let n = 40;
