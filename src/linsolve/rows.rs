@@ -400,8 +400,9 @@ impl Rows {
 
 /// `y = A x` for a square column-major A: [`dense_mul2_into`]'s loop for
 /// one vector. faer's `matmul` of one column spent 1.7 instructions an
-/// entry on the coupled cantilever's 68-DOF mass block (its dispatch and
-/// packing), this loop 0.4.
+/// entry on the coupled cantilever's mass block (callgrind), this loop
+/// 0.9; timed side by side on square blocks (Zen 4), this loop took 0.68–0.78
+/// of faer's time from 68 to 900 rows and 0.96–1.09 at 1238.
 fn dense_mul_into(a: &Mat<f64>, x: &[f64], y: &mut [f64]) {
     #[cfg(target_arch = "x86_64")]
     if crate::cpu::has_avx2_fma() {
