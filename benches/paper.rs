@@ -18,6 +18,9 @@
 //! first, and prints the median of the paired CPU ratios: a change of the
 //! code, apart from the drift.
 //!
+//! Every run's figures are also written to
+//! `target/tmp/paper/results.json`.
+//!
 //! Options (after `--`): `--reps N`, `--gauge BIN`, `--only TEXT` (the
 //! benchmarks whose label contains TEXT), `--quick` (one run each, and
 //! not the two Kalthoff–Winkler full-PD and 1.25 mm runs of 20–30 s).
@@ -266,6 +269,7 @@ fn main() {
         "|---|---:|---:|---:|---:|---|---:|---:|{}",
         if o.gauge.is_some() { "---:|" } else { "" }
     );
+    let mut record = Vec::new();
     for b in BENCHMARKS {
         if o.only.as_deref().is_some_and(|t| !b.label.contains(t)) || (o.quick && b.long) {
             continue;
@@ -274,7 +278,7 @@ fn main() {
         let out = dir.join("out");
         let gauge_out = dir.join("gauge_out");
         let mut runs = Vec::with_capacity(o.reps);
-        let mut ratios = Vec::new();
+        let (mut ratios, mut gauge_cpu) = (Vec::new(), Vec::new());
         for rep in 0..o.reps {
             let gauge = |runs: &mut Vec<f64>| {
                 if let Some(g) = &o.gauge {
@@ -291,14 +295,27 @@ fn main() {
             }
             if let (Some(&gc), Some(r)) = (g.first(), runs.last()) {
                 ratios.push(r.cpu_s / gc);
+                gauge_cpu.push(gc);
             }
         }
+        record.push(serde_json::json!({
+            "benchmark": b.label,
+            "case": b.case,
+            "edits": b.edits,
+            "paper_cpu_s": b.paper_cpu_s,
+            "runs": runs.iter().map(|r| serde_json::json!({
+                "cpu_s": r.cpu_s, "wall_s": r.wall_s, "max_rss_kb": r.max_rss_kb, "broken": r.broken,
+            })).collect::<Vec<_>>(),
+            "gauge_cpu_s": gauge_cpu,
+            "cpu_over_gauge": ratios,
+        }));
         let mut cpu: Vec<f64> = runs.iter().map(|r| r.cpu_s).collect();
         let mut wall: Vec<f64> = runs.iter().map(|r| r.wall_s).collect();
         let (cpu_med, wall_med) = (common::median(&mut cpu), common::median(&mut wall));
         let (lo, hi) = (cpu[0], cpu[cpu.len() - 1]);
         let broken: Vec<String> = {
             let mut b: Vec<u64> = runs.iter().filter_map(|r| r.broken).collect();
+            b.sort_unstable();
             b.dedup();
             b.iter().map(u64::to_string).collect()
         };
@@ -335,4 +352,15 @@ fn main() {
         }
         println!();
     }
+    // every run, for a post-processor (the table above is its summary)
+    let json = serde_json::json!({
+        "binary": bin.display().to_string(),
+        "gauge": o.gauge.as_ref().map(|g| g.display().to_string()),
+        "cpu": cpu_description(),
+        "target_speedup": TARGET,
+        "benchmarks": record,
+    });
+    let path = dir.join("results.json");
+    std::fs::write(&path, serde_json::to_string_pretty(&json).expect("JSON")).expect("results.json");
+    println!("\nevery run: {}", path.display());
 }
