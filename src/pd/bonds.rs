@@ -122,8 +122,11 @@ impl Bonds {
     }
 
     /// Linearized stretch `s = e·(u_j − u_i)/|ξ|` of bond `b` (Eq. 5) for a
-    /// node-major displacement vector over all nodes.
-    #[inline]
+    /// node-major displacement vector over all nodes. Always inlined: the
+    /// bond check of every step calls it for every bond, and a call each
+    /// (`#[inline]` was not taken there) made the check of
+    /// Kalthoff–Winkler's 234 030 bonds 0.74–1.24 ms against 0.56–0.58.
+    #[inline(always)]
     pub fn stretch(&self, b: usize, u: &[f64]) -> f64 {
         let (i, j) = (self.i[b] as usize, self.j[b] as usize);
         let e = self.e[b];
