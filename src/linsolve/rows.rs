@@ -92,7 +92,7 @@ impl DenseBlock {
         Self::gather(&mut xs[m..], xb, b);
         let (x0, x1) = xs.split_at(m);
         let (y0, y1) = ys.split_at_mut(m);
-        dense_mul2_into(&self.mat, [x0, x1], [&mut *y0, &mut *y1]);
+        dense_mul_into(&self.mat, [x0, x1], [&mut *y0, &mut *y1]);
         (y0, y1)
     }
 
@@ -346,7 +346,7 @@ impl Rows {
                 }
                 let (xs, ys) = &mut *guard;
                 DenseBlock::gather(&mut xs[..m], x, &pair[0]);
-                dense_mul_into(&d.mat, &xs[..m], &mut ys[..m]);
+                dense_mul_into(&d.mat, [&xs[..m]], [&mut ys[..m]]);
                 DenseBlock::scatter(y, alpha, &ys[..m], &pair[0]);
             }
         }
@@ -398,12 +398,20 @@ impl Rows {
     }
 }
 
-/// `y = A x` for a square column-major A: [`dense_mul2_into`]'s loop for
-/// one vector. faer's `matmul` of one column spent 1.7 instructions an
-/// entry on the coupled cantilever's mass block (callgrind), this loop
-/// 0.9; timed side by side on square blocks (Zen 4), this loop took 0.68–0.78
-/// of faer's time from 68 to 900 rows and 0.96–1.09 at 1238.
-fn dense_mul_into(a: &Mat<f64>, x: &[f64], y: &mut [f64]) {
+/// `y[k] = A x[k]` for a square column-major A and `K` vectors, reading A
+/// once: eight columns at a time into each product's partial sums, then
+/// the last columns one by one. Compiled for AVX2 where the CPU has it (the
+/// portable build of the same loop took 1.2 times longer); Rust does not
+/// fuse the multiplies and adds, so both builds give the same bits.
+///
+/// Two vectors: faer's `matmul` with two columns packs A for its kernel
+/// and took longer than two matrix–vector products (0.81 against 0.69 ms
+/// on a 900 × 900 block, against 0.37 for one); this loop 0.37–0.46 ms.
+/// One vector: faer's `matmul` spent 1.7 instructions an entry on the
+/// coupled cantilever's mass block (callgrind), this loop 0.9; timed side
+/// by side on square blocks (Zen 4), it took 0.68–0.78 of faer's time from
+/// 68 to 900 rows and 0.96–1.09 at 1238.
+fn dense_mul_into<const K: usize>(a: &Mat<f64>, x: [&[f64]; K], y: [&mut [f64]; K]) {
     #[cfg(target_arch = "x86_64")]
     if crate::cpu::has_avx2_fma() {
         // SAFETY: the CPU has the features the function is compiled for.
@@ -414,89 +422,43 @@ fn dense_mul_into(a: &Mat<f64>, x: &[f64], y: &mut [f64]) {
 
 #[cfg(target_arch = "x86_64")]
 #[target_feature(enable = "avx2,fma")]
-fn dense_mul_avx2(a: &Mat<f64>, x: &[f64], y: &mut [f64]) {
+fn dense_mul_avx2<const K: usize>(a: &Mat<f64>, x: [&[f64]; K], y: [&mut [f64]; K]) {
     dense_mul_kernel(a, x, y)
 }
 
-/// The loop of [`dense_mul_into`]: eight columns at a time into y.
+/// The loop of [`dense_mul_into`].
 #[inline(always)]
-fn dense_mul_kernel(a: &Mat<f64>, x: &[f64], y: &mut [f64]) {
+fn dense_mul_kernel<const K: usize>(a: &Mat<f64>, x: [&[f64]; K], y: [&mut [f64]; K]) {
     const W: usize = 8;
     let m = a.nrows();
-    let y = &mut y[..m];
-    y.fill(0.0);
+    let mut y = y.map(|v| &mut v[..m]);
+    for v in y.iter_mut() {
+        v.fill(0.0);
+    }
     let mut j = 0;
     while j + W <= a.ncols() {
         let c: [&[f64]; W] = std::array::from_fn(|k| &a.col_as_slice(j + k)[..m]);
-        let p: [f64; W] = std::array::from_fn(|k| x[j + k]);
+        let p: [[f64; W]; K] = std::array::from_fn(|v| std::array::from_fn(|k| x[v][j + k]));
         for i in 0..m {
-            let mut s = 0.0;
+            let mut s = [0.0; K];
             for k in 0..W {
-                s += c[k][i] * p[k];
+                for v in 0..K {
+                    s[v] += c[k][i] * p[v][k];
+                }
             }
-            y[i] += s;
-        }
-        j += W;
-    }
-    for (j, &p) in x.iter().enumerate().take(a.ncols()).skip(j) {
-        for (yi, &c) in y.iter_mut().zip(&a.col_as_slice(j)[..m]) {
-            *yi += c * p;
-        }
-    }
-}
-
-/// `y[k] = A x[k]` for a square column-major A and two vectors, reading A
-/// once. faer's `matmul` with two columns packs A for its kernel and took
-/// longer than two matrix–vector products (0.81 against 0.69 ms on a
-/// 900 × 900 block, against 0.37 for one); this walks eight columns at a
-/// time into both products, 0.37–0.46 ms. Compiled for AVX2 where the CPU
-/// has it (the portable build of the same loop took 1.2 times longer);
-/// Rust does not fuse the multiplies and adds, so both builds give the same
-/// bits.
-fn dense_mul2_into(a: &Mat<f64>, x: [&[f64]; 2], y: [&mut [f64]; 2]) {
-    #[cfg(target_arch = "x86_64")]
-    if crate::cpu::has_avx2_fma() {
-        // SAFETY: the CPU has the features the function is compiled for.
-        return unsafe { dense_mul2_avx2(a, x, y) };
-    }
-    dense_mul2_kernel(a, x, y)
-}
-
-#[cfg(target_arch = "x86_64")]
-#[target_feature(enable = "avx2,fma")]
-fn dense_mul2_avx2(a: &Mat<f64>, x: [&[f64]; 2], y: [&mut [f64]; 2]) {
-    dense_mul2_kernel(a, x, y)
-}
-
-/// The loop of [`dense_mul2_into`].
-#[inline(always)]
-fn dense_mul2_kernel(a: &Mat<f64>, x: [&[f64]; 2], y: [&mut [f64]; 2]) {
-    const W: usize = 8;
-    let m = a.nrows();
-    let ([x0, x1], [y0, y1]) = (x, y);
-    let (y0, y1) = (&mut y0[..m], &mut y1[..m]);
-    y0.fill(0.0);
-    y1.fill(0.0);
-    let mut j = 0;
-    while j + W <= a.ncols() {
-        let c: [&[f64]; W] = std::array::from_fn(|k| &a.col_as_slice(j + k)[..m]);
-        let (p, q): ([f64; W], [f64; W]) = (std::array::from_fn(|k| x0[j + k]), std::array::from_fn(|k| x1[j + k]));
-        for i in 0..m {
-            let (mut s, mut t) = (0.0, 0.0);
-            for k in 0..W {
-                s += c[k][i] * p[k];
-                t += c[k][i] * q[k];
+            for v in 0..K {
+                y[v][i] += s[v];
             }
-            y0[i] += s;
-            y1[i] += t;
         }
         j += W;
     }
     for j in j..a.ncols() {
-        let (c, p, q) = (&a.col_as_slice(j)[..m], x0[j], x1[j]);
-        for i in 0..m {
-            y0[i] += c[i] * p;
-            y1[i] += c[i] * q;
+        let c = &a.col_as_slice(j)[..m];
+        for (yv, xv) in y.iter_mut().zip(&x) {
+            let p = xv[j];
+            for (yi, &ci) in yv.iter_mut().zip(c) {
+                *yi += ci * p;
+            }
         }
     }
 }
@@ -576,7 +538,7 @@ mod tests {
         });
         let x: Vec<f64> = (0..m).map(|j| (j as f64 * 1.3).cos()).collect();
         let mut y = vec![f64::NAN; m];
-        dense_mul_into(&a, &x, &mut y);
+        dense_mul_into(&a, [&x], [&mut y]);
         for (i, &yi) in y.iter().enumerate() {
             let s = (0..8).fold(0.0, |s, k| s + a[(i, k)] * x[k]);
             let want = (8..m).fold(0.0 + s, |t, k| t + a[(i, k)] * x[k]);
