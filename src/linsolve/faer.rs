@@ -205,8 +205,12 @@ impl LinearSolver for FaerCholesky {
         p: &mut SparseColumns,
         _q: &mut SparseColumns,
     ) -> Result<(), Error> {
+        let (mut idx, mut val) = (Vec::new(), Vec::new());
         for u in us {
-            self.forward_sparse(u, &mut p.idx, &mut p.val)?;
+            idx.clear();
+            val.clear();
+            self.forward_sparse(u, &mut idx, &mut val)?;
+            p.extend(&idx, &val);
             p.end_column();
         }
         Ok(())
@@ -224,8 +228,9 @@ impl FaerCholesky {
         }
     }
 
-    /// Appends the nonzeros of `L⁻¹ P u` (u sparse: (index, value)) to
-    /// `idx` and `val`, in increasing order. The supernodes u reaches are
+    /// Appends the entries of `L⁻¹ P u` (u sparse: (index, value)) on the
+    /// block rows of the supernodes it reaches (zeros among them) to `idx`
+    /// and `val`, in increasing order. The supernodes u reaches are
     /// those on the paths from the supernodes of its rows (permuted) to the
     /// root of the supernodal elimination tree, whose parent is the
     /// supernode of the first row below the diagonal block; only their
@@ -260,11 +265,11 @@ impl FaerCholesky {
         for &s in reach.iter() {
             let node = llt.supernode(s);
             let start = node.start();
+            // every block row, zeros too: the column then comes in runs of
+            // whole supernodes (`SparseColumns`)
             for (r, x) in w.iter_mut().enumerate().skip(start).take(node.val().ncols()) {
-                if *x != 0.0 {
-                    idx.push(r);
-                    val.push(*x);
-                }
+                idx.push(r);
+                val.push(*x);
                 *x = 0.0;
             }
             mark[s] = false;

@@ -204,135 +204,176 @@ pub trait LinearSolver {
     }
 }
 
-/// Sparse columns, appended one at a time (compressed: column k's entries
-/// are `idx[ptr[k]..ptr[k + 1]]`, `val[…]`), with an optional dense tail:
-/// rows `tail_start..tail_start + tail_len` of every column held densely
-/// (8 bytes an entry instead of 16), for columns whose last rows are full.
+/// Sparse columns, appended one at a time, held as runs of consecutive
+/// rows: column k's runs are `runs[run_ptr[k]..run_ptr[k + 1]]`, each
+/// `(first row, rows)`, their values one after the other from
+/// `val[val_ptr[k]]`. A column of a sparse forward solve is the block
+/// rows of the supernodes on paths of the elimination tree, so its
+/// entries come in runs of whole supernodes: read as runs they cost 8
+/// bytes an entry (no row index each) and their products run over
+/// contiguous rows, where compressed columns cost 16 bytes and a gather
+/// per entry (on Kalthoff–Winkler BEM-PD at 2 mm the low-rank layer's
+/// products, 0.9 s of a 8.4 s run, PERFORMANCE.md §1). A full stretch of
+/// rows is one run.
 #[derive(Debug, Clone)]
 pub struct SparseColumns {
-    /// Column starts (one more than the columns).
-    pub ptr: Vec<usize>,
-    /// Row indices (below `tail_start` where there is a tail).
-    pub idx: Vec<usize>,
-    /// Values.
-    pub val: Vec<f64>,
-    tail_start: usize,
-    tail_len: usize,
-    /// The tails, column-major (`tail_len` values a column).
-    tail: Vec<f64>,
+    /// Column starts in `runs` and in `val` (one more than the columns).
+    run_ptr: Vec<usize>,
+    val_ptr: Vec<usize>,
+    /// `(first row, rows)` of each run.
+    runs: Vec<(u32, u32)>,
+    /// Values, run after run.
+    val: Vec<f64>,
 }
 
 impl Default for SparseColumns {
     fn default() -> Self {
         Self {
-            ptr: vec![0],
-            idx: Vec::new(),
+            run_ptr: vec![0],
+            val_ptr: vec![0],
+            runs: Vec::new(),
             val: Vec::new(),
-            tail_start: 0,
-            tail_len: 0,
-            tail: Vec::new(),
         }
     }
 }
 
 impl SparseColumns {
-    /// Ends the column whose entries were pushed since the last (and its
-    /// tail, when there is one).
+    /// Appends entry `(i, x)` to the current column; rows come in
+    /// increasing order, and a row next to the last one extends its run.
+    pub fn push(&mut self, i: usize, x: f64) {
+        let i = u32::try_from(i).expect("row index fits in 32 bits");
+        let open = *self.run_ptr.last().expect("a start") < self.runs.len();
+        match self.runs.last_mut() {
+            Some((first, len)) if open && *first + *len == i => *len += 1,
+            _ => self.runs.push((i, 1)),
+        }
+        self.val.push(x);
+    }
+
+    /// Appends the entries `idx`, `val` (rows increasing) to the current
+    /// column.
+    pub fn extend(&mut self, idx: &[usize], val: &[f64]) {
+        for (&i, &x) in idx.iter().zip(val) {
+            self.push(i, x);
+        }
+    }
+
+    /// Ends the column whose entries were pushed since the last.
     pub fn end_column(&mut self) {
-        self.ptr.push(self.idx.len());
-        debug_assert_eq!(self.tail.len(), self.tail_len * self.ncols());
+        self.run_ptr.push(self.runs.len());
+        self.val_ptr.push(self.val.len());
     }
 
-    /// Every column from now on has a dense tail at rows
-    /// `start..start + len`; only before the first column (or after
-    /// [`clear`](Self::clear)).
-    pub fn set_tail(&mut self, start: usize, len: usize) {
-        assert!(
-            self.ncols() == 0 || (start, len) == (self.tail_start, self.tail_len),
-            "the tail is set before the first column"
-        );
-        (self.tail_start, self.tail_len) = (start, len);
+    /// Column k's runs: each one's rows and values.
+    fn runs_of(&self, k: usize) -> impl Iterator<Item = (std::ops::Range<usize>, &[f64])> {
+        let mut at = self.val_ptr[k];
+        self.runs[self.run_ptr[k]..self.run_ptr[k + 1]]
+            .iter()
+            .map(move |&(first, len)| {
+                let (first, len) = (first as usize, len as usize);
+                let vals = &self.val[at..at + len];
+                at += len;
+                (first..first + len, vals)
+            })
     }
 
-    /// Appends the current column's tail.
-    pub fn push_tail(&mut self, values: impl IntoIterator<Item = f64>) {
-        self.tail.extend(values);
-    }
-
-    fn tail_of(&self, k: usize) -> &[f64] {
-        &self.tail[k * self.tail_len..(k + 1) * self.tail_len]
-    }
-
-    fn tail_rows(&self) -> std::ops::Range<usize> {
-        self.tail_start..self.tail_start + self.tail_len
+    /// Stored entries of column k.
+    pub fn nnz(&self, k: usize) -> usize {
+        self.val_ptr[k + 1] - self.val_ptr[k]
     }
 
     /// `dense[i] = x` for the entries of column k (dense zero there before).
     pub fn scatter(&self, k: usize, dense: &mut [f64]) {
-        let (idx, val) = self.col(k);
-        for (&i, &x) in idx.iter().zip(val) {
-            dense[i] = x;
+        for (rows, vals) in self.runs_of(k) {
+            dense[rows].copy_from_slice(vals);
         }
-        dense[self.tail_rows()].copy_from_slice(self.tail_of(k));
     }
 
     /// Zeroes `dense` again where column k scattered into it.
     pub fn unscatter(&self, k: usize, dense: &mut [f64]) {
-        for &i in self.col(k).0 {
-            dense[i] = 0.0;
+        for (rows, _) in self.runs_of(k) {
+            dense[rows].fill(0.0);
         }
-        dense[self.tail_rows()].fill(0.0);
     }
 
     /// Number of columns.
     pub fn ncols(&self) -> usize {
-        self.ptr.len() - 1
+        self.run_ptr.len() - 1
     }
 
-    /// Removes every column, and the tail.
+    /// Removes every column.
     pub fn clear(&mut self) {
-        self.ptr.truncate(1);
-        self.idx.clear();
+        self.run_ptr.truncate(1);
+        self.val_ptr.truncate(1);
+        self.runs.clear();
         self.val.clear();
-        self.tail.clear();
-        (self.tail_start, self.tail_len) = (0, 0);
-    }
-
-    /// Column k's sparse part (without the tail): its row indices and values.
-    pub fn col(&self, k: usize) -> (&[usize], &[f64]) {
-        let r = self.ptr[k]..self.ptr[k + 1];
-        (&self.idx[r.clone()], &self.val[r])
     }
 
     /// `Σ_i col_k[i] x[i]`.
-    ///
-    /// The sparse part sums in four partial sums, as the tail does: one
-    /// sum waits on each addition before the next (a chain of latencies
-    /// through the column's entries, which the gathers would otherwise
-    /// overlap).
     pub fn dot(&self, k: usize, x: &[f64]) -> f64 {
-        let (idx, val) = self.col(k);
-        let (ic, vc) = (idx.chunks_exact(4), val.chunks_exact(4));
-        let rest: f64 = ic.remainder().iter().zip(vc.remainder()).map(|(&i, v)| v * x[i]).sum();
+        #[cfg(target_arch = "x86_64")]
+        if crate::cpu::has_avx2_fma() {
+            // SAFETY: the CPU has the features the function is compiled for
+            return unsafe { self.dot_avx2(k, x) };
+        }
+        self.dot_any(k, x)
+    }
+
+    /// [`dot`](Self::dot) compiled for AVX2 (the same operations, four
+    /// lanes wide: the same bits).
+    #[cfg(target_arch = "x86_64")]
+    #[target_feature(enable = "avx2,fma")]
+    fn dot_avx2(&self, k: usize, x: &[f64]) -> f64 {
+        self.dot_any(k, x)
+    }
+
+    /// Four partial sums over the runs together (the entries of each run
+    /// four at a time, its last ones into the first lanes): no sum of its
+    /// own per run, whose reduction would wait on the last run's (the
+    /// runs near the tree's leaves are a few rows each).
+    #[inline(always)]
+    fn dot_any(&self, k: usize, x: &[f64]) -> f64 {
         let mut s = [0.0; 4];
-        for (i, v) in ic.zip(vc) {
-            for j in 0..4 {
-                s[j] += v[j] * x[i[j]];
+        for (rows, vals) in self.runs_of(k) {
+            let xs = &x[rows];
+            let (vc, xc) = (vals.chunks_exact(4), xs.chunks_exact(4));
+            for (j, (v, y)) in vc.remainder().iter().zip(xc.remainder()).enumerate() {
+                s[j] += v * y;
+            }
+            for (v, y) in vc.zip(xc) {
+                for j in 0..4 {
+                    s[j] += v[j] * y[j];
+                }
             }
         }
-        let sparse = (s[0] + s[1]) + (s[2] + s[3]) + rest;
-        sparse + panels::dot(self.tail_of(k), &x[self.tail_rows()])
+        (s[0] + s[1]) + (s[2] + s[3])
     }
 
     /// `x += a col_k`.
     pub fn axpy(&self, k: usize, a: f64, x: &mut [f64]) {
-        let (idx, val) = self.col(k);
-        for (&i, v) in idx.iter().zip(val) {
-            x[i] += a * v;
+        #[cfg(target_arch = "x86_64")]
+        if crate::cpu::has_avx2_fma() {
+            // SAFETY: the CPU has the features the function is compiled for
+            unsafe { self.axpy_avx2(k, a, x) };
+            return;
         }
-        let rows = self.tail_rows();
-        for (xi, t) in x[rows].iter_mut().zip(self.tail_of(k)) {
-            *xi += a * t;
+        self.axpy_any(k, a, x)
+    }
+
+    /// [`axpy`](Self::axpy) compiled for AVX2 (no fused multiply-adds: the
+    /// same bits).
+    #[cfg(target_arch = "x86_64")]
+    #[target_feature(enable = "avx2,fma")]
+    fn axpy_avx2(&self, k: usize, a: f64, x: &mut [f64]) {
+        self.axpy_any(k, a, x)
+    }
+
+    #[inline(always)]
+    fn axpy_any(&self, k: usize, a: f64, x: &mut [f64]) {
+        for (rows, vals) in self.runs_of(k) {
+            for (xi, v) in x[rows].iter_mut().zip(vals) {
+                *xi += a * v;
+            }
         }
     }
 }
@@ -534,43 +575,52 @@ pub(crate) fn backends_for(kind: MatrixKind) -> Vec<Backend> {
 mod tests {
     use super::*;
 
-    /// Columns with a dense tail (rows 4..7) multiply and scatter as their
-    /// dense form: sums of a few products of binary fractions, exact.
+    /// Columns pushed entry by entry come as runs of consecutive rows (a
+    /// new column starts its own run, even where it goes on from the last
+    /// column's last row) and multiply and scatter as their dense form:
+    /// sums of a few products of binary fractions, exact in any order. The
+    /// runs of 1, 2, 5 and 6 rows take every path of the four-lane sums.
     #[test]
-    fn sparse_columns_with_a_dense_tail_act_as_their_dense_form() {
+    fn sparse_columns_in_runs_act_as_their_dense_form() {
         let mut c = SparseColumns::default();
-        c.set_tail(4, 3);
-        let dense_cols = [
-            [1.0, 0.0, -2.0, 0.0, 0.5, 0.25, -1.0],
-            [0.0, 3.0, 0.0, 0.0, 0.0, 2.0, 1.5],
-        ];
-        for col in &dense_cols {
-            for (i, &x) in col[..4].iter().enumerate().filter(|(_, x)| **x != 0.0) {
-                c.idx.push(i);
-                c.val.push(x);
+        let mut dense_cols = [[0.0; 12]; 2];
+        // column 0: rows 0, 2–3, 7–11; column 1: rows 0–5 (starting where
+        // column 0 ended would not join it)
+        for (k, rows) in [vec![0, 2, 3, 7, 8, 9, 10, 11], vec![0, 1, 2, 3, 4, 5]]
+            .iter()
+            .enumerate()
+        {
+            for &i in rows {
+                let x = 0.25 * (i as f64 + 1.0) * if (i + k) % 3 == 0 { -1.0 } else { 1.0 };
+                c.push(i, x);
+                dense_cols[k][i] = x;
             }
-            c.push_tail(col[4..].iter().copied());
             c.end_column();
         }
         assert_eq!(c.ncols(), 2);
-        let x = [1.0, 2.0, 3.0, 4.0, 5.0, 6.0, 7.0];
+        assert_eq!(c.runs, [(0, 1), (2, 2), (7, 5), (0, 6)]);
+        assert_eq!((c.nnz(0), c.nnz(1)), (8, 6));
+        let x: Vec<f64> = (0..12).map(|i| 0.5 * i as f64 - 2.0).collect();
         for (k, col) in dense_cols.iter().enumerate() {
             let want: f64 = col.iter().zip(&x).map(|(a, b)| a * b).sum();
             assert_eq!(c.dot(k, &x), want);
-            let mut y = x;
+            assert_eq!(c.dot_any(k, &x), want);
+            let mut y = x.clone();
             c.axpy(k, 0.5, &mut y);
-            for i in 0..7 {
+            for i in 0..12 {
                 assert_eq!(y[i], x[i] + 0.5 * col[i]);
             }
-            let mut d = [0.0; 7];
+            let mut d = [0.0; 12];
             c.scatter(k, &mut d);
             assert_eq!(&d, col);
             c.unscatter(k, &mut d);
-            assert_eq!(d, [0.0; 7]);
+            assert_eq!(d, [0.0; 12]);
         }
         c.clear();
-        c.set_tail(0, 0);
         assert_eq!(c.ncols(), 0);
+        c.push(3, 1.0);
+        c.end_column();
+        assert_eq!(c.runs, [(3, 1)]);
     }
 
     /// 1D Laplacian-like SPD matrix plus an unsymmetric perturbation.

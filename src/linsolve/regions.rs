@@ -634,12 +634,23 @@ impl RegionElimination {
         true
     }
 
-    /// `x ← S⁻¹ x` for the columns of `x` (`n × ncols`); the scratch
-    /// grows to the widest block seen (none after the first solve of a
-    /// width). A region where every column is zero (a broken bond's column
-    /// of the split, nonzero on the interface alone: `schur`) has `z = 0`:
-    /// its LU and D_FI are not read.
+    /// `x ← S⁻¹ x` for the columns of `x` (`n × ncols`): its two
+    /// triangular halves, [`solve_lower`](Self::solve_lower) and
+    /// [`solve_upper`](Self::solve_upper).
+    #[cfg(test)]
     pub fn solve(&mut self, mut x: MatMut<'_, f64>) {
+        self.solve_lower(x.as_mut());
+        self.solve_upper(x);
+    }
+
+    /// `x ← S_L⁻¹ x` for the factors `S = S_L S_U`, `S_L = [D_II 0; D_FI
+    /// S_F]`, `S_U = [I W; 0 I]`: `z_I = D_II⁻¹ g_I` on every region's
+    /// DOFs and `x_F = S_F⁻¹ (g_F − D_FI z_I)` on the interface. The
+    /// scratch grows to the widest block seen (none after the first solve
+    /// of a width). A region where every column is zero (a broken bond's
+    /// column of the split, nonzero on the interface alone: `schur`) has
+    /// `z = 0`: its LU and D_FI are not read.
+    pub fn solve_lower(&mut self, mut x: MatMut<'_, f64>) {
         let ncols = x.ncols();
         let nf = self.f.len();
         // z = D_II⁻¹ g_I, region by region
@@ -656,6 +667,11 @@ impl RegionElimination {
             reg.zero = (0..ncols).all(|c| z.as_ref().col(c).iter().all(|&v| v == 0.0));
             if !reg.zero {
                 reg.lu.solve(z.as_mut(), &mut self.mem);
+                for c in 0..ncols {
+                    for (r, &i) in reg.i.iter().enumerate() {
+                        x[(i, c)] = z[(r, c)];
+                    }
+                }
             }
         }
         // x_F = S_F⁻¹ (g_F − Σ D_FI z)
@@ -667,11 +683,7 @@ impl RegionElimination {
                 self.g[(q, c)] = x[(k, c)];
             }
         }
-        let widest = self.regions.iter().map(|r| r.fc.len()).max().unwrap_or(0);
-        if self.prod.nrows() < widest || self.prod.ncols() < ncols {
-            self.prod = Mat::zeros(widest, ncols);
-            self.gf = Mat::zeros(widest, ncols);
-        }
+        self.grow_border_scratch(ncols);
         for reg in self.regions.iter().filter(|r| !r.zero) {
             let mut prod = self.prod.as_mut().submatrix_mut(0, 0, reg.fc.len(), ncols);
             let z = reg.z.as_ref().subcols(0, ncols);
@@ -683,12 +695,29 @@ impl RegionElimination {
             }
         }
         self.s_f.solve(self.g.as_mut().subcols_mut(0, ncols), &mut self.mem);
-        // x_I = z − W x_F
+        for c in 0..ncols {
+            for (q, &k) in self.f.iter().enumerate() {
+                x[(k, c)] = self.g[(q, c)];
+            }
+        }
+    }
+
+    /// `x ← S_U⁻¹ x` ([`solve_lower`](Self::solve_lower)'s factors):
+    /// `x_I = z_I − W x_F`, the interface's part as it is.
+    pub fn solve_upper(&mut self, mut x: MatMut<'_, f64>) {
+        let ncols = x.ncols();
+        self.grow_border_scratch(ncols);
         for reg in &mut self.regions {
+            if reg.z.ncols() < ncols {
+                reg.z = Mat::zeros(reg.i.len(), ncols);
+            }
             let mut gf = self.gf.as_mut().submatrix_mut(0, 0, reg.fc.len(), ncols);
             for c in 0..ncols {
                 for (r, &q) in reg.fc.iter().enumerate() {
-                    gf[(r, c)] = self.g[(q, c)];
+                    gf[(r, c)] = x[(self.f[q], c)];
+                }
+                for (r, &i) in reg.i.iter().enumerate() {
+                    reg.z[(r, c)] = x[(i, c)];
                 }
             }
             let mut z = reg.z.as_mut().subcols_mut(0, ncols);
@@ -699,10 +728,42 @@ impl RegionElimination {
                 }
             }
         }
-        for c in 0..ncols {
-            for (q, &k) in self.f.iter().enumerate() {
-                x[(k, c)] = self.g[(q, c)];
+    }
+
+    /// `x ← S_U⁻ᵀ x`: `x_F ← x_F − Wᵀ x_I`, the regions' parts as they
+    /// are; a region where x is zero adds nothing.
+    pub fn solve_upper_transpose(&mut self, mut x: MatMut<'_, f64>) {
+        let ncols = x.ncols();
+        self.grow_border_scratch(ncols);
+        for reg in &mut self.regions {
+            if reg.z.ncols() < ncols {
+                reg.z = Mat::zeros(reg.i.len(), ncols);
             }
+            for c in 0..ncols {
+                for (r, &i) in reg.i.iter().enumerate() {
+                    reg.z[(r, c)] = x[(i, c)];
+                }
+            }
+            let z = reg.z.as_ref().subcols(0, ncols);
+            if (0..ncols).all(|c| z.col(c).iter().all(|&v| v == 0.0)) {
+                continue;
+            }
+            let mut prod = self.prod.as_mut().submatrix_mut(0, 0, reg.fc.len(), ncols);
+            matmul(prod.as_mut(), Accum::Replace, reg.W.transpose(), z, 1.0, Par::Seq);
+            for c in 0..ncols {
+                for (r, &q) in reg.fc.iter().enumerate() {
+                    x[(self.f[q], c)] -= prod[(r, c)];
+                }
+            }
+        }
+    }
+
+    /// The scratch of the borders' products, for `ncols` columns.
+    fn grow_border_scratch(&mut self, ncols: usize) {
+        let widest = self.regions.iter().map(|r| r.fc.len()).max().unwrap_or(0);
+        if self.prod.nrows() < widest || self.prod.ncols() < ncols {
+            self.prod = Mat::zeros(widest, ncols);
+            self.gf = Mat::zeros(widest, ncols);
         }
     }
 }
@@ -918,6 +979,48 @@ mod tests {
         let mut x = b.clone();
         e.solve(x.as_mut());
         assert!(rel_diff(&x, &want) < 1e-13, "{:e}", rel_diff(&x, &want));
+    }
+
+    /// The halves of the solve are the factors `S_L = [D_II 0; D_FI S_F]`
+    /// and `S_U = [I W; 0 I]`: the lower one solves `D_II z_I = g_I` on the
+    /// regions, the upper one leaves the interface's part as it is, the
+    /// transposed upper one the regions' parts, and `yᵀ S_U⁻¹ x = (S_U⁻ᵀ
+    /// y)ᵀ x`. Tolerances: round-off of solves of this well-conditioned
+    /// block (1e-13, as the test above).
+    #[test]
+    fn the_halves_are_the_block_triangular_factors() {
+        let (s, f) = bordered(0.0);
+        let n = s.nrows();
+        let mut e = RegionElimination::new(n, &f, pattern(&s).into_iter());
+        let s_ff = Mat::from_fn(f.len(), f.len(), |i, j| s[(f[i], f[j])]);
+        assert!(e.factor(s.as_ref(), s_ff.as_ref()));
+        let b = Mat::from_fn(n, 1, |i, _| (i as f64 * 0.37).sin() + 0.1);
+        let mut y = b.clone();
+        e.solve_lower(y.as_mut());
+        for reg in &e.regions {
+            for (r, &i) in reg.i.iter().enumerate() {
+                let dz: f64 = reg.i.iter().map(|&j| s[(i, j)] * y[(j, 0)]).sum();
+                assert!((dz - b[(i, 0)]).abs() < 1e-13, "row {r} of D_II z = g_I");
+            }
+        }
+        let mut x = y.clone();
+        e.solve_upper(x.as_mut());
+        for &k in &f {
+            assert_eq!(x[(k, 0)], y[(k, 0)], "S_U⁻¹ leaves F");
+        }
+        assert!(rel_diff(&x, &dense_solve(&s, &b)) < 1e-13);
+        let w = Mat::from_fn(n, 1, |i, _| (i as f64 * 0.91).cos());
+        let mut wt = w.clone();
+        e.solve_upper_transpose(wt.as_mut());
+        let is_f = |k: usize| f.contains(&k);
+        for k in (0..n).filter(|&k| !is_f(k)) {
+            assert_eq!(wt[(k, 0)], w[(k, 0)], "S_U⁻ᵀ leaves the regions");
+        }
+        let mut ux = b.clone();
+        e.solve_upper(ux.as_mut());
+        let lhs: f64 = (0..n).map(|i| w[(i, 0)] * ux[(i, 0)]).sum();
+        let rhs: f64 = (0..n).map(|i| wt[(i, 0)] * b[(i, 0)]).sum();
+        assert!((lhs - rhs).abs() < 1e-13 * lhs.abs().max(1.0), "{lhs} against {rhs}");
     }
 
     /// A singular region block is reported (the caller falls back to the

@@ -17,12 +17,12 @@
 //! DOFs off the interface and one of the interface DOFs
 //! (`linsolve::regions`). Then
 //!
-//! `K* = L̂ Û`, `L̂ = [Pᵀ L 0; Wᵀ S]`, `Û = [Lᵀ P W; 0 I]`,
+//! `K* = [Pᵀ L 0; Wᵀ I] [I 0; 0 S] [Lᵀ P W; 0 I]`,
 //!
-//! and a solve is its two halves:
+//! and a solve is
 //!
-//! `z_p = L⁻¹ P b_p`, `x_b = S⁻¹ (b_b − Wᵀ z_p)` (forward),
-//! `x_p = Pᵀ L⁻ᵀ (z_p − W x_b)` (backward):
+//! `z_p = L⁻¹ P b_p`, `x_b = S⁻¹ (b_b − Wᵀ z_p)`,
+//! `x_p = Pᵀ L⁻ᵀ (z_p − W x_b)`:
 //!
 //! one forward and one backward sweep over L, two products with W and the
 //! dense LU solves, where the sparse LU of the whole K* reads a factor 5×
@@ -35,11 +35,23 @@
 //! notched plate 0.39M entries against the 2.2M of a dense `n_p × n_F`,
 //! and 0.58M in L).
 //!
-//! The halves are also what the low-rank layer corrects between
-//! ([`LinearSolver::supports_split`], [`super::lowrank`]): a broken bond's
-//! columns `L̂⁻¹ u` and `Û⁻ᵀ u` are a sparse forward solve, the panels of W
-//! it reaches and one S⁻¹ solve, where a column of `K*⁻¹ U` was a whole
-//! solve.
+//! The low-rank layer corrects between two halves of the solve
+//! ([`LinearSolver::supports_split`], [`super::lowrank`]), split inside
+//! S's own elimination (`linsolve::regions`): `S = S_L S_U`, `S_L = [D_II
+//! 0; D_FI S_F]`, `S_U = [I W_I; 0 I]` over the regions' DOFs I and the
+//! interface F, and `K* = L̂ Û`,
+//!
+//! `L̂ = [Pᵀ L 0; Wᵀ S_L]`, `Û = [Lᵀ P W; 0 S_U]`
+//!
+//! (forward: `z_p`, then `S_L⁻¹ (b_b − Wᵀ z_p)`; backward: `S_U⁻¹` of
+//! that, then `x_p`). A broken bond's columns `L̂⁻¹ u = [q_p; S_L⁻¹ t_b]`
+//! and `Û⁻ᵀ u = [q_p; S_U⁻ᵀ t_b]`, `q_p = L⁻¹ P u_p`, `t_b = u_b − Wᵀ q_p`,
+//! are a sparse forward solve and the panels of W it reaches; t_b is
+//! nonzero on the interface alone (where bonds reach), so both parts on
+//! b are too: `S_F⁻¹ t_F` and `t_F`, where with the split after all of
+//! `S⁻¹` the first was `S⁻¹ t_b`, full on every region's DOFs (on
+//! Kalthoff–Winkler BEM-PD at 2 mm 1461 entries a column, read by every
+//! later solve, against 206).
 //!
 //! [`FaerSchur`] can take this path when `b` is non-empty and small (at
 //! most [`MAX_BLOCK`] DOFs and a third of the matrix, no dense LU of more
@@ -462,8 +474,8 @@ impl FaerSchur {
         Ok(())
     }
 
-    /// `rhs ← L̂⁻¹ rhs`: `z_p = L⁻¹ P b_p`, `z_b = S⁻¹ (b_b − Wᵀ z_p)`, stored
-    /// as `[z_p; z_b]` (z_p in the order of L).
+    /// `rhs ← L̂⁻¹ rhs`: `z_p = L⁻¹ P b_p`, `z_b = S_L⁻¹ (b_b − Wᵀ z_p)`,
+    /// stored as `[z_p; z_b]` (z_p in the order of L).
     fn forward_blocks(&mut self, rhs: &mut [f64]) -> Result<(), Error> {
         let bl = self.blocks.as_mut().expect("partitioned");
         let np = bl.p.len();
@@ -480,7 +492,7 @@ impl FaerSchur {
         for (&k, &t) in bl.b_cols.iter().zip(&bl.xf) {
             xb[k] += t;
         }
-        bl.elim.solve(bl.xb.as_mut().subcols_mut(0, 1));
+        bl.elim.solve_lower(bl.xb.as_mut().subcols_mut(0, 1));
         rhs[..np].copy_from_slice(&bl.xp);
         for (r, &x) in rhs[np..].iter_mut().zip(bl.xb.col(0).iter()) {
             *r = x;
@@ -488,7 +500,7 @@ impl FaerSchur {
         Ok(())
     }
 
-    /// `rhs ← Û⁻¹ rhs` for `rhs = [z_p; z_b]`: `x_b = z_b`,
+    /// `rhs ← Û⁻¹ rhs` for `rhs = [z_p; z_b]`: `x_b = S_U⁻¹ z_b`,
     /// `x_p = Pᵀ L⁻ᵀ (z_p − W x_b)`, in the DOFs' order.
     fn backward_blocks(&mut self, rhs: &mut [f64]) -> Result<(), Error> {
         let bl = self.blocks.as_mut().expect("partitioned");
@@ -498,12 +510,15 @@ impl FaerSchur {
         for (x, &k) in bl.xf.iter_mut().zip(&bl.b_cols) {
             *x = zb[k];
         }
+        // (W reads x_b on F, where S_U⁻¹ leaves z_b as it is)
         bl.w.mul_sub(&bl.xf, &mut bl.xp);
         self.chol.backward_in_place(&mut bl.xp)?;
         let mut xb = bl.xb.as_mut().col_mut(0);
         for (k, x) in zb.iter().enumerate() {
             xb[k] = *x;
         }
+        bl.elim.solve_upper(bl.xb.as_mut().subcols_mut(0, 1));
+        let xb = bl.xb.as_ref().col(0);
         for (x, &g) in bl.xp.iter().zip(&bl.p) {
             rhs[g] = *x;
         }
@@ -752,28 +767,22 @@ impl LinearSolver for FaerSchur {
             }
             qp.push((idx, val));
         }
-        // q's b part is t_b, nonzero on F and u_b only (sparse); p's is
-        // S⁻¹ t_b, full (a dense tail)
+        // q's b part is S_U⁻ᵀ t_b, p's S_L⁻¹ t_b: on F alone where t_b is
+        // (unless a bond reaches a BEM DOF off F, whose region they then
+        // fill), and the regions' LUs are skipped
+        let mut tq = t.clone();
+        bl.elim.solve_upper_transpose(tq.as_mut());
+        bl.elim.solve_lower(t.as_mut());
         for (j, (idx, val)) in qp.iter().enumerate() {
-            q.idx.extend_from_slice(idx);
-            q.val.extend_from_slice(val);
-            for (k, &x) in t.col(j).iter().enumerate() {
-                if x != 0.0 {
-                    q.idx.push(np + k);
-                    q.val.push(x);
+            for (cols, b_part) in [(&mut *q, &tq), (&mut *p, &t)] {
+                cols.extend(idx, val);
+                for (k, &x) in b_part.col(j).iter().enumerate() {
+                    if x != 0.0 {
+                        cols.push(np + k, x);
+                    }
                 }
+                cols.end_column();
             }
-            q.end_column();
-        }
-        // t_b is nonzero on F alone unless a bond reaches a BEM DOF off
-        // it: the solve then skips the regions' LUs
-        bl.elim.solve(t.as_mut());
-        p.set_tail(np, nb);
-        for (j, (idx, val)) in qp.iter().enumerate() {
-            p.idx.extend_from_slice(idx);
-            p.val.extend_from_slice(val);
-            p.push_tail(t.col(j).iter().copied());
-            p.end_column();
         }
         Ok(())
     }
@@ -960,6 +969,48 @@ mod tests {
     /// [`EXTRA`] DOFs each, appended after the grid and coupled (unsymmetric)
     /// to the first block's DOFs only, as a BEM region's DOFs off the
     /// interface are: not bonded to any PD node.
+    /// Changes `−d u uᵀ` whose u reaches a region's DOFs off the interface
+    /// (which no bond of a model does: there `S_L⁻¹ t_b` and `S_U⁻ᵀ t_b`
+    /// are on F alone), as well as the interface and the PD block, solve as
+    /// a fresh LU of the changed matrix: the split's columns then fill that
+    /// region. Tolerance: the fresh solve's round-off on this system
+    /// (conditioned ~1e2) grown by the capacitance solve, 1e-10 as in the
+    /// other correction tests.
+    #[test]
+    fn corrections_reaching_a_region_off_the_interface_equal_a_fresh_lu() {
+        let (n, a) = coupled_with_regions();
+        let off = n - 2 * EXTRA + 4; // a DOF of the first region, off F
+        let us: Vec<(Vec<(usize, f64)>, f64)> = vec![
+            (vec![(off, 1.0), (off + 1, -0.5)], 0.3),
+            (vec![(2, 0.7), (off + 2, 1.0), (NB + 5, -0.4)], 0.2),
+            (vec![(NB + 9, 1.0), (NB + 10, -1.0)], 0.1),
+        ];
+        let mut tri = sprs::TriMat::new((n, n));
+        for (j, col) in a.outer_iterator().enumerate() {
+            for (i, &v) in col.iter() {
+                tri.add_triplet(i, j, v);
+            }
+        }
+        for (u, d) in &us {
+            for &(r, vr) in u {
+                for &(c, vc) in u {
+                    tri.add_triplet(r, c, -d * vr * vc);
+                }
+            }
+        }
+        let changed: CsMat<f64> = tri.to_csc();
+        let b = rhs(n);
+        let want = lu_solve(&changed, &b);
+        let mut s = LowRankSolver::new(Box::new(FaerSchur::blocks_where_they_apply()), n, 100);
+        s.factorize(&a).unwrap();
+        let terms: Vec<(&[(usize, f64)], f64)> = us.iter().map(|(u, d)| (&u[..], *d)).collect();
+        s.add_rank_ones(&terms).unwrap();
+        assert!(s.uses_split());
+        let mut x = b.clone();
+        s.solve_in_place(&mut x).unwrap();
+        assert!(rel_diff(&x, &want) <= 1e-10, "{:e}", rel_diff(&x, &want));
+    }
+
     const EXTRA: usize = 9;
 
     fn coupled_with_regions() -> (usize, CsMat<f64>) {
