@@ -454,6 +454,33 @@ struct Region {
     zero: bool,
 }
 
+impl Region {
+    /// `z ← x` on the region's rows for the first `ncols` columns (z grown
+    /// to them, once per width); true when they are all zero.
+    fn gather(&mut self, x: MatRef<'_, f64>, ncols: usize) -> bool {
+        if self.z.ncols() < ncols {
+            self.z = Mat::zeros(self.i.len(), ncols);
+        }
+        let mut zero = true;
+        for c in 0..ncols {
+            for (r, &i) in self.i.iter().enumerate() {
+                self.z[(r, c)] = x[(i, c)];
+                zero &= x[(i, c)] == 0.0;
+            }
+        }
+        zero
+    }
+
+    /// `x ← z` on the region's rows for the first `ncols` columns.
+    fn scatter(&self, mut x: MatMut<'_, f64>, ncols: usize) {
+        for c in 0..ncols {
+            for (r, &i) in self.i.iter().enumerate() {
+                x[(i, c)] = self.z[(r, c)];
+            }
+        }
+    }
+}
+
 /// `S⁻¹` by the two levels of the module doc.
 pub(super) struct RegionElimination {
     /// Rows of S.
@@ -655,23 +682,10 @@ impl RegionElimination {
         let nf = self.f.len();
         // z = D_II⁻¹ g_I, region by region
         for reg in &mut self.regions {
-            if reg.z.ncols() < ncols {
-                reg.z = Mat::zeros(reg.i.len(), ncols);
-            }
-            for c in 0..ncols {
-                for (r, &i) in reg.i.iter().enumerate() {
-                    reg.z[(r, c)] = x[(i, c)];
-                }
-            }
-            let mut z = reg.z.as_mut().subcols_mut(0, ncols);
-            reg.zero = (0..ncols).all(|c| z.as_ref().col(c).iter().all(|&v| v == 0.0));
+            reg.zero = reg.gather(x.as_ref(), ncols);
             if !reg.zero {
-                reg.lu.solve(z.as_mut(), &mut self.mem);
-                for c in 0..ncols {
-                    for (r, &i) in reg.i.iter().enumerate() {
-                        x[(i, c)] = z[(r, c)];
-                    }
-                }
+                reg.lu.solve(reg.z.as_mut().subcols_mut(0, ncols), &mut self.mem);
+                reg.scatter(x.as_mut(), ncols);
             }
         }
         // x_F = S_F⁻¹ (g_F − Σ D_FI z)
@@ -708,25 +722,16 @@ impl RegionElimination {
         let ncols = x.ncols();
         self.grow_border_scratch(ncols);
         for reg in &mut self.regions {
-            if reg.z.ncols() < ncols {
-                reg.z = Mat::zeros(reg.i.len(), ncols);
-            }
+            reg.gather(x.as_ref(), ncols);
             let mut gf = self.gf.as_mut().submatrix_mut(0, 0, reg.fc.len(), ncols);
             for c in 0..ncols {
                 for (r, &q) in reg.fc.iter().enumerate() {
                     gf[(r, c)] = x[(self.f[q], c)];
                 }
-                for (r, &i) in reg.i.iter().enumerate() {
-                    reg.z[(r, c)] = x[(i, c)];
-                }
             }
-            let mut z = reg.z.as_mut().subcols_mut(0, ncols);
-            matmul(z.as_mut(), Accum::Add, reg.W.as_ref(), gf.as_ref(), -1.0, Par::Seq);
-            for c in 0..ncols {
-                for (r, &i) in reg.i.iter().enumerate() {
-                    x[(i, c)] = z[(r, c)];
-                }
-            }
+            let z = reg.z.as_mut().subcols_mut(0, ncols);
+            matmul(z, Accum::Add, reg.W.as_ref(), gf.as_ref(), -1.0, Par::Seq);
+            reg.scatter(x.as_mut(), ncols);
         }
     }
 
@@ -736,18 +741,10 @@ impl RegionElimination {
         let ncols = x.ncols();
         self.grow_border_scratch(ncols);
         for reg in &mut self.regions {
-            if reg.z.ncols() < ncols {
-                reg.z = Mat::zeros(reg.i.len(), ncols);
-            }
-            for c in 0..ncols {
-                for (r, &i) in reg.i.iter().enumerate() {
-                    reg.z[(r, c)] = x[(i, c)];
-                }
-            }
-            let z = reg.z.as_ref().subcols(0, ncols);
-            if (0..ncols).all(|c| z.col(c).iter().all(|&v| v == 0.0)) {
+            if reg.gather(x.as_ref(), ncols) {
                 continue;
             }
+            let z = reg.z.as_ref().subcols(0, ncols);
             let mut prod = self.prod.as_mut().submatrix_mut(0, 0, reg.fc.len(), ncols);
             matmul(prod.as_mut(), Accum::Replace, reg.W.transpose(), z, 1.0, Par::Seq);
             for c in 0..ncols {

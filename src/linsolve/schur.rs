@@ -965,10 +965,44 @@ mod tests {
         assert_eq!(sure.chose_blocks, Some(true));
     }
 
+    const EXTRA: usize = 9;
+
     /// The coupled system of [`coupled`] with two more dense regions of
     /// [`EXTRA`] DOFs each, appended after the grid and coupled (unsymmetric)
     /// to the first block's DOFs only, as a BEM region's DOFs off the
     /// interface are: not bonded to any PD node.
+    fn coupled_with_regions() -> (usize, CsMat<f64>) {
+        let (n, bonds, a) = coupled(1.0);
+        let a = a(&vec![true; bonds.len()]);
+        let m = n + 2 * EXTRA;
+        let mut tri = sprs::TriMat::new((m, m));
+        for (j, col) in a.outer_iterator().enumerate() {
+            for (i, &v) in col.iter() {
+                tri.add_triplet(i, j, v);
+            }
+        }
+        for r in 0..2 {
+            let base = n + r * EXTRA;
+            for i in 0..EXTRA {
+                for j in 0..EXTRA {
+                    let d = if i == j {
+                        5.0
+                    } else {
+                        0.4 * (0.8 * i as f64 - 1.9 * j as f64).cos()
+                    };
+                    tri.add_triplet(base + i, base + j, d);
+                }
+                // border to three of the block's DOFs (different ones per region)
+                for k in 0..3 {
+                    let f = 3 * r + 5 * k;
+                    tri.add_triplet(base + i, f, 0.2 * (i + k + 1) as f64 / EXTRA as f64);
+                    tri.add_triplet(f, base + i, -0.15 * (2 * i + k) as f64 / EXTRA as f64);
+                }
+            }
+        }
+        (m, tri.to_csc())
+    }
+
     /// Changes `−d u uᵀ` whose u reaches a region's DOFs off the interface
     /// (which no bond of a model does: there `S_L⁻¹ t_b` and `S_U⁻ᵀ t_b`
     /// are on F alone), as well as the interface and the PD block, solve as
@@ -1009,40 +1043,6 @@ mod tests {
         let mut x = b.clone();
         s.solve_in_place(&mut x).unwrap();
         assert!(rel_diff(&x, &want) <= 1e-10, "{:e}", rel_diff(&x, &want));
-    }
-
-    const EXTRA: usize = 9;
-
-    fn coupled_with_regions() -> (usize, CsMat<f64>) {
-        let (n, bonds, a) = coupled(1.0);
-        let a = a(&vec![true; bonds.len()]);
-        let m = n + 2 * EXTRA;
-        let mut tri = sprs::TriMat::new((m, m));
-        for (j, col) in a.outer_iterator().enumerate() {
-            for (i, &v) in col.iter() {
-                tri.add_triplet(i, j, v);
-            }
-        }
-        for r in 0..2 {
-            let base = n + r * EXTRA;
-            for i in 0..EXTRA {
-                for j in 0..EXTRA {
-                    let d = if i == j {
-                        5.0
-                    } else {
-                        0.4 * (0.8 * i as f64 - 1.9 * j as f64).cos()
-                    };
-                    tri.add_triplet(base + i, base + j, d);
-                }
-                // border to three of the block's DOFs (different ones per region)
-                for k in 0..3 {
-                    let f = 3 * r + 5 * k;
-                    tri.add_triplet(base + i, f, 0.2 * (i + k + 1) as f64 / EXTRA as f64);
-                    tri.add_triplet(f, base + i, -0.15 * (2 * i + k) as f64 / EXTRA as f64);
-                }
-            }
-        }
-        (m, tri.to_csc())
     }
 
     /// The block solver finds the appended regions (the DOFs of the block
