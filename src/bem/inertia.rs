@@ -26,7 +26,7 @@ use rayon::prelude::*;
 use super::kernels::Kelvin;
 use super::mesh::RectangleMesh;
 use super::quadrature::for_each_point_on_pieces;
-use super::rim::{ray_polynomial, spline_rbf, Column, KelvinRadial, RayIntegrals, RayQuadrature};
+use super::rim::{ray_polynomial, spline_rbf, Column, KelvinRadial, RayBatch, RayIntegrals, RayQuadrature};
 
 /// Gauss points per boundary piece.
 const N_GAUSS: usize = 10;
@@ -129,6 +129,7 @@ fn inertia_matrix_with(
         let x = pts[s];
         let mut Q = vec![[0.0f64; 3]; n + 3];
         let mut candidates: Vec<usize> = Vec::with_capacity(n);
+        let (mut batch, mut along) = (RayBatch::default(), Vec::with_capacity(n));
         let boundary_node = (s < mesh.nodes.len()).then_some(s);
         for el in &mesh.elements {
             if boundary_node.is_some_and(|b| el.nodes.contains(&b)) {
@@ -157,9 +158,12 @@ fn inertia_matrix_with(
                         Q[col][c] += factor * p[c];
                     }
                 };
-                for &col in &candidates {
+                // every candidate's integrals along this ray at once (the same bits as one
+                // `ray.rbf` each)
+                let centres = candidates.iter().map(|&col| pts[col]);
+                ray.rbf_many(x, e, r, centres, support, &mut batch, &mut along);
+                for (&col, &rays) in candidates.iter().zip(&along) {
                     // rays that miss the support circle contribute nothing
-                    let rays = ray.rbf(x, e, r, pts[col], support);
                     if rays.rho != 0.0 || rays.rho_ln_rho != 0.0 {
                         add(col, rays);
                     }

@@ -291,6 +291,111 @@ impl RayQuadrature {
         total
     }
 
+    /// [`rbf`](Self::rbf) for every centre of `centres` (one support `d`) along the same ray,
+    /// into `out` (resized to one entry per centre), with the same bits.
+    ///
+    /// The pieces of all centres are integrated side by side, [`BLOCK`] at a time and one lane
+    /// each (`piece_lanes`), where [`rbf`](Self::rbf) takes the points of one piece in vector
+    /// lanes: each lane then adds its own piece's points in their order, as the single piece does,
+    /// so no sum runs across lanes. The inertia matrix's rays meet about 160 supports each
+    /// (d = 4h); its RIM on one thread took 0.86–0.89 s against 1.05–1.18 s on the notched plate
+    /// BEM-PD (14.8M pieces, three runs of each alternating).
+    #[allow(clippy::too_many_arguments)]
+    pub fn rbf_many(
+        &self,
+        x: [f64; 2],
+        e: [f64; 2],
+        r: f64,
+        centres: impl ExactSizeIterator<Item = [f64; 2]>,
+        d: f64,
+        batch: &mut RayBatch,
+        out: &mut Vec<RayIntegrals>,
+    ) {
+        let n = centres.len();
+        batch.toward_start.clear();
+        batch.toward_end.clear();
+        batch.from_source.clear();
+        batch.halves.clear();
+        batch.halves.resize(2 * n, RayIntegrals::ZERO);
+        let inv_d = 1.0 / d;
+        let e_d = [e[0] * inv_d, e[1] * inv_d];
+        for (c, x_a) in centres.enumerate() {
+            let Some((lo, split, hi)) = support_chord(x, e, r, x_a, d) else {
+                continue;
+            };
+            // as ScaledRay::new
+            let p = [(x[0] - x_a[0]) * inv_d, (x[1] - x_a[1]) * inv_d];
+            // the pieces of `rbf`, with the start and step of `scaled_piece_on` (`±1 × len`)
+            let mut push = |a: f64, b: f64, grading: Grading, slot: usize| {
+                let len = b - a;
+                let (list, start, step) = match grading {
+                    Grading::TowardStart if a == 0.0 => (&mut batch.from_source, a, len),
+                    Grading::TowardStart => (&mut batch.toward_start, a, len),
+                    Grading::TowardEnd => (&mut batch.toward_end, b, -len),
+                    #[cfg(test)]
+                    Grading::Plain => unreachable!("rbf does not use the plain rule"),
+                };
+                list.push(Piece {
+                    p,
+                    start,
+                    step,
+                    len,
+                    slot,
+                });
+            };
+            if split > lo {
+                let grading = if lo == 0.0 {
+                    Grading::TowardStart
+                } else {
+                    Grading::TowardEnd
+                };
+                push(lo, split, grading, 2 * c);
+            }
+            if hi > split {
+                push(split, hi, Grading::TowardStart, 2 * c + 1);
+            }
+        }
+        self.pieces(e_d, batch);
+        // `ZERO + first + second`, as `rbf` adds them (a missing piece adds an exact zero)
+        out.clear();
+        out.extend(batch.halves.chunks_exact(2).map(|h| RayIntegrals::ZERO + h[0] + h[1]));
+    }
+
+    /// The batch's pieces into their slots of `batch.halves`: their lanes
+    /// by AVX2 intrinsics where the CPU has them (the compiler left the
+    /// portable lane loops of `piece_lanes` mostly scalar, and no faster
+    /// than one piece at a time), else by the portable loops.
+    fn pieces(&self, e_d: [f64; 2], batch: &mut RayBatch) {
+        #[cfg(target_arch = "x86_64")]
+        let avx2 = crate::cpu::has_avx2_fma();
+        let lanes = |chunk: &[Piece], table, source| {
+            #[cfg(target_arch = "x86_64")]
+            if avx2 {
+                // SAFETY: the CPU has the features the function is compiled for
+                return unsafe { piece_lanes_avx2(e_d, chunk, table, source) };
+            }
+            piece_lanes(e_d, chunk, table, source)
+        };
+        let RayBatch {
+            toward_start,
+            toward_end,
+            from_source,
+            halves,
+        } = batch;
+        for (list, table, source) in [
+            (&*toward_start, &self.toward_start, false),
+            (&*toward_end, &self.toward_end, false),
+            (&*from_source, &self.toward_start, true),
+        ] {
+            for chunk in list.chunks(BLOCK) {
+                let done = lanes(chunk, table, source);
+                for (piece, value) in chunk.iter().zip(done) {
+                    halves[piece.slot] = value;
+                }
+            }
+        }
+    }
+
     /// One piece `[a, b]` of the clipped ray with the given placement of the points.
     #[cfg(test)]
     #[allow(clippy::too_many_arguments)]
@@ -387,6 +492,34 @@ impl RayQuadrature {
     }
 }
 
+/// One piece of a clipped ray in a batch of [`RayQuadrature::rbf_many`]: the
+/// ray seen from its RBF centre (`p`, as [`ScaledRay`]), the points
+/// `ρ = start + step s` of its grading's table, its length, and the slot of
+/// the result.
+#[derive(Clone, Copy, Debug)]
+struct Piece {
+    p: [f64; 2],
+    start: f64,
+    step: f64,
+    len: f64,
+    slot: usize,
+}
+
+/// Scratch of [`RayQuadrature::rbf_many`], kept across rays so that the
+/// batches allocate once: the pieces by their rule, and each centre's two
+/// pieces' integrals.
+#[derive(Clone, Debug, Default)]
+pub struct RayBatch {
+    /// Graded toward their start, away from the source point.
+    toward_start: Vec<Piece>,
+    /// Graded toward their end.
+    toward_end: Vec<Piece>,
+    /// Graded toward their start at the source point (`ln ρ` from the table).
+    from_source: Vec<Piece>,
+    /// Centre c's pieces before and after its closest approach, at `2c` and `2c + 1`.
+    halves: Vec<RayIntegrals>,
+}
+
 /// A ray `x + ρe` seen from an RBF centre `y_A` in units of the support `d`:
 /// `(x + ρe − y_A)/d = p + ρ e_d`.
 struct ScaledRay {
@@ -402,6 +535,166 @@ impl ScaledRay {
             e_d: [e[0] * inv_d, e[1] * inv_d],
         }
     }
+}
+
+/// Up to [`BLOCK`] pieces of one grading (`table`), one per lane, with the arithmetic of
+/// [`RayQuadrature::scaled_piece_on`] in each lane: `from_source` pieces take `ln ρ = ln L + ln u²`
+/// from the table, the others `ln ρ` of each point. Lanes past the chunk's end integrate a dummy
+/// piece (finite values, not returned).
+#[inline(always)]
+fn piece_lanes(e_d: [f64; 2], chunk: &[Piece], table: &GradedTable, from_source: bool) -> [RayIntegrals; BLOCK] {
+    let (mut p0, mut p1, mut start, mut step) = ([0.0; BLOCK], [0.0; BLOCK], [1.0; BLOCK], [0.0; BLOCK]);
+    for (l, piece) in chunk.iter().enumerate() {
+        (p0[l], p1[l], start[l], step[l]) = (piece.p[0], piece.p[1], piece.start, piece.step);
+    }
+    let (mut acc_rho, mut acc_ln) = ([0.0; BLOCK], [0.0; BLOCK]);
+    for ((s, jw), ln_s) in table.s.iter().zip(&table.jw).zip(&table.ln_s) {
+        for k in 0..BLOCK {
+            let (mut rho, mut g) = ([0.0; BLOCK], [0.0; BLOCK]);
+            for l in 0..BLOCK {
+                rho[l] = start[l] + step[l] * s[k];
+                let y = [p0[l] + rho[l] * e_d[0], p1[l] + rho[l] * e_d[1]];
+                g[l] = rho[l] * spline_rbf_squared(y[0] * y[0] + y[1] * y[1]) * jw[k];
+            }
+            if from_source {
+                for l in 0..BLOCK {
+                    acc_rho[l] += g[l];
+                    acc_ln[l] += g[l] * ln_s[k];
+                }
+            } else {
+                let ln_rho = ln_block(&rho);
+                for l in 0..BLOCK {
+                    acc_rho[l] += g[l];
+                    acc_ln[l] += g[l] * ln_rho[l];
+                }
+            }
+        }
+    }
+    let mut out = [RayIntegrals::ZERO; BLOCK];
+    for (l, piece) in chunk.iter().enumerate() {
+        let len = piece.len;
+        if from_source {
+            acc_ln[l] += len.ln() * acc_rho[l];
+        }
+        out[l] = RayIntegrals {
+            rho_ln_rho: len * acc_ln[l],
+            rho: len * acc_rho[l],
+        };
+    }
+    out
+}
+
+/// [`piece_lanes`] by AVX2 intrinsics, two vectors of four lanes: the same IEEE operations in
+/// the same order in every lane (products and sums apart, no fused multiply-adds; `sqrt` and the
+/// division are exact), so the same bits.
+///
+/// # Safety
+/// The CPU must have AVX2 and FMA.
+#[cfg(target_arch = "x86_64")]
+#[target_feature(enable = "avx2,fma")]
+unsafe fn piece_lanes_avx2(
+    e_d: [f64; 2],
+    chunk: &[Piece],
+    table: &GradedTable,
+    from_source: bool,
+) -> [RayIntegrals; BLOCK] {
+    use std::arch::x86_64::*;
+    const H: usize = BLOCK / 4;
+    let (mut p0, mut p1, mut start, mut step) = ([0.0; BLOCK], [0.0; BLOCK], [1.0; BLOCK], [0.0; BLOCK]);
+    for (l, piece) in chunk.iter().enumerate() {
+        (p0[l], p1[l], start[l], step[l]) = (piece.p[0], piece.p[1], piece.start, piece.step);
+    }
+    let load = |a: &[f64; BLOCK], h: usize| _mm256_loadu_pd(a[4 * h..].as_ptr());
+    let (vp0, vp1, vstart, vstep) = (
+        [load(&p0, 0), load(&p0, 1)],
+        [load(&p1, 0), load(&p1, 1)],
+        [load(&start, 0), load(&start, 1)],
+        [load(&step, 0), load(&step, 1)],
+    );
+    let (ed0, ed1) = (_mm256_set1_pd(e_d[0]), _mm256_set1_pd(e_d[1]));
+    let (zero, one, three) = (_mm256_setzero_pd(), _mm256_set1_pd(1.0), _mm256_set1_pd(3.0));
+    let (mut acc_rho, mut acc_ln) = ([zero; H], [zero; H]);
+    for ((s, jw), ln_s) in table.s.iter().zip(&table.jw).zip(&table.ln_s) {
+        for k in 0..BLOCK {
+            let (sk, jwk, ln_sk) = (_mm256_set1_pd(s[k]), _mm256_set1_pd(jw[k]), _mm256_set1_pd(ln_s[k]));
+            for h in 0..H {
+                // ρ = start + step s, y = p + ρ e_d, g = ρ φ(|y|²) jw (`spline_rbf_squared`)
+                let rho = _mm256_add_pd(vstart[h], _mm256_mul_pd(vstep[h], sk));
+                let y0 = _mm256_add_pd(vp0[h], _mm256_mul_pd(rho, ed0));
+                let y1 = _mm256_add_pd(vp1[h], _mm256_mul_pd(rho, ed1));
+                let s2 = _mm256_add_pd(_mm256_mul_pd(y0, y0), _mm256_mul_pd(y1, y1));
+                let sq = _mm256_sqrt_pd(s2);
+                let q = _mm256_sub_pd(one, sq);
+                let phi = _mm256_mul_pd(
+                    _mm256_mul_pd(_mm256_mul_pd(q, q), q),
+                    _mm256_add_pd(one, _mm256_mul_pd(three, sq)),
+                );
+                let inside = _mm256_cmp_pd::<_CMP_LT_OQ>(s2, one);
+                let phi = _mm256_blendv_pd(zero, phi, inside);
+                let g = _mm256_mul_pd(_mm256_mul_pd(rho, phi), jwk);
+                acc_rho[h] = _mm256_add_pd(acc_rho[h], g);
+                let ln = if from_source { ln_sk } else { ln4(rho) };
+                acc_ln[h] = _mm256_add_pd(acc_ln[h], _mm256_mul_pd(g, ln));
+            }
+        }
+    }
+    let (mut sum_rho, mut sum_ln) = ([0.0; BLOCK], [0.0; BLOCK]);
+    for h in 0..H {
+        _mm256_storeu_pd(sum_rho[4 * h..].as_mut_ptr(), acc_rho[h]);
+        _mm256_storeu_pd(sum_ln[4 * h..].as_mut_ptr(), acc_ln[h]);
+    }
+    let mut out = [RayIntegrals::ZERO; BLOCK];
+    for (l, piece) in chunk.iter().enumerate() {
+        let len = piece.len;
+        if from_source {
+            sum_ln[l] += len.ln() * sum_rho[l];
+        }
+        out[l] = RayIntegrals {
+            rho_ln_rho: len * sum_ln[l],
+            rho: len * sum_rho[l],
+        };
+    }
+    out
+}
+
+/// [`ln_block`] of four lanes by AVX2 intrinsics: the same operations, so the same bits.
+///
+/// # Safety
+/// The CPU must have AVX2.
+#[cfg(target_arch = "x86_64")]
+#[target_feature(enable = "avx2,fma")]
+#[inline]
+unsafe fn ln4(x: std::arch::x86_64::__m256d) -> std::arch::x86_64::__m256d {
+    use std::arch::x86_64::*;
+    const LN2_HI: f64 = f64::from_bits(0x3FE6_2E42_FEE0_0000);
+    const LN2_LO: f64 = f64::from_bits(0x3DEA_39EF_3579_3C76);
+    let one = _mm256_set1_pd(1.0);
+    let bits = _mm256_castpd_si256(x);
+    let biased = _mm256_or_si256(_mm256_srli_epi64::<52>(bits), _mm256_set1_epi64x(0x4330_0000_0000_0000));
+    let e = _mm256_sub_pd(
+        _mm256_castsi256_pd(biased),
+        _mm256_set1_pd(4_503_599_627_370_496.0 + 1023.0),
+    );
+    let m = _mm256_castsi256_pd(_mm256_or_si256(
+        _mm256_and_si256(bits, _mm256_set1_epi64x(0x000F_FFFF_FFFF_FFFF)),
+        _mm256_set1_epi64x(0x3FF0_0000_0000_0000),
+    ));
+    let high = _mm256_cmp_pd::<_CMP_GT_OQ>(_mm256_mul_pd(m, _mm256_set1_pd(std::f64::consts::FRAC_1_SQRT_2)), one);
+    let m = _mm256_blendv_pd(m, _mm256_mul_pd(_mm256_set1_pd(0.5), m), high);
+    let k = _mm256_blendv_pd(e, _mm256_add_pd(e, one), high);
+    let f = _mm256_sub_pd(m, one);
+    let s = _mm256_div_pd(f, _mm256_add_pd(_mm256_set1_pd(2.0), f));
+    let z = _mm256_mul_pd(s, s);
+    let mut p = _mm256_set1_pd(1.0 / 23.0);
+    for c in [21.0, 19.0, 17.0, 15.0, 13.0, 11.0, 9.0, 7.0, 5.0, 3.0] {
+        p = _mm256_add_pd(_mm256_mul_pd(p, z), _mm256_set1_pd(1.0 / c));
+    }
+    let two_s = _mm256_mul_pd(_mm256_set1_pd(2.0), s);
+    let log1p = _mm256_add_pd(two_s, _mm256_mul_pd(two_s, _mm256_mul_pd(z, p)));
+    _mm256_add_pd(
+        _mm256_mul_pd(k, _mm256_set1_pd(LN2_HI)),
+        _mm256_add_pd(log1p, _mm256_mul_pd(k, _mm256_set1_pd(LN2_LO))),
+    )
 }
 
 /// Points per block of [`GradedTable`].
@@ -805,6 +1098,105 @@ mod tests {
         }
         println!("ln_block: {worst} ulp at most");
         assert!(worst <= 2, "{worst} ulp");
+    }
+
+    /// A ray: source x, unit direction e, length r.
+    type Ray = ([f64; 2], [f64; 2], f64);
+
+    /// Rays from sources inside a rectangle, on its edge and at its corner
+    /// toward a grid of RBF centres, for the batch tests: every kind of
+    /// piece occurs (from the source, toward the start and the end), and
+    /// misses, rays ending inside a support and sources on a support circle
+    /// (the centre (1, 0.9) at d = 0.5 from the source (1.5, 0.9)).
+    fn batch_rays() -> (Vec<Ray>, Vec<[f64; 2]>, f64) {
+        let d = 0.5;
+        let centres: Vec<[f64; 2]> = (0..9)
+            .flat_map(|i| (0..5).map(move |j| [0.25 * i as f64, 0.225 * j as f64]))
+            .collect();
+        let mut rays = Vec::new();
+        for x in [[1.5, 0.9], [0.0, 0.45], [2.0, 0.0], [0.7, 0.3]] {
+            for t in 0..23 {
+                let angle = 0.273 * t as f64;
+                for r in [0.05, 0.6, 3.0] {
+                    rays.push((x, [angle.cos(), angle.sin()], r));
+                }
+            }
+        }
+        (rays, centres, d)
+    }
+
+    /// A batch of centres along one ray gives each centre the bits of its
+    /// own [`RayQuadrature::rbf`], on every kind of piece (`batch_rays`),
+    /// for the inertia matrix's 8 points per piece and for 10 (two blocks
+    /// of the table, the second padded). The counts check that the rays
+    /// meet supports in each way.
+    #[test]
+    fn a_batch_of_centres_gives_the_bits_of_one_ray_each() {
+        let (rays, centres, d) = batch_rays();
+        let (mut hits, mut misses, mut from_source) = (0, 0, 0);
+        for n_gauss in [8, 10] {
+            let q = RayQuadrature::new(n_gauss);
+            let (mut batch, mut out) = (RayBatch::default(), Vec::new());
+            for &(x, e, r) in &rays {
+                q.rbf_many(x, e, r, centres.iter().copied(), d, &mut batch, &mut out);
+                assert_eq!(out.len(), centres.len());
+                for (c, got) in centres.iter().zip(&out) {
+                    let want = q.rbf(x, e, r, *c, d);
+                    assert_eq!(
+                        got.rho.to_bits(),
+                        want.rho.to_bits(),
+                        "x {x:?} e {e:?} r {r} centre {c:?}"
+                    );
+                    assert_eq!(got.rho_ln_rho.to_bits(), want.rho_ln_rho.to_bits());
+                    match support_chord(x, e, r, *c, d) {
+                        None => misses += 1,
+                        Some((lo, _, _)) => {
+                            hits += 1;
+                            from_source += usize::from(lo == 0.0);
+                        }
+                    }
+                }
+            }
+        }
+        assert!(
+            hits > 1000 && misses > 1000 && from_source > 100,
+            "{hits} {misses} {from_source}"
+        );
+    }
+
+    /// The AVX2 lanes of a batch and the portable ones give the same bits,
+    /// in every grading and from the source, on full and partial chunks.
+    #[cfg(target_arch = "x86_64")]
+    #[test]
+    fn both_builds_of_a_batch_give_the_same_bits() {
+        if !crate::cpu::has_avx2_fma() {
+            return;
+        }
+        let q = RayQuadrature::new(8);
+        let (rays, centres, d) = batch_rays();
+        let mut batch = RayBatch::default();
+        let mut compared = 0;
+        for &(x, e, r) in &rays {
+            q.rbf_many(x, e, r, centres.iter().copied(), d, &mut batch, &mut Vec::new());
+            let e_d = [e[0] / d, e[1] / d];
+            for (list, table, source) in [
+                (&batch.toward_start, &q.toward_start, false),
+                (&batch.toward_end, &q.toward_end, false),
+                (&batch.from_source, &q.toward_start, true),
+            ] {
+                for chunk in list.chunks(BLOCK) {
+                    // SAFETY: the CPU has the features (checked above)
+                    let fast = unsafe { piece_lanes_avx2(e_d, chunk, table, source) };
+                    let plain = piece_lanes(e_d, chunk, table, source);
+                    for (f, p) in fast.iter().zip(&plain).take(chunk.len()) {
+                        assert_eq!(f.rho.to_bits(), p.rho.to_bits());
+                        assert_eq!(f.rho_ln_rho.to_bits(), p.rho_ln_rho.to_bits());
+                        compared += 1;
+                    }
+                }
+            }
+        }
+        assert!(compared > 1000, "{compared}");
     }
 
     /// The AVX2 build of a ray piece and the default one give the same
