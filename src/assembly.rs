@@ -274,37 +274,7 @@ impl System {
         let bem_matrices_s = t_bem.elapsed().as_secs_f64();
         // 1. the pattern: every free diagonal, each bond's entries, and the
         //    free rows × free columns of every BEM block.
-        let mut pairs: Vec<(u32, u32)> = (0..n as u32).map(|d| (d, d)).collect();
-        for blk in &blocks {
-            for &c in &blk.dofs {
-                for &r in &blk.dofs {
-                    if free[c] != PRESCRIBED && free[r] != PRESCRIBED {
-                        pairs.push((free[c] as u32, free[r] as u32));
-                    }
-                }
-            }
-        }
-        pairs.reserve(16 * model.bonds.len());
-        for b in 0..model.bonds.len() {
-            let d = bond_dofs(model, b);
-            for &c in &d {
-                for &r in &d {
-                    if free[c] != PRESCRIBED && free[r] != PRESCRIBED {
-                        pairs.push((free[c] as u32, free[r] as u32));
-                    }
-                }
-            }
-        }
-        pairs.sort_unstable();
-        pairs.dedup();
-        let mut indptr = vec![0usize; n + 1];
-        for &(c, _) in &pairs {
-            indptr[c as usize + 1] += 1;
-        }
-        for j in 0..n {
-            indptr[j + 1] += indptr[j];
-        }
-        let indices: Vec<usize> = pairs.iter().map(|&(_, r)| r as usize).collect();
+        let (indptr, indices) = pattern(model, &blocks);
         let slot = |r: usize, c: usize| -> u32 {
             let col = &indices[indptr[c]..indptr[c + 1]];
             (indptr[c] + col.binary_search(&r).expect("entry in pattern")) as u32
@@ -374,8 +344,19 @@ impl System {
             .collect();
         // 3. BEM blocks: values, prescribed columns, slot loads.
         let mut kb_vals = vec![0.0; if blocks.is_empty() { 0 } else { nnz }];
+        // the slot of each row of the column at hand (a lookup where a
+        // binary search per entry of the dense blocks missed the cache)
+        let mut slot_of_row = vec![NONE; n];
         for (blk, r) in blocks.iter().zip(&model.bem) {
             for (a, &c) in blk.dofs.iter().enumerate() {
+                let column = (free[c] != PRESCRIBED).then(|| indptr[free[c]]..indptr[free[c] + 1]);
+                for k in column.clone().unwrap_or_default() {
+                    slot_of_row[indices[k]] = k as u32;
+                }
+                let slot = |row: usize| {
+                    debug_assert_ne!(slot_of_row[row], NONE, "entry in pattern");
+                    slot_of_row[row] as usize
+                };
                 for (b, &row) in blk.dofs.iter().enumerate() {
                     if free[row] == PRESCRIBED {
                         if blk.K[(b, a)] != 0.0 {
@@ -384,13 +365,16 @@ impl System {
                         continue;
                     }
                     if free[c] != PRESCRIBED {
-                        let s = slot(free[row], free[c]) as usize;
+                        let s = slot(free[row]);
                         k_vals[s] += blk.K[(b, a)];
                         kb_vals[s] += blk.K[(b, a)];
                         m_vals[s] += blk.M[(b, a)];
                     } else if blk.K[(b, a)] != 0.0 {
                         K_fp.push((free[row], prescribed_index[&c], blk.K[(b, a)]));
                     }
+                }
+                for k in column.unwrap_or_default() {
+                    slot_of_row[indices[k]] = NONE;
                 }
             }
             for sl in &r.slot_loads {
@@ -597,6 +581,73 @@ fn merge_by_time(loads: Vec<(usize, Vec<f64>)>) -> Vec<(usize, Vec<f64>)> {
 }
 
 /// Global DOFs `[ix, iy, jx, jy]` of bond b.
+/// The CSC pattern of the free system, `(indptr, indices)` with each
+/// column's rows increasing: every free diagonal, the free rows × free
+/// columns of each BEM block and of each bond's four DOFs. The entries are
+/// counted per column, then placed in their column's bucket, which is
+/// sorted and deduplicated on its own: a sort of all (column, row) pairs
+/// at once was a tenth of a one-step BEM-PD run (2M pairs on the notched
+/// plate).
+fn pattern(model: &Model, blocks: &[BemBlock]) -> (Vec<usize>, Vec<usize>) {
+    let n = model.dofs.n_free();
+    let free = &model.dofs.free_of;
+    let block_dofs: Vec<Vec<usize>> = blocks
+        .iter()
+        .map(|blk| {
+            blk.dofs
+                .iter()
+                .filter(|&&d| free[d] != PRESCRIBED)
+                .map(|&d| free[d])
+                .collect()
+        })
+        .collect();
+    let each = |visit: &mut dyn FnMut(usize, usize)| {
+        for d in 0..n {
+            visit(d, d);
+        }
+        for dofs in &block_dofs {
+            for &c in dofs {
+                for &r in dofs {
+                    visit(c, r);
+                }
+            }
+        }
+        for b in 0..model.bonds.len() {
+            let d = bond_dofs(model, b).map(|g| free[g]);
+            for &c in d.iter().filter(|&&c| c != PRESCRIBED) {
+                for &r in d.iter().filter(|&&r| r != PRESCRIBED) {
+                    visit(c, r);
+                }
+            }
+        }
+    };
+    let mut start = vec![0usize; n + 1];
+    each(&mut |c, _| start[c + 1] += 1);
+    for j in 0..n {
+        start[j + 1] += start[j];
+    }
+    let mut bucket = vec![0u32; start[n]];
+    let mut fill = start[..n].to_vec();
+    each(&mut |c, r| {
+        bucket[fill[c]] = r as u32;
+        fill[c] += 1;
+    });
+    let (mut indptr, mut indices) = (vec![0usize; n + 1], Vec::with_capacity(start[n]));
+    for c in 0..n {
+        let rows = &mut bucket[start[c]..start[c + 1]];
+        rows.sort_unstable();
+        let mut last = None;
+        for &r in rows.iter() {
+            if last != Some(r) {
+                indices.push(r as usize);
+                last = Some(r);
+            }
+        }
+        indptr[c + 1] = indices.len();
+    }
+    (indptr, indices)
+}
+
 fn bond_dofs(model: &Model, b: usize) -> [usize; 4] {
     let (i, j) = (model.bonds.i[b] as usize, model.bonds.j[b] as usize);
     [2 * i, 2 * i + 1, 2 * j, 2 * j + 1]
