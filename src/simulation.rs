@@ -106,6 +106,21 @@ pub fn mass_solver(
     kind: MatrixKind,
     few_solves: bool,
 ) -> Result<MassSolver, Error> {
+    let mut m = unfactored_mass_solver(sys, solver, kind, few_solves)?;
+    if let MassSolver::Factored(s) = &mut m {
+        s.factorize(&sys.M)?;
+    }
+    Ok(m)
+}
+
+/// [`mass_solver`] before its factorization: a `Factored` solver must be
+/// factored with `sys.M` before its first solve.
+fn unfactored_mass_solver(
+    sys: &System,
+    solver: impl Into<SolverChoice>,
+    kind: MatrixKind,
+    few_solves: bool,
+) -> Result<MassSolver, Error> {
     let choice = solver.into();
     match &sys.mass_diagonal {
         Some(d) => {
@@ -115,13 +130,12 @@ pub fn mass_solver(
             Ok(MassSolver::Diagonal(d.iter().map(|m| 1.0 / m).collect()))
         }
         None => {
-            let mut s: Box<dyn crate::linsolve::LinearSolver> =
+            let s: Box<dyn crate::linsolve::LinearSolver> =
                 if few_solves && kind == MatrixKind::General && choice.resolve(kind) == Backend::Faer {
                     Box::new(crate::linsolve::schur::FaerSchur::without_race())
                 } else {
                     new_solver_with(choice, kind)?
                 };
-            s.factorize(&sys.M)?;
             Ok(MassSolver::Factored(s))
         }
     }
@@ -252,6 +266,12 @@ pub struct Simulation<'a> {
     kstar_coef: integrate::Coefs,
     fracture: Option<FractureState>,
     mass: MassSolver,
+    /// False until a non-diagonal M is factored: an implicit scheme solves
+    /// with M only for an acceleration evaluated afresh (at the start,
+    /// unless the body starts at rest and unloaded, and after breaks away
+    /// from the M-diagonal DOFs), so its M is factored at the first such
+    /// solve, if any (0.1 s on the BEM-PD plates, whose runs need none).
+    mass_factored: bool,
     /// Current state (read through [`Simulation::state`]: only the time
     /// loop changes it).
     state: State,
@@ -596,7 +616,13 @@ impl<'a> Simulation<'a> {
         let dt = settings.time.dt;
         let n_steps = (settings.time.t_end / dt - 1e-9).ceil() as usize;
         let kind = sys.kind();
-        let mut mass = mass_solver(sys, settings.solver(), kind, !settings.method.is_explicit())?;
+        let explicit = settings.method.is_explicit();
+        // an explicit scheme solves with M every step: factored now
+        let mut mass = if explicit {
+            mass_solver(sys, settings.solver(), kind, false)?
+        } else {
+            unfactored_mass_solver(sys, settings.solver(), kind, true)?
+        };
         let integrator = integrate::build(settings.method, &settings.time, n);
         let damping = Damping::of(&settings.time);
         let mut stable = None;
@@ -657,6 +683,7 @@ impl<'a> Simulation<'a> {
             kstar_coef,
             fracture,
             mass,
+            mass_factored: explicit,
             state: State {
                 t: 0.0,
                 u,
@@ -818,20 +845,33 @@ impl<'a> Simulation<'a> {
     /// (broken bonds) or at the start, so that (u, v, a) are consistent.
     /// The carried products of a follow it.
     fn update_acceleration(&mut self) -> Result<(), Error> {
-        let s = &mut self.state;
-        integrate::damped_acceleration_into(
-            &mut self.mass,
-            &self.sys.K,
-            self.sys.K_rows.as_ref(),
-            self.sys.K_bem_rows.as_ref(),
-            self.sys.symmetric,
-            self.damping,
-            &self.f_n,
-            &s.u,
-            &s.v,
-            &mut self.ws.tmp,
-            &mut s.a,
-        )?;
+        let zero = |x: &[f64]| x.iter().all(|&v| v == 0.0);
+        if zero(&self.f_n) && zero(&self.state.u) && zero(&self.state.v) {
+            // at rest and unloaded: M⁻¹ 0, without factoring M (the solve
+            // gives these zeros, some of them −0)
+            self.state.a.fill(0.0);
+        } else {
+            if !self.mass_factored {
+                if let MassSolver::Factored(m) = &mut self.mass {
+                    m.factorize(&self.sys.M)?;
+                }
+                self.mass_factored = true;
+            }
+            let s = &mut self.state;
+            integrate::damped_acceleration_into(
+                &mut self.mass,
+                &self.sys.K,
+                self.sys.K_rows.as_ref(),
+                self.sys.K_bem_rows.as_ref(),
+                self.sys.symmetric,
+                self.damping,
+                &self.f_n,
+                &s.u,
+                &s.v,
+                &mut self.ws.tmp,
+                &mut s.a,
+            )?;
+        }
         if let Some(t) = &mut self.tracked {
             t.multiply(&self.sys, &self.state, false);
         }

@@ -488,7 +488,8 @@ fn bem_static_and_run() {
     // the default backend, auto, is faer; this BEM-only K* (47 nodes) is
     // small enough for faer's general solver to factor it dense
     assert_eq!(s["solver"]["backend"], "faer-dense");
-    // K* once, and the non-diagonal M̄ once for the initial acceleration.
+    // K* once, and the non-diagonal M̄ once for the initial acceleration
+    // (the step load acts at t = 0).
     assert_eq!(s["solver"]["factorizations"], 2);
     assert!(s["timing_s"]["bem_matrices"].as_f64().unwrap() > 0.0);
     // Modes of the unsymmetric condensed system: real, and ω1 near the

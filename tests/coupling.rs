@@ -709,3 +709,42 @@ fn carried_block_products_give_the_history_of_multiplied_ones() {
     let sim = Simulation::new(&prep.model, &prep.system, prep.settings(None, None, None, None)).unwrap();
     assert!(!sim.tracks_products(), "C = α M + β K does not qualify");
 }
+
+/// An implicit run factors a coupled model's non-diagonal M only where it
+/// evaluates an acceleration afresh: the coupled cantilever under
+/// 1000 sin(27 t) starts at rest and unloaded, so a0 = 0 without a solve and
+/// K* is its only factorization; under the step load, which acts at t = 0,
+/// M is factored for a0 = M⁻¹ F0, and M a0 then reproduces F0 (round-off of
+/// a 152-DOF LU solve: ~1e-16 of |F0|, 1e-12 allowed).
+#[test]
+fn the_mass_is_factored_only_for_an_acceleration_evaluated_afresh() {
+    let root = std::path::Path::new(env!("CARGO_MANIFEST_DIR"));
+    for (file, loaded) in [
+        ("cases/cantilever/two_sub_harmonic_short.toml", false),
+        ("cases/cantilever/two_sub_transient_short.toml", true),
+    ] {
+        let prep = Prepared::from_file(&root.join(file)).unwrap();
+        assert!(
+            prep.system.mass_diagonal.is_none(),
+            "{file}: a BEM region's mass is not diagonal"
+        );
+        let sim = Simulation::new(&prep.model, &prep.system, prep.settings(None, None, None, None)).unwrap();
+        let a = &sim.state().a;
+        assert_eq!(sim.solver_stats().factorizations, 1 + usize::from(loaded), "{file}");
+        if !loaded {
+            assert!(a.iter().all(|&x| x == 0.0), "{file}");
+            continue;
+        }
+        let mut f0 = vec![0.0; a.len()];
+        prep.system
+            .load_into(|k| prep.model.time_fns[k].value(0.0), None, &mut f0);
+        let mut ma = vec![0.0; a.len()];
+        bempd::linsolve::csc_mul_into(&prep.system.M, a, &mut ma);
+        let scale = f0.iter().fold(0.0_f64, |m, x| m.max(x.abs()));
+        let err = ma.iter().zip(&f0).fold(0.0_f64, |m, (x, y)| m.max((x - y).abs()));
+        assert!(
+            scale > 0.0 && err <= 1e-12 * scale,
+            "{file}: |M a0 − F0| = {err:e} of {scale:e}"
+        );
+    }
+}

@@ -8,6 +8,17 @@ use bempd::output::history::History;
 use bempd::regress::{compare_histories, read_manifest};
 use bempd::run::{run, Prepared, RunOptions};
 
+/// True when the case's free DOFs start with u = v = 0 under F(0) = 0
+/// (its loads' time functions and prescribed motion at t = 0).
+fn starts_at_rest(prep: &Prepared) -> bool {
+    let m = &prep.model;
+    let u_p: Vec<f64> = m.dofs.prescribed.iter().map(|p| m.prescribed_value(p, 0.0)).collect();
+    let mut f = vec![0.0; prep.system.n()];
+    prep.system.load_into(|k| m.time_fns[k].value(0.0), Some(&u_p), &mut f);
+    let free_zero = |x: &[f64]| m.dofs.global_of.iter().all(|&g| x[g] == 0.0);
+    f.iter().all(|&x| x == 0.0) && free_zero(&m.u0) && free_zero(&m.v0)
+}
+
 #[test]
 fn short_cases_match_stored_histories() {
     let root = Path::new(env!("CARGO_MANIFEST_DIR"));
@@ -30,11 +41,17 @@ fn short_cases_match_stored_histories() {
         .unwrap();
         assert!(report.error.is_none(), "{}: {:?}", prep.case.name, report.error);
         // A linear implicit run factors its K* exactly once; a model with a
-        // non-diagonal mass (BEM) also factors M once, for a0 = M⁻¹(F0 − K u0);
-        // a run that breaks bonds refactors K* only where the low-rank rule
-        // asks (those steps' bonds go into the new factors), and corrects it
-        // once per broken bond otherwise.
-        let mass_factorizations = usize::from(prep.system.mass_diagonal.is_none());
+        // non-diagonal mass (BEM) also factors M once where it evaluates an
+        // acceleration afresh: a0 = M⁻¹(F0 − K u0 − C v0), unless the body
+        // starts at rest and unloaded (a0 = 0), and at a break step whose
+        // bonds reach DOFs off M's diagonal part; a run that breaks bonds
+        // refactors K* only where the low-rank rule asks (those steps' bonds
+        // go into the new factors), and corrects it once per broken bond
+        // otherwise.
+        let mass_factorizations = usize::from(
+            prep.system.mass_diagonal.is_none()
+                && (!starts_at_rest(&prep) || report.summary.bonds.acceleration_evaluations > 0),
+        );
         let s = &report.summary.solver;
         assert_eq!(
             s.factorizations,
