@@ -107,15 +107,16 @@ pub const SURE_BYTES_RATIO: f64 = 2.0;
 /// refinement threshold): above it the sparse LU is used instead.
 pub const PROBE_LIMIT: f64 = 1e-11;
 
-/// Where each entry of K* goes.
+/// Where each entry of K* goes (12 bytes: one per entry of K*, whose dense
+/// BEM blocks make it 1.5–2M entries on the BEM-PD plates).
 #[derive(Clone, Copy)]
 enum Slot {
     /// Position in A's values.
-    A(usize),
+    A(u32),
     /// Position in B's values.
-    B(usize),
+    B(u32),
     /// (row, column) of D.
-    D(usize, usize),
+    D(u32, u32),
     /// The lower-left block (Bᵀ): not stored.
     Skip,
 }
@@ -262,24 +263,26 @@ impl Blocks {
         // patterns of A and B by columns, in increasing row order
         let (mut a_ptr, mut a_idx, mut b_ptr, mut b_idx) = (vec![0], Vec::new(), vec![0; nb + 1], Vec::new());
         let mut b_entries: Vec<Vec<usize>> = vec![Vec::new(); nb];
-        let mut slots = vec![Slot::Skip; a.nnz()];
-        let mut q = 0;
+        // (positions and D's indices fit the slots' u32: the block path
+        // holds at most MAX_BLOCK DOFs in D, and A's entries are K*'s)
+        debug_assert!(a.nnz() <= u32::MAX as usize);
+        let mut slots = Vec::with_capacity(a.nnz());
         for (j, col) in a.outer_iterator().enumerate() {
             for (i, _) in col.iter() {
-                slots[q] = match (sym[i], sym[j]) {
+                let q = slots.len();
+                slots.push(match (sym[i], sym[j]) {
                     (true, true) => {
                         a_idx.push(local[i]);
-                        Slot::A(a_idx.len() - 1)
+                        Slot::A((a_idx.len() - 1) as u32)
                     }
                     (true, false) => {
                         b_entries[local[j]].push(q);
                         b_idx.push(local[i]);
                         Slot::B(0) // numbered below, by B's columns
                     }
-                    (false, false) => Slot::D(local[i], local[j]),
+                    (false, false) => Slot::D(local[i] as u32, local[j] as u32),
                     (false, true) => Slot::Skip,
-                };
-                q += 1;
+                });
             }
             if sym[j] {
                 a_ptr.push(a_idx.len());
@@ -290,14 +293,14 @@ impl Blocks {
         let mut next = 0;
         for (c, entries) in b_entries.iter().enumerate() {
             for &q in entries {
-                slots[q] = Slot::B(next);
+                slots[q] = Slot::B(next as u32);
                 next += 1;
             }
             b_ptr[c + 1] = next;
         }
         let b_cols: Vec<usize> = (0..nb).filter(|&c| b_ptr[c + 1] > b_ptr[c]).collect();
         let d_pattern = slots.iter().filter_map(|s| match *s {
-            Slot::D(i, j) => Some((i, j)),
+            Slot::D(i, j) => Some((i as usize, j as usize)),
             _ => None,
         });
         let elim = RegionElimination::new(nb, &b_cols, d_pattern);
@@ -425,9 +428,9 @@ impl FaerSchur {
             let (a_vals, b_vals) = (A.data_mut(), B.data_mut());
             for (slot, &v) in slots.iter().zip(a.data()) {
                 match *slot {
-                    Slot::A(k) => a_vals[k] = v,
-                    Slot::B(k) => b_vals[k] = v,
-                    Slot::D(i, j) => D[(i, j)] = v,
+                    Slot::A(k) => a_vals[k as usize] = v,
+                    Slot::B(k) => b_vals[k as usize] = v,
+                    Slot::D(i, j) => D[(i as usize, j as usize)] = v,
                     Slot::Skip => {}
                 }
             }
