@@ -130,12 +130,16 @@ fn unfactored_mass_solver(
             Ok(MassSolver::Diagonal(d.iter().map(|m| 1.0 / m).collect()))
         }
         None => {
-            let s: Box<dyn crate::linsolve::LinearSolver> =
-                if few_solves && kind == MatrixKind::General && choice.resolve(kind) == Backend::Faer {
-                    Box::new(crate::linsolve::schur::FaerSchur::without_race())
-                } else {
-                    new_solver_with(choice, kind)?
-                };
+            use crate::linsolve::blocks::BlockDiagonal;
+            let faer = kind == MatrixKind::General && choice.resolve(kind) == Backend::Faer;
+            let s: Box<dyn crate::linsolve::LinearSolver> = if faer && BlockDiagonal::fits(&sys.M) {
+                // the BEM regions' blocks apart (`linsolve::blocks`)
+                Box::new(BlockDiagonal::default())
+            } else if faer && few_solves {
+                Box::new(crate::linsolve::schur::FaerSchur::without_race())
+            } else {
+                new_solver_with(choice, kind)?
+            };
             Ok(MassSolver::Factored(s))
         }
     }

@@ -492,13 +492,13 @@ fn mass_columns_of_pd_nodes_outside_the_bem_regions_are_diagonal() {
     assert!(local > 0 && bem > 0, "{local} local, {bem} BEM DOFs");
 }
 
-/// An implicit run solves with M a few times only (the initial
-/// acceleration), so its mass solver takes the first path of faer's general
-/// solver that applies, without factoring the sparse LU as well to race it:
-/// on the notched plate BEM-PD's M (a diagonal PD part, two dense BEM
-/// strips) that is the block elimination, factored once. Both mass solvers
-/// solve `M x = M x0` back to x0 (|x0| ≤ 1) to round-off: 9e-15 seen with
-/// both; 1e-12 allowed, two orders above it for another order of sums.
+/// The notched plate BEM-PD's M (a diagonal PD part, two dense BEM strips,
+/// no nonzero entry between them) is solved block by block by faer's block
+/// solver, factored once, for an implicit run (a few solves: the initial
+/// acceleration) and an explicit one alike, without factoring the sparse
+/// LU as well to race it. Both solve `M x = M x0` back to x0 (|x0| ≤ 1) to
+/// round-off: 9e-15 seen with the block elimination it replaced; 1e-12
+/// allowed, two orders above it for another order of sums.
 #[test]
 fn an_implicit_runs_mass_is_factored_once_without_the_race() {
     let path = std::path::Path::new(env!("CARGO_MANIFEST_DIR")).join("cases/notched_plate/bem_pd_12mpa_short.toml");
@@ -512,10 +512,8 @@ fn an_implicit_runs_mass_is_factored_once_without_the_race() {
         let bempd::integrate::MassSolver::Factored(mut s) = m else {
             panic!("a BEM region's mass is not diagonal");
         };
-        if few {
-            assert_eq!(s.name(), "faer-schur");
-            assert_eq!(s.stats().factorizations, 1, "no sparse LU beside it");
-        }
+        assert_eq!(s.name(), "faer-blocks", "few solves {few}");
+        assert_eq!(s.stats().factorizations, 1, "no sparse LU beside it");
         let mut x = b.clone();
         s.solve_in_place(&mut x).expect("solve");
         let err = x.iter().zip(&x0).map(|(a, b)| (a - b).abs()).fold(0.0, f64::max);

@@ -38,6 +38,7 @@
 //! CHOLMOD) takes the rank-one changes of broken bonds directly
 //! ([`LinearSolver::updown`]); the others get Woodbury corrections.
 
+pub mod blocks;
 mod bordered;
 pub mod dense;
 pub mod faer;
