@@ -19,7 +19,7 @@
 use faer::Mat;
 use sprs::CsMat;
 
-use super::regions::{DenseLu, Scratch};
+use super::regions::{join, root, DenseLu, Scratch};
 use super::{LinearSolver, SolverStats};
 use crate::error::Error;
 
@@ -51,20 +51,10 @@ pub struct BlockDiagonal {
 fn components(a: &CsMat<f64>) -> Vec<Vec<usize>> {
     let n = a.rows();
     let mut parent: Vec<usize> = (0..n).collect();
-    fn root(parent: &mut [usize], mut k: usize) -> usize {
-        while parent[k] != k {
-            parent[k] = parent[parent[k]];
-            k = parent[k];
-        }
-        k
-    }
     for (j, col) in a.outer_iterator().enumerate() {
         for (i, &v) in col.iter() {
             if i != j && v != 0.0 {
-                let (ri, rj) = (root(&mut parent, i), root(&mut parent, j));
-                if ri != rj {
-                    parent[ri.max(rj)] = ri.min(rj);
-                }
+                join(&mut parent, i, j);
             }
         }
     }

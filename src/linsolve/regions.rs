@@ -76,6 +76,24 @@ fn padded(span: std::ops::Range<usize>, rows: usize) -> std::ops::Range<usize> {
     start..end
 }
 
+/// The root of k's set in the union–find forest `parent` (halving the
+/// path on the way).
+pub(super) fn root(parent: &mut [usize], mut k: usize) -> usize {
+    while parent[k] != k {
+        parent[k] = parent[parent[k]];
+        k = parent[k];
+    }
+    k
+}
+
+/// Joins the sets of i and j under the smaller root.
+pub(super) fn join(parent: &mut [usize], i: usize, j: usize) {
+    let (ri, rj) = (root(parent, i), root(parent, j));
+    if ri != rj {
+        parent[ri.max(rj)] = ri.min(rj);
+    }
+}
+
 /// A dense LU of `R M` (R the power-of-two row scales): `R M = Pᵀ L U`.
 pub(super) struct DenseLu {
     lu: Mat<f64>,
@@ -512,22 +530,10 @@ impl RegionElimination {
         // components of the pattern on I (union–find), and the F DOFs each
         // I DOF's row or column touches
         let mut parent: Vec<usize> = (0..n).collect();
-        fn root(parent: &mut [usize], mut k: usize) -> usize {
-            while parent[k] != k {
-                parent[k] = parent[parent[k]];
-                k = parent[k];
-            }
-            k
-        }
         let mut touches: Vec<(usize, usize)> = Vec::new();
         for (i, j) in pattern {
             match (is_f[i], is_f[j]) {
-                (false, false) => {
-                    let (ri, rj) = (root(&mut parent, i), root(&mut parent, j));
-                    if ri != rj {
-                        parent[ri.max(rj)] = ri.min(rj);
-                    }
-                }
+                (false, false) => join(&mut parent, i, j),
                 (false, true) => touches.push((i, j)),
                 (true, false) => touches.push((j, i)),
                 (true, true) => {}
