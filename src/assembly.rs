@@ -82,7 +82,11 @@ fn bem_blocks(regions: &[BemRegionModel]) -> Result<Vec<BemBlock>, String> {
                 && r.mesh.is_translate_of(&q.mesh)
         };
         let block = match computed.iter().find(|(j, _)| same(&regions[*j])) {
-            Some((j, m)) => bem_block(r, m, Some(*j))?,
+            Some((j, m)) => {
+                let mut block = bem_block(r, m, Some(*j))?;
+                take_equal_block(&mut block, &blocks[*j]);
+                block
+            }
             None => {
                 let m = region_matrices(r)?;
                 let block = bem_block(r, &m, None)?;
@@ -94,6 +98,38 @@ fn bem_blocks(regions: &[BemRegionModel]) -> Result<Vec<BemBlock>, String> {
     }
     Ok(blocks)
 }
+
+/// A translate's block takes the values of the block it was copied from
+/// where they agree to [`EQUAL_BLOCKS`] of each matrix's largest entry
+/// (the same condensation of the same H, G and M_B under the same edge
+/// conditions; the row weights, from each region's own coordinates, leave
+/// them some 1e-15 apart): the two regions' blocks of K* are then equal
+/// bit for bit, and the block elimination factors them once
+/// (`linsolve::regions`). Blocks that differ more (other edge conditions)
+/// keep their own values.
+fn take_equal_block(block: &mut BemBlock, of: &BemBlock) {
+    let agree = |a: &DMatrix<f64>, b: &DMatrix<f64>| {
+        let big = b.iter().fold(0.0_f64, |m, v| m.max(v.abs()));
+        a.shape() == b.shape() && a.iter().zip(b.iter()).all(|(x, y)| (x - y).abs() <= EQUAL_BLOCKS * big)
+    };
+    let weights = block.weight.len() == of.weight.len()
+        && block
+            .weight
+            .iter()
+            .zip(&of.weight)
+            .all(|(x, y)| (x - y).abs() <= EQUAL_BLOCKS * y.abs());
+    if weights && agree(&block.M, &of.M) && agree(&block.K, &of.K) && agree(&block.S, &of.S) {
+        block.M.clone_from(&of.M);
+        block.K.clone_from(&of.K);
+        block.S.clone_from(&of.S);
+        block.weight.clone_from(&of.weight);
+    }
+}
+
+/// Relative agreement under which a translate's condensed block takes its
+/// original's values ([`take_equal_block`]): two orders above the
+/// measured 5e-15, far below any difference of edge conditions (1e-1).
+const EQUAL_BLOCKS: f64 = 1e-12;
 
 /// For each BEM block (its free DOFs), the earlier blocks whose DOFs'
 /// nodes it repeats under a translation, a reflection about either axis or
@@ -761,6 +797,44 @@ t_end = 4e-7
         assert_eq!(kb[0].1, 2);
         let other = System::assemble(&strips(4.0, 6.0)).unwrap();
         assert!(other.K_bem_rows.unwrap().dense_blocks().iter().all(|b| b.1 == 1));
+    }
+
+    /// Kalthoff–Winkler's outer rectangles at 2 mm are translates under
+    /// the same edge conditions (their bottoms on the PD region, the rest
+    /// free): the right one's condensed block, computed from its own row
+    /// weights, is within round-off of the left one's (measured ≤ 5e-15
+    /// of the largest entry, `EQUAL_BLOCKS` = 1e-12), so it takes the left
+    /// one's values bit for bit, for the block elimination to find them
+    /// equal. The notched plate's strips, whose interfaces lie on opposite
+    /// edges, keep their own.
+    #[test]
+    fn a_translate_under_the_same_edge_conditions_takes_the_first_block() {
+        let root = std::path::Path::new(env!("CARGO_MANIFEST_DIR"));
+        let text = std::fs::read_to_string(root.join("cases/kalthoff_winkler/bem_pd_2mm.toml")).unwrap();
+        let case = Case::from_toml_str(&text).unwrap();
+        let model = Model::build(&case).unwrap();
+        let blocks = bem_blocks(&model.bem).unwrap();
+        assert_eq!(
+            blocks.iter().map(|b| b.copy_of).collect::<Vec<_>>(),
+            [None, None, Some(0)]
+        );
+        let bits = |a: &DMatrix<f64>| a.iter().map(|v| v.to_bits()).collect::<Vec<_>>();
+        for (mine, first) in [
+            (&blocks[2].K, &blocks[0].K),
+            (&blocks[2].M, &blocks[0].M),
+            (&blocks[2].S, &blocks[0].S),
+        ] {
+            assert_eq!(bits(mine), bits(first));
+        }
+        assert_eq!(blocks[2].weight, blocks[0].weight);
+        assert_ne!(blocks[2].dofs, blocks[0].dofs);
+        // its own condensation differs, by round-off only
+        let matrices = region_matrices(&model.bem[0]).unwrap();
+        let own = bem_block(&model.bem[2], &matrices, Some(0)).unwrap();
+        let diff = max_abs(&(&own.K - &blocks[0].K)) / max_abs(&blocks[0].K);
+        assert!(diff > 0.0 && diff <= 1e-13, "{diff:e}");
+        let strips = bem_blocks(&strips(4.0, 4.0).bem).unwrap();
+        assert!(max_abs(&(&strips[1].K - &strips[0].K)) > 1e-3 * max_abs(&strips[0].K));
     }
 
     /// Strips of different heights are not translates: each computes its own.

@@ -259,6 +259,109 @@ impl DenseLu {
         self.substitute::<true>(y)
     }
 
+    /// `x1 ← M⁻¹ x1` and `x2 ← M⁻¹ x2` with one pass over the factors,
+    /// each with the bits of its own [`solve`](Self::solve) (the same
+    /// operations in the same order per vector), for the congruent
+    /// regions that share this LU. Factors substituted more than one
+    /// column at a time (those that fit the caches) are read once per
+    /// vector instead.
+    pub(super) fn solve_pair(&self, x1: &mut [f64], x2: &mut [f64], mem: &mut Scratch) {
+        if self.width != 1 || self.lu.nrows() == 0 {
+            self.solve_column(x1, &mut mem.column);
+            self.solve_column(x2, &mut mem.column);
+            return;
+        }
+        let gather = |x: &[f64], y: &mut Vec<f64>| {
+            y.clear();
+            y.extend(self.gather.iter().zip(&self.gather_scale).map(|(&g, &s)| s * x[g]));
+        };
+        let (y1, y2) = (&mut mem.column, &mut mem.column2);
+        gather(x1, y1);
+        gather(x2, y2);
+        #[cfg(target_arch = "x86_64")]
+        if crate::cpu::has_avx2_fma() {
+            // SAFETY: the CPU has the features the function is compiled for
+            unsafe { self.substitute_pair_avx2(y1, y2) };
+        } else {
+            self.substitute_pair::<false>(y1, y2);
+        }
+        #[cfg(not(target_arch = "x86_64"))]
+        self.substitute_pair::<false>(y1, y2);
+        for ((&o, &v1), &v2) in self.order.iter().zip(y1.iter()).zip(y2.iter()) {
+            x1[o] = v1;
+            x2[o] = v2;
+        }
+    }
+
+    /// [`substitute_pair`](Self::substitute_pair) compiled for AVX2 and FMA.
+    #[cfg(target_arch = "x86_64")]
+    #[target_feature(enable = "avx2,fma")]
+    fn substitute_pair_avx2(&self, y1: &mut [f64], y2: &mut [f64]) {
+        self.substitute_pair::<true>(y1, y2)
+    }
+
+    /// [`substitute`](Self::substitute) of two vectors by factors packed
+    /// one column per block (`width` 1): each column's entries are read
+    /// once for both, and each vector gets the updates `substitute` gives
+    /// it (an update with a zero multiplier is skipped per vector, as
+    /// there).
+    #[inline(always)]
+    fn substitute_pair<const FMA: bool>(&self, y1: &mut [f64], y2: &mut [f64]) {
+        #[inline(always)]
+        fn sub<const FMA: bool>(y: f64, c: f64, a: f64) -> f64 {
+            if FMA {
+                c.mul_add(-a, y)
+            } else {
+                y - c * a
+            }
+        }
+        #[inline(always)]
+        fn update<const FMA: bool>(y1: &mut [f64], y2: &mut [f64], col: &[f64], a1: f64, a2: f64) {
+            match (a1 != 0.0, a2 != 0.0) {
+                (true, true) => {
+                    for ((v1, v2), &c) in y1.iter_mut().zip(y2.iter_mut()).zip(col) {
+                        *v1 = sub::<FMA>(*v1, c, a1);
+                        *v2 = sub::<FMA>(*v2, c, a2);
+                    }
+                }
+                (true, false) => y1.iter_mut().zip(col).for_each(|(v, &c)| *v = sub::<FMA>(*v, c, a1)),
+                (false, true) => y2.iter_mut().zip(col).for_each(|(v, &c)| *v = sub::<FMA>(*v, c, a2)),
+                (false, false) => {}
+            }
+        }
+        debug_assert_eq!(self.width, 1);
+        let n = y1.len();
+        let (l_spans, u_spans) = self.spans.split_at(n);
+        let p = &self.packed[..];
+        let mut at = 0;
+        for (j, &(first, len)) in l_spans.iter().enumerate() {
+            let (first, len) = (first as usize, len as usize);
+            let (a1, a2) = (y1[j], y2[j]);
+            update::<FMA>(
+                &mut y1[first..first + len],
+                &mut y2[first..first + len],
+                &p[at..at + len],
+                a1,
+                a2,
+            );
+            at += len;
+        }
+        for (j, &(first, len)) in (0..n).rev().zip(u_spans) {
+            let (first, len) = (first as usize, len as usize);
+            let (a1, a2) = (y1[j] * p[at], y2[j] * p[at]);
+            (y1[j], y2[j]) = (a1, a2);
+            at += 1;
+            update::<FMA>(
+                &mut y1[first..first + len],
+                &mut y2[first..first + len],
+                &p[at..at + len],
+                a1,
+                a2,
+            );
+            at += len;
+        }
+    }
+
     /// Fills `packed` and `spans` from the factors (field doc).
     fn pack(&mut self) {
         let n = self.lu.nrows();
@@ -429,6 +532,8 @@ pub(super) struct Scratch {
     buf: MemBuffer,
     bytes: usize,
     column: Vec<f64>,
+    /// A second vector, for [`DenseLu::solve_pair`].
+    column2: Vec<f64>,
 }
 
 impl Default for Scratch {
@@ -437,6 +542,7 @@ impl Default for Scratch {
             buf: MemBuffer::new(StackReq::empty()),
             bytes: 0,
             column: Vec::new(),
+            column2: Vec::new(),
         }
     }
 }
@@ -470,6 +576,15 @@ struct Region {
     /// True when the last solve's right-hand sides were zero on this
     /// region (its z is zero then, without its LU or D_FI).
     zero: bool,
+    /// An earlier region whose `D_II`, `D_IF` and `D_FI` (in the two
+    /// regions' own orders) equal this one's bit for bit: its LU, W and
+    /// D_FI serve both, and this one's are left empty (congruent BEM
+    /// regions whose condensed blocks the assembly made equal:
+    /// Kalthoff–Winkler's outer rectangles).
+    twin_of: Option<usize>,
+    /// The first later region that is this one's twin: their one-column
+    /// solves take the LU together ([`DenseLu::solve_pair`]).
+    pair: Option<usize>,
 }
 
 impl Region {
@@ -497,6 +612,44 @@ impl Region {
             }
         }
     }
+}
+
+/// The first column of a column-major matrix, as a slice.
+fn first_column(z: &mut Mat<f64>) -> &mut [f64] {
+    z.as_mut()
+        .col_mut(0)
+        .try_as_col_major_mut()
+        .expect("a Mat's columns are contiguous")
+        .as_slice_mut()
+}
+
+/// When region `o`'s blocks of `d` equal, bit for bit, those of the
+/// region with DOFs `ii` and interface DOFs `fd` (indices into S) — `D_II`
+/// with both regions' DOFs in their increasing orders, `D_IF` and `D_FI`
+/// with the interface DOFs matched column by column — the position in
+/// `fd` of the DOF matched to each of `o`'s interface columns. (Congruent
+/// regions number their own DOFs alike, but not the PD nodes of their
+/// interfaces: a notch's twin node is numbered after the lattice.)
+fn twin_columns(d: MatRef<'_, f64>, f: &[usize], o: &Region, ii: &[usize], fd: &[usize]) -> Option<Vec<usize>> {
+    if o.i.len() != ii.len() || o.fc.len() != fd.len() {
+        return None;
+    }
+    let same = |a: f64, b: f64| a.to_bits() == b.to_bits();
+    let n = ii.len();
+    if !(0..n).all(|c| (0..n).all(|r| same(d[(o.i[r], o.i[c])], d[(ii[r], ii[c])]))) {
+        return None;
+    }
+    // D_IF's columns of the candidate, by their bits
+    let column = |rows: &[usize], c: usize| -> Vec<u64> { rows.iter().map(|&r| d[(r, c)].to_bits()).collect() };
+    let mut by_bits: std::collections::HashMap<Vec<u64>, usize> =
+        fd.iter().enumerate().map(|(k, &c)| (column(ii, c), k)).collect();
+    let cols: Vec<usize> =
+        o.fc.iter()
+            .map(|&q| by_bits.remove(&column(&o.i, f[q])))
+            .collect::<Option<_>>()?;
+    let od: Vec<usize> = o.fc.iter().map(|&q| f[q]).collect();
+    let rows_match = (0..od.len()).all(|r| (0..n).all(|c| same(d[(od[r], o.i[c])], d[(fd[cols[r]], ii[c])])));
+    rows_match.then_some(cols)
 }
 
 /// `S⁻¹` by the two levels of the module doc.
@@ -560,6 +713,8 @@ impl RegionElimination {
                     DFI: Mat::zeros(0, 0),
                     z: Mat::zeros(0, 0),
                     zero: false,
+                    twin_of: None,
+                    pair: None,
                 });
             }
             region_of[k] = region_of[r];
@@ -603,6 +758,7 @@ impl RegionElimination {
         let regions: usize = self
             .regions
             .iter()
+            .filter(|r| r.twin_of.is_none())
             .map(|r| r.i.len() * (r.i.len() + 2 * r.fc.len()))
             .sum();
         regions + self.f.len().pow(2)
@@ -633,35 +789,63 @@ impl RegionElimination {
         self.s_f.factor(s, &mut self.mem)
     }
 
-    /// The region LUs, W, D_FI and T.
+    /// The region LUs, W, D_FI and T; a region whose blocks equal an
+    /// earlier one's ([`Region::twin_of`]) takes that one's.
     fn factor_regions(&mut self, d: MatRef<'_, f64>) -> bool {
         self.T.fill(0.0);
-        for reg in &mut self.regions {
+        let f = &self.f;
+        let mut products: Vec<Mat<f64>> = Vec::with_capacity(self.regions.len());
+        for r in 0..self.regions.len() {
+            let (earlier, rest) = self.regions.split_at_mut(r);
+            let reg = &mut rest[0];
             let (ii, fc) = (&reg.i, &reg.fc);
-            if !reg.lu.factor(
-                Mat::from_fn(ii.len(), ii.len(), |r, c| d[(ii[r], ii[c])]),
-                &mut self.mem,
-            ) {
-                return false;
+            let fd: Vec<usize> = fc.iter().map(|&q| f[q]).collect();
+            let twin = earlier
+                .iter()
+                .enumerate()
+                .filter(|(_, o)| o.twin_of.is_none())
+                .find_map(|(k, o)| twin_columns(d, f, o, ii, &fd).map(|cols| (k, cols)));
+            reg.twin_of = twin.as_ref().map(|(k, _)| *k);
+            reg.pair = None;
+            if let Some((o, cols)) = twin {
+                earlier[o].pair = earlier[o].pair.or(Some(r));
+                // the interface DOFs in the order of the twin's W and D_FI
+                reg.fc = cols.iter().map(|&k| reg.fc[k]).collect();
             }
-            let fd: Vec<usize> = fc.iter().map(|&q| self.f[q]).collect();
-            reg.W = Mat::from_fn(ii.len(), fc.len(), |r, c| d[(ii[r], fd[c])]);
-            reg.lu.solve(reg.W.as_mut(), &mut self.mem);
-            reg.DFI = Mat::from_fn(fc.len(), ii.len(), |r, c| d[(fd[r], ii[c])]);
-            let mut t = Mat::zeros(fc.len(), fc.len());
-            matmul(
-                t.as_mut(),
-                Accum::Replace,
-                reg.DFI.as_ref(),
-                reg.W.as_ref(),
-                1.0,
-                Par::Seq,
-            );
+            let (ii, fc) = (&reg.i, &reg.fc);
+            let t = match reg.twin_of {
+                Some(o) => {
+                    (reg.lu, reg.W, reg.DFI) = (DenseLu::empty(), Mat::zeros(0, 0), Mat::zeros(0, 0));
+                    products[o].clone()
+                }
+                None => {
+                    if !reg.lu.factor(
+                        Mat::from_fn(ii.len(), ii.len(), |r, c| d[(ii[r], ii[c])]),
+                        &mut self.mem,
+                    ) {
+                        return false;
+                    }
+                    reg.W = Mat::from_fn(ii.len(), fc.len(), |r, c| d[(ii[r], fd[c])]);
+                    reg.lu.solve(reg.W.as_mut(), &mut self.mem);
+                    reg.DFI = Mat::from_fn(fc.len(), ii.len(), |r, c| d[(fd[r], ii[c])]);
+                    let mut t = Mat::zeros(fc.len(), fc.len());
+                    matmul(
+                        t.as_mut(),
+                        Accum::Replace,
+                        reg.DFI.as_ref(),
+                        reg.W.as_ref(),
+                        1.0,
+                        Par::Seq,
+                    );
+                    t
+                }
+            };
             for (c, &qc) in fc.iter().enumerate() {
                 for (r, &qr) in fc.iter().enumerate() {
                     self.T[(qr, qc)] += t[(r, c)];
                 }
             }
+            products.push(t);
         }
         self.d_prev = Some(d.to_owned());
         true
@@ -686,13 +870,30 @@ impl RegionElimination {
     pub fn solve_lower(&mut self, mut x: MatMut<'_, f64>) {
         let ncols = x.ncols();
         let nf = self.f.len();
-        // z = D_II⁻¹ g_I, region by region
+        // z = D_II⁻¹ g_I, region by region (a region and its twin together)
         for reg in &mut self.regions {
             reg.zero = reg.gather(x.as_ref(), ncols);
-            if !reg.zero {
-                reg.lu.solve(reg.z.as_mut().subcols_mut(0, ncols), &mut self.mem);
-                reg.scatter(x.as_mut(), ncols);
+        }
+        for r in 0..self.regions.len() {
+            let (earlier, rest) = self.regions.split_at_mut(r);
+            let (reg, later) = rest.split_first_mut().expect("region r");
+            if reg.zero {
+                continue;
             }
+            match (reg.twin_of, reg.pair) {
+                (Some(o), _) if ncols == 1 && earlier[o].pair == Some(r) && !earlier[o].zero => {
+                    // solved with its pair below
+                }
+                (Some(o), _) => earlier[o].lu.solve(reg.z.as_mut().subcols_mut(0, ncols), &mut self.mem),
+                (None, Some(t)) if ncols == 1 && !later[t - r - 1].zero => {
+                    let twin = &mut later[t - r - 1];
+                    reg.lu
+                        .solve_pair(first_column(&mut reg.z), first_column(&mut twin.z), &mut self.mem);
+                    twin.scatter(x.as_mut(), ncols);
+                }
+                (None, _) => reg.lu.solve(reg.z.as_mut().subcols_mut(0, ncols), &mut self.mem),
+            }
+            reg.scatter(x.as_mut(), ncols);
         }
         // x_F = S_F⁻¹ (g_F − Σ D_FI z)
         if self.g.ncols() < ncols {
@@ -705,9 +906,11 @@ impl RegionElimination {
         }
         self.grow_border_scratch(ncols);
         for reg in self.regions.iter().filter(|r| !r.zero) {
+            let dfi = &self.regions[reg.twin_of.unwrap_or(0)].DFI;
+            let dfi = if reg.twin_of.is_some() { dfi } else { &reg.DFI };
             let mut prod = self.prod.as_mut().submatrix_mut(0, 0, reg.fc.len(), ncols);
             let z = reg.z.as_ref().subcols(0, ncols);
-            matmul(prod.as_mut(), Accum::Replace, reg.DFI.as_ref(), z, 1.0, Par::Seq);
+            matmul(prod.as_mut(), Accum::Replace, dfi.as_ref(), z, 1.0, Par::Seq);
             for c in 0..ncols {
                 for (r, &q) in reg.fc.iter().enumerate() {
                     self.g[(q, c)] -= prod[(r, c)];
@@ -727,7 +930,9 @@ impl RegionElimination {
     pub fn solve_upper(&mut self, mut x: MatMut<'_, f64>) {
         let ncols = x.ncols();
         self.grow_border_scratch(ncols);
-        for reg in &mut self.regions {
+        for r in 0..self.regions.len() {
+            let (earlier, rest) = self.regions.split_at_mut(r);
+            let reg = &mut rest[0];
             reg.gather(x.as_ref(), ncols);
             let mut gf = self.gf.as_mut().submatrix_mut(0, 0, reg.fc.len(), ncols);
             for c in 0..ncols {
@@ -735,8 +940,9 @@ impl RegionElimination {
                     gf[(r, c)] = x[(self.f[q], c)];
                 }
             }
+            let w = reg.twin_of.map_or(&reg.W, |o| &earlier[o].W);
             let z = reg.z.as_mut().subcols_mut(0, ncols);
-            matmul(z, Accum::Add, reg.W.as_ref(), gf.as_ref(), -1.0, Par::Seq);
+            matmul(z, Accum::Add, w.as_ref(), gf.as_ref(), -1.0, Par::Seq);
             reg.scatter(x.as_mut(), ncols);
         }
     }
@@ -746,13 +952,16 @@ impl RegionElimination {
     pub fn solve_upper_transpose(&mut self, mut x: MatMut<'_, f64>) {
         let ncols = x.ncols();
         self.grow_border_scratch(ncols);
-        for reg in &mut self.regions {
+        for r in 0..self.regions.len() {
+            let (earlier, rest) = self.regions.split_at_mut(r);
+            let reg = &mut rest[0];
             if reg.gather(x.as_ref(), ncols) {
                 continue;
             }
+            let w = reg.twin_of.map_or(&reg.W, |o| &earlier[o].W);
             let z = reg.z.as_ref().subcols(0, ncols);
             let mut prod = self.prod.as_mut().submatrix_mut(0, 0, reg.fc.len(), ncols);
-            matmul(prod.as_mut(), Accum::Replace, reg.W.transpose(), z, 1.0, Par::Seq);
+            matmul(prod.as_mut(), Accum::Replace, w.transpose(), z, 1.0, Par::Seq);
             for c in 0..ncols {
                 for (r, &q) in reg.fc.iter().enumerate() {
                     x[(self.f[q], c)] -= prod[(r, c)];
@@ -982,6 +1191,81 @@ mod tests {
         let mut x = b.clone();
         e.solve(x.as_mut());
         assert!(rel_diff(&x, &want) < 1e-13, "{:e}", rel_diff(&x, &want));
+    }
+
+    /// Two regions whose blocks are equal, the second one's interface
+    /// DOFs coupled in another order (as Kalthoff–Winkler's outer
+    /// rectangles, whose notch twin nodes are numbered last), and a third
+    /// region of other values: the second takes the first's LU, W and D_FI
+    /// (the solve reads two region LUs, not three), its one-column solves
+    /// take the LU together with the first's (260 DOFs: factors of 540 KB,
+    /// substituted one column at a time), and the solves, of one and of
+    /// two columns, agree with a dense LU of the whole block to round-off
+    /// (well conditioned, diagonally dominant: ~1e-15, 1e-13 allowed).
+    #[test]
+    fn congruent_regions_share_one_lu_and_solve_as_the_whole_block() {
+        let (m, nf) = (260, 8);
+        let perm = [3, 0, 6, 1, 7, 2, 5, 4];
+        let n = 2 * m + 40 + nf;
+        let f: Vec<usize> = (n - nf..n).collect();
+        // (region, local index) of a DOF; region 3 is the interface
+        let place = |k: usize| match k {
+            k if k < m => (0, k),
+            k if k < 2 * m => (1, k - m),
+            k if k < 2 * m + 40 => (2, k - 2 * m),
+            k => (3, k - (n - nf)),
+        };
+        // the second region meets interface DOF q as the first meets perm[q]
+        let seen_as = |reg: usize, q: usize| if reg == 1 { perm[q] } else { q };
+        let s = Mat::from_fn(n, n, |i, j| {
+            let ((ri, a), (rj, b)) = (place(i), place(j));
+            let base = if ri == 2 || rj == 2 { 0.7 } else { 0.0 };
+            match (ri, rj) {
+                (3, 3) if a == b => 9.0,
+                (3, 3) => 0.3 * ((a * 5 + b) as f64).sin(),
+                (r, 3) if r < 3 => 0.4 * ((a * 3 + seen_as(r, b)) as f64 * 0.37 + base).cos() / 16.0,
+                (3, r) if r < 3 => 0.4 * ((b * 7 + seen_as(r, a)) as f64 * 0.29 + base).sin() / 16.0,
+                (r, q) if r == q && a == b => 6.0 + base,
+                (r, q) if r == q => ((a * 13 + b * 7) as f64 * 0.011 + base).cos() / m as f64,
+                _ => 0.0,
+            }
+        });
+        let mut e = RegionElimination::new(n, &f, pattern(&s).into_iter());
+        assert_eq!(e.regions(), 3);
+        let s_ff = Mat::from_fn(nf, nf, |i, j| s[(f[i], f[j])]);
+        assert!(e.factor(s.as_ref(), s_ff.as_ref()));
+        let twins: Vec<Option<usize>> = e.regions.iter().map(|r| r.twin_of).collect();
+        assert_eq!(twins, [None, Some(0), None]);
+        assert_eq!(e.regions[0].pair, Some(1));
+        assert_eq!(e.regions[0].lu.width, 1);
+        assert_eq!(e.factor_nnz(), m * (m + 2 * nf) + 40 * (40 + 2 * nf) + nf * nf);
+        let b = Mat::from_fn(n, 2, |i, c| (i as f64 * 0.37 + c as f64).sin() + 0.1);
+        let want = dense_solve(&s, &b);
+        let mut x = b.clone();
+        e.solve(x.as_mut());
+        assert!(rel_diff(&x, &want) < 1e-13, "{:e}", rel_diff(&x, &want));
+        for c in 0..2 {
+            let mut x1 = b.subcols(c, 1).to_owned();
+            e.solve(x1.as_mut());
+            let d = rel_diff(&x1, &want.subcols(c, 1).to_owned());
+            assert!(d < 1e-13, "column {c}: {d:e}");
+        }
+        // the pair's substitution has the bits of two single ones
+        let lu = &e.regions[0].lu;
+        let mut mem = Scratch::default();
+        let (mut y1, mut y2): (Vec<f64>, Vec<f64>) = (
+            (0..m).map(|i| (i as f64).cos()).collect(),
+            (0..m).map(|i| (i % 5) as f64).collect(),
+        );
+        let (mut z1, mut z2) = (y1.clone(), y2.clone());
+        lu.solve_pair(&mut y1, &mut y2, &mut mem);
+        lu.solve_column(&mut z1, &mut mem.column);
+        lu.solve_column(&mut z2, &mut mem.column);
+        assert!(y1
+            .iter()
+            .zip(&z1)
+            .chain(y2.iter().zip(&z2))
+            .all(|(p, q)| p.to_bits() == q.to_bits()));
     }
 
     /// The halves of the solve are the factors `S_L = [D_II 0; D_FI S_F]`
