@@ -298,7 +298,7 @@ impl RayQuadrature {
     /// each (`piece_lanes`), where [`rbf`](Self::rbf) takes the points of one piece in vector
     /// lanes: each lane then adds its own piece's points in their order, as the single piece does,
     /// so no sum runs across lanes. The inertia matrix's rays meet about 160 supports each
-    /// (d = 4h); its RIM on one thread took 0.86–0.89 s against 1.05–1.18 s on the notched plate
+    /// (d = 4h); its RIM on one thread took 0.86–1.11 s against 1.05–1.20 s on the notched plate
     /// BEM-PD (14.8M pieces, three runs of each alternating).
     #[allow(clippy::too_many_arguments)]
     pub fn rbf_many(
