@@ -310,7 +310,19 @@ impl System {
         let bem_matrices_s = t_bem.elapsed().as_secs_f64();
         // 1. the pattern: every free diagonal, each bond's entries, and the
         //    free rows × free columns of every BEM block.
-        let (indptr, indices) = pattern(model, &blocks);
+        // the BEM blocks' free DOFs: the dense part of the pattern and of
+        // the row-major copies
+        let dense: Vec<Vec<usize>> = blocks
+            .iter()
+            .map(|b| {
+                b.dofs
+                    .iter()
+                    .filter(|&&d| free[d] != PRESCRIBED)
+                    .map(|&d| free[d])
+                    .collect()
+            })
+            .collect();
+        let (indptr, indices) = pattern(model, &dense);
         let slot = |r: usize, c: usize| -> u32 {
             let col = &indices[indptr[c]..indptr[c + 1]];
             (indptr[c] + col.binary_search(&r).expect("entry in pattern")) as u32
@@ -450,17 +462,6 @@ impl System {
         let K_bem = has_bem.then(|| CsMat::new_csc((n, n), indptr.clone(), indices.clone(), kb_vals));
         let K = CsMat::new_csc((n, n), indptr, indices, k_vals);
         let mass_inverse_columns = inverse_diagonal_columns(&M);
-        // the BEM blocks' free DOFs: dense in the row-major copies
-        let dense: Vec<Vec<usize>> = blocks
-            .iter()
-            .map(|b| {
-                b.dofs
-                    .iter()
-                    .filter(|&&d| free[d] != PRESCRIBED)
-                    .map(|&d| free[d])
-                    .collect()
-            })
-            .collect();
         // congruent regions' blocks are multiplied as one matrix
         let copies = congruent_copies(model, &dense);
         let rows = |a: &CsMat<f64>| crate::linsolve::Rows::with_dense_copies(a, &dense, &copies);
@@ -624,24 +625,14 @@ fn merge_by_time(loads: Vec<(usize, Vec<f64>)>) -> Vec<(usize, Vec<f64>)> {
 /// sorted and deduplicated on its own: a sort of all (column, row) pairs
 /// at once was a tenth of a one-step BEM-PD run (2M pairs on the notched
 /// plate).
-fn pattern(model: &Model, blocks: &[BemBlock]) -> (Vec<usize>, Vec<usize>) {
+fn pattern(model: &Model, block_dofs: &[Vec<usize>]) -> (Vec<usize>, Vec<usize>) {
     let n = model.dofs.n_free();
     let free = &model.dofs.free_of;
-    let block_dofs: Vec<Vec<usize>> = blocks
-        .iter()
-        .map(|blk| {
-            blk.dofs
-                .iter()
-                .filter(|&&d| free[d] != PRESCRIBED)
-                .map(|&d| free[d])
-                .collect()
-        })
-        .collect();
     let each = |visit: &mut dyn FnMut(usize, usize)| {
         for d in 0..n {
             visit(d, d);
         }
-        for dofs in &block_dofs {
+        for dofs in block_dofs {
             for &c in dofs {
                 for &r in dofs {
                     visit(c, r);

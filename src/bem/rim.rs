@@ -537,16 +537,48 @@ impl ScaledRay {
     }
 }
 
+/// The lanes' `p`, `start` and `step` of a chunk of pieces; lanes past
+/// its end get a dummy piece (`start` 1, `step` 0: finite values).
+#[inline(always)]
+fn lane_inputs(chunk: &[Piece]) -> [[f64; BLOCK]; 4] {
+    let (mut p0, mut p1, mut start, mut step) = ([0.0; BLOCK], [0.0; BLOCK], [1.0; BLOCK], [0.0; BLOCK]);
+    for (l, piece) in chunk.iter().enumerate() {
+        (p0[l], p1[l], start[l], step[l]) = (piece.p[0], piece.p[1], piece.start, piece.step);
+    }
+    [p0, p1, start, step]
+}
+
+/// The chunk's integrals from each lane's sums `Σ g` and `Σ g ln ρ` (for
+/// `from_source` pieces `Σ g ln u²`, to which `ln L Σ g` is added), times
+/// the piece length, as `scaled_piece_on` finishes one piece.
+#[inline(always)]
+fn finish_lanes(
+    chunk: &[Piece],
+    sum_rho: [f64; BLOCK],
+    mut sum_ln: [f64; BLOCK],
+    from_source: bool,
+) -> [RayIntegrals; BLOCK] {
+    let mut out = [RayIntegrals::ZERO; BLOCK];
+    for (l, piece) in chunk.iter().enumerate() {
+        let len = piece.len;
+        if from_source {
+            sum_ln[l] += len.ln() * sum_rho[l];
+        }
+        out[l] = RayIntegrals {
+            rho_ln_rho: len * sum_ln[l],
+            rho: len * sum_rho[l],
+        };
+    }
+    out
+}
+
 /// Up to [`BLOCK`] pieces of one grading (`table`), one per lane, with the arithmetic of
 /// [`RayQuadrature::scaled_piece_on`] in each lane: `from_source` pieces take `ln ρ = ln L + ln u²`
 /// from the table, the others `ln ρ` of each point. Lanes past the chunk's end integrate a dummy
 /// piece (finite values, not returned).
 #[inline(always)]
 fn piece_lanes(e_d: [f64; 2], chunk: &[Piece], table: &GradedTable, from_source: bool) -> [RayIntegrals; BLOCK] {
-    let (mut p0, mut p1, mut start, mut step) = ([0.0; BLOCK], [0.0; BLOCK], [1.0; BLOCK], [0.0; BLOCK]);
-    for (l, piece) in chunk.iter().enumerate() {
-        (p0[l], p1[l], start[l], step[l]) = (piece.p[0], piece.p[1], piece.start, piece.step);
-    }
+    let [p0, p1, start, step] = lane_inputs(chunk);
     let (mut acc_rho, mut acc_ln) = ([0.0; BLOCK], [0.0; BLOCK]);
     for ((s, jw), ln_s) in table.s.iter().zip(&table.jw).zip(&table.ln_s) {
         for k in 0..BLOCK {
@@ -570,18 +602,7 @@ fn piece_lanes(e_d: [f64; 2], chunk: &[Piece], table: &GradedTable, from_source:
             }
         }
     }
-    let mut out = [RayIntegrals::ZERO; BLOCK];
-    for (l, piece) in chunk.iter().enumerate() {
-        let len = piece.len;
-        if from_source {
-            acc_ln[l] += len.ln() * acc_rho[l];
-        }
-        out[l] = RayIntegrals {
-            rho_ln_rho: len * acc_ln[l],
-            rho: len * acc_rho[l],
-        };
-    }
-    out
+    finish_lanes(chunk, acc_rho, acc_ln, from_source)
 }
 
 /// [`piece_lanes`] by AVX2 intrinsics, two vectors of four lanes: the same IEEE operations in
@@ -600,10 +621,7 @@ unsafe fn piece_lanes_avx2(
 ) -> [RayIntegrals; BLOCK] {
     use std::arch::x86_64::*;
     const H: usize = BLOCK / 4;
-    let (mut p0, mut p1, mut start, mut step) = ([0.0; BLOCK], [0.0; BLOCK], [1.0; BLOCK], [0.0; BLOCK]);
-    for (l, piece) in chunk.iter().enumerate() {
-        (p0[l], p1[l], start[l], step[l]) = (piece.p[0], piece.p[1], piece.start, piece.step);
-    }
+    let [p0, p1, start, step] = lane_inputs(chunk);
     let load = |a: &[f64; BLOCK], h: usize| _mm256_loadu_pd(a[4 * h..].as_ptr());
     let (vp0, vp1, vstart, vstep) = (
         [load(&p0, 0), load(&p0, 1)],
@@ -643,18 +661,7 @@ unsafe fn piece_lanes_avx2(
         _mm256_storeu_pd(sum_rho[4 * h..].as_mut_ptr(), acc_rho[h]);
         _mm256_storeu_pd(sum_ln[4 * h..].as_mut_ptr(), acc_ln[h]);
     }
-    let mut out = [RayIntegrals::ZERO; BLOCK];
-    for (l, piece) in chunk.iter().enumerate() {
-        let len = piece.len;
-        if from_source {
-            sum_ln[l] += len.ln() * sum_rho[l];
-        }
-        out[l] = RayIntegrals {
-            rho_ln_rho: len * sum_ln[l],
-            rho: len * sum_rho[l],
-        };
-    }
-    out
+    finish_lanes(chunk, sum_rho, sum_ln, from_source)
 }
 
 /// [`ln_block`] of four lanes by AVX2 intrinsics: the same operations, so the same bits.

@@ -94,6 +94,18 @@ pub(super) fn join(parent: &mut [usize], i: usize, j: usize) {
     }
 }
 
+/// `y − c a` (one fused multiply-add where `FMA`: a library call where
+/// the target has none), the substitutions' update of one entry; inlined,
+/// so that it is compiled with the caller's features.
+#[inline(always)]
+fn sub<const FMA: bool>(y: f64, c: f64, a: f64) -> f64 {
+    if FMA {
+        c.mul_add(-a, y)
+    } else {
+        y - c * a
+    }
+}
+
 /// A dense LU of `R M` (R the power-of-two row scales): `R M = Pᵀ L U`.
 pub(super) struct DenseLu {
     lu: Mat<f64>,
@@ -308,14 +320,6 @@ impl DenseLu {
     #[inline(always)]
     fn substitute_pair<const FMA: bool>(&self, y1: &mut [f64], y2: &mut [f64]) {
         #[inline(always)]
-        fn sub<const FMA: bool>(y: f64, c: f64, a: f64) -> f64 {
-            if FMA {
-                c.mul_add(-a, y)
-            } else {
-                y - c * a
-            }
-        }
-        #[inline(always)]
         fn update<const FMA: bool>(y1: &mut [f64], y2: &mut [f64], col: &[f64], a1: f64, a2: f64) {
             match (a1 != 0.0, a2 != 0.0) {
                 (true, true) => {
@@ -404,14 +408,6 @@ impl DenseLu {
     /// multiply-adds (a library call where the target has none).
     #[inline(always)]
     fn substitute<const FMA: bool>(&self, y: &mut [f64]) {
-        #[inline(always)]
-        fn sub<const FMA: bool>(y: f64, c: f64, a: f64) -> f64 {
-            if FMA {
-                c.mul_add(-a, y)
-            } else {
-                y - c * a
-            }
-        }
         /// `y[rows] −= cols · a`, each row taking the columns in order
         /// (inlined, so that it is compiled with the caller's features).
         #[inline(always)]
@@ -906,8 +902,7 @@ impl RegionElimination {
         }
         self.grow_border_scratch(ncols);
         for reg in self.regions.iter().filter(|r| !r.zero) {
-            let dfi = &self.regions[reg.twin_of.unwrap_or(0)].DFI;
-            let dfi = if reg.twin_of.is_some() { dfi } else { &reg.DFI };
+            let dfi = reg.twin_of.map_or(&reg.DFI, |o| &self.regions[o].DFI);
             let mut prod = self.prod.as_mut().submatrix_mut(0, 0, reg.fc.len(), ncols);
             let z = reg.z.as_ref().subcols(0, ncols);
             matmul(prod.as_mut(), Accum::Replace, dfi.as_ref(), z, 1.0, Par::Seq);
