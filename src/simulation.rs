@@ -233,6 +233,8 @@ type BondUpdate = ([(usize, f64); 4], usize, f64);
 struct FractureState {
     /// Intact flags (the model's are the initial state).
     intact: Vec<bool>,
+    /// The break check's bounds, with `intact`.
+    check: crate::pd::fracture::BreakCheck,
     /// Bonds broken so far.
     broken: usize,
     /// Time of the first break, s.
@@ -660,6 +662,7 @@ impl<'a> Simulation<'a> {
         };
         let fracture = breakable.then(|| FractureState {
             intact: model.bonds.intact.clone(),
+            check: crate::pd::fracture::BreakCheck::new(&model.bonds, &model.bonds.intact),
             broken: 0,
             first_break: None,
             broken_energy: 0.0,
@@ -1026,7 +1029,7 @@ impl<'a> Simulation<'a> {
         };
         let model = self.model;
         model.expand_into(&self.state.u, self.state.t, &mut fr.u_all);
-        crate::pd::fracture::newly_broken(&model.bonds, &fr.intact, &fr.u_all, &mut fr.new);
+        fr.check.newly_broken(&model.bonds, &fr.intact, &fr.u_all, &mut fr.new);
         if fr.new.is_empty() {
             return Ok(false);
         }
@@ -1041,6 +1044,7 @@ impl<'a> Simulation<'a> {
         let mut local = self.settings.local_acceleration && self.integrator.balanced_at_step_end();
         for &b in &fr.new {
             fr.intact[b] = false;
+            fr.check.broken(b);
             fr.broken += 1;
             fr.broken_energy += model.bonds.energy(b, &fr.u_all);
             sys.break_bond(model, b);

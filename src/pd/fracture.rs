@@ -37,6 +37,62 @@ pub fn newly_broken(bonds: &Bonds, intact: &[bool], u: &[f64], out: &mut Vec<usi
     }
 }
 
+/// Relative margin of [`BreakCheck`]'s bounds below `s0 |ξ|`: far above the
+/// few units in the last place by which the division of the stretch and
+/// the product `s0 |ξ|` can move a bond at its critical stretch.
+const BOUND_MARGIN: f64 = 1e-12;
+
+/// [`newly_broken`] without a division per bond: each intact, breakable
+/// bond has a bound a little below `s0 |ξ|`, which the stretch's numerator
+/// `e · (u_j − u_i)` reaches before the bond can break; only the bonds that
+/// reach it take the exact test, so the same bonds break (the bound of a
+/// broken or unbreakable bond is ∞). On Kalthoff–Winkler at 2 mm the check
+/// of 35 462 bonds a step was 3 % of the run's samples.
+pub struct BreakCheck {
+    bound: Vec<f64>,
+}
+
+impl BreakCheck {
+    /// The bounds of `bonds` with `intact` as it stands.
+    pub fn new(bonds: &Bonds, intact: &[bool]) -> Self {
+        let bound = bonds
+            .critical_stretch
+            .iter()
+            .zip(&bonds.length)
+            .zip(intact)
+            .map(|((&s0, &l), &ok)| {
+                let at = s0 * l;
+                if ok && at.is_finite() {
+                    at - BOUND_MARGIN * at.abs()
+                } else {
+                    f64::INFINITY
+                }
+            })
+            .collect();
+        Self { bound }
+    }
+
+    /// Bond b broke: it is not checked again.
+    pub fn broken(&mut self, b: usize) {
+        self.bound[b] = f64::INFINITY;
+    }
+
+    /// The bonds [`newly_broken`] finds, with the same `intact` as these
+    /// bounds (broken bonds marked by [`broken`](Self::broken)).
+    pub fn newly_broken(&self, bonds: &Bonds, intact: &[bool], u: &[f64], out: &mut Vec<usize>) {
+        out.clear();
+        let ends = bonds.i.iter().zip(&bonds.j);
+        for (b, ((&i, &j), (e, &bound))) in ends.zip(bonds.e.iter().zip(&self.bound)).enumerate() {
+            let (i, j) = (i as usize, j as usize);
+            // the numerator of `Bonds::stretch`, the same operations
+            let p = e[0] * (u[2 * j] - u[2 * i]) + e[1] * (u[2 * j + 1] - u[2 * i + 1]);
+            if p >= bound && intact[b] && bonds.stretch(b, u) >= bonds.critical_stretch[b] {
+                out.push(b);
+            }
+        }
+    }
+}
+
 /// Damage `φ_i = 1 − Σ_intact v V_j / Σ_all v V_j` of nodes `0..n` (0 for
 /// a node without bonds); `volume` are the nodal volumes.
 pub fn damage(bonds: &Bonds, intact: &[bool], volume: &[f64], n: usize) -> Vec<f64> {
@@ -106,6 +162,47 @@ mod tests {
         // a bond of infinite s0 (no-fail) never breaks
         newly_broken(&pair(f64::INFINITY), &intact, &[0.0, 0.0, 1.0, 0.0], &mut out);
         assert!(out.is_empty());
+    }
+
+    /// The bounded check breaks the bonds the exact one does: on a lattice
+    /// stretched to within 1e-15 of the critical stretch, to it, and above
+    /// it (the displacements that put bonds exactly at s0, where a bound
+    /// without margin would have to be exact), with some bonds broken and
+    /// some unbreakable.
+    #[test]
+    fn the_bounded_check_breaks_the_bonds_the_exact_one_does() {
+        let n = 6;
+        let pts: Vec<[f64; 2]> = (0..n * n).map(|k| [(k % n) as f64, (k / n) as f64]).collect();
+        let ids: Vec<u32> = (0..pts.len() as u32).collect();
+        let mut bonds = Bonds::default();
+        bonds.add_lattice(&pts, &ids, &vec![1.0; pts.len()], 3.0, 1.0, 1.0, |_, _| true);
+        let s0 = 1e-3;
+        bonds.critical_stretch.iter_mut().enumerate().for_each(|(b, c)| {
+            *c = if b % 7 == 3 { f64::INFINITY } else { s0 };
+        });
+        let mut intact = vec![true; bonds.len()];
+        let mut check = BreakCheck::new(&bonds, &intact);
+        for b in (0..bonds.len()).step_by(5) {
+            intact[b] = false;
+            check.broken(b);
+        }
+        let (mut want, mut got) = (Vec::new(), Vec::new());
+        let mut any = 0;
+        for scale in [1.0 - 1e-15, 1.0, 1.0 + 1e-15, 1.5] {
+            // a uniform stretch s0·scale along x (bonds along x at exactly
+            // that stretch), with a shear that spreads the others' stretches
+            for shear in [0.0, 0.3e-3] {
+                let u: Vec<f64> = pts
+                    .iter()
+                    .flat_map(|p| [s0 * scale * p[0], shear * p[0] + 0.1 * s0 * p[1]])
+                    .collect();
+                newly_broken(&bonds, &intact, &u, &mut want);
+                check.newly_broken(&bonds, &intact, &u, &mut got);
+                assert_eq!(got, want, "scale {scale}, shear {shear}");
+                any += want.len();
+            }
+        }
+        assert!(any > 0, "some bonds reach s0");
     }
 
     #[test]
