@@ -12,7 +12,7 @@ use crate::compare::{compare, CompareOptions};
 use crate::error::{Error, InputError};
 use crate::integrate::Method;
 use crate::regress::{regress, RegressOptions};
-use crate::run::{run, write_field_vtu, write_json, Prepared, RunOptions};
+use crate::run::{run_once, write_field_vtu, write_json, Prepared, RunOptions};
 use crate::simulation::{mass_solver, stable_step};
 
 /// bempd: dynamic crack propagation in 2D elastic bodies (BEM + bond-based PD).
@@ -195,8 +195,8 @@ pub fn execute(cli: Cli, stop: &AtomicBool) -> Result<Outcome, Error> {
             }
             let out = default_out(&a.common.out, &prep.case.name);
             let explicit = settings.method.is_explicit();
-            let report = run(
-                &prep,
+            let report = run_once(
+                prep,
                 settings,
                 &RunOptions {
                     out: out.clone(),

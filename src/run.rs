@@ -4,6 +4,7 @@
 //! Nothing is written before the case, the model and the integrator setup
 //! have all been accepted: a bad case leaves no output folder.
 
+use std::borrow::Cow;
 use std::io::IsTerminal;
 use std::path::{Path, PathBuf};
 use std::sync::atomic::AtomicBool;
@@ -101,26 +102,25 @@ impl Prepared {
 
     /// Node counts for reports.
     pub fn node_counts(&self) -> NodeCounts {
-        let (pd, bem_boundary, bem_internal) = self.model.node_kinds();
-        NodeCounts {
-            pd,
-            bem_boundary,
-            bem_internal,
-            interface: self
-                .model
-                .bem
-                .iter()
-                .flat_map(|b| &b.nodes[..b.mesh.nodes.len()])
-                .filter(|&&g| {
-                    self.model
-                        .bem
-                        .iter()
-                        .all(|b| b.region as i32 != self.model.region_of[g])
-                })
-                .count(),
-            total: self.model.n_real,
-            fictitious: self.model.nodes.len() - self.model.n_real,
-        }
+        node_counts(&self.model)
+    }
+}
+
+/// Node counts of `model` for reports.
+fn node_counts(model: &Model) -> NodeCounts {
+    let (pd, bem_boundary, bem_internal) = model.node_kinds();
+    NodeCounts {
+        pd,
+        bem_boundary,
+        bem_internal,
+        interface: model
+            .bem
+            .iter()
+            .flat_map(|b| &b.nodes[..b.mesh.nodes.len()])
+            .filter(|&&g| model.bem.iter().all(|b| b.region as i32 != model.region_of[g]))
+            .count(),
+        total: model.n_real,
+        fictitious: model.nodes.len() - model.n_real,
     }
 }
 
@@ -150,14 +150,58 @@ pub struct RunReport {
 /// Runs a prepared case and writes `summary.json`, `history.csv`,
 /// `fields/*.vtu` + `fields.pvd` and `plots/history.png` into `opts.out`.
 pub fn run(prep: &Prepared, settings: RunSettings, opts: &RunOptions) -> Result<RunReport, Error> {
+    let parts = Parts {
+        case: &prep.case,
+        model: &prep.model,
+        setup_s: prep.setup_s,
+        assembly_s: prep.assembly_s,
+    };
+    run_parts(parts, Cow::Borrowed(&prep.system), settings, opts)
+}
+
+/// [`run`] of a case prepared for one run: the simulation takes the
+/// system, and a run that breaks bonds changes it in place where `run`
+/// copies it (57 MB on Kalthoff–Winkler at 2 mm).
+pub fn run_once(prep: Prepared, settings: RunSettings, opts: &RunOptions) -> Result<RunReport, Error> {
+    let Prepared {
+        case,
+        model,
+        system,
+        setup_s,
+        assembly_s,
+    } = prep;
+    let parts = Parts {
+        case: &case,
+        model: &model,
+        setup_s,
+        assembly_s,
+    };
+    run_parts(parts, Cow::Owned(system), settings, opts)
+}
+
+/// What a run reads of its [`Prepared`] case besides the system.
+struct Parts<'p> {
+    case: &'p Case,
+    model: &'p Model,
+    setup_s: f64,
+    assembly_s: f64,
+}
+
+fn run_parts(
+    prep: Parts<'_>,
+    system: Cow<'_, System>,
+    settings: RunSettings,
+    opts: &RunOptions,
+) -> Result<RunReport, Error> {
     let t_total = Instant::now();
-    let model = &prep.model;
+    let model = prep.model;
     let out_cfg = prep.case.output.clone();
     let method = settings.method;
-    let mut sim = Simulation::new(model, &prep.system, settings)?;
+    let (dofs, bem_matrices_s, bem_stages_s) = (system.n(), system.bem_matrices_s, system.bem_stages_s);
+    let mut sim = Simulation::with_system(model, system, settings)?;
     // Everything is accepted: now the output folders may be created.
     if let Some(dir) = &opts.dump_matrices {
-        crate::output::mtx::dump_system(dir, &prep.system, sim.kstar_coefficients())?;
+        crate::output::mtx::dump_system(dir, sim.system(), sim.kstar_coefficients())?;
     }
     let fields_dir = opts.out.join("fields");
     for d in [&opts.out, &fields_dir] {
@@ -302,8 +346,8 @@ pub fn run(prep: &Prepared, settings: RunSettings, opts: &RunOptions) -> Result<
         t_end: sim.settings().time.t_end,
         steps: sim.step(),
         t_reached: sim.state().t,
-        nodes: prep.node_counts(),
-        dofs: prep.system.n(),
+        nodes: node_counts(model),
+        dofs,
         bonds: BondCounts {
             initial: model.bonds.len(),
             broken: sim.broken_bonds(),
@@ -325,11 +369,11 @@ pub fn run(prep: &Prepared, settings: RunSettings, opts: &RunOptions) -> Result<
         },
         timing_s: Timing {
             setup: prep.setup_s,
-            bem_matrices: prep.system.bem_matrices_s,
+            bem_matrices: bem_matrices_s,
             bem_stages: BemStages {
-                h_g: prep.system.bem_stages_s[0],
-                rim: prep.system.bem_stages_s[1],
-                condensation: prep.system.bem_stages_s[2],
+                h_g: bem_stages_s[0],
+                rim: bem_stages_s[1],
+                condensation: bem_stages_s[2],
             },
             assembly: prep.assembly_s,
             factorization: stats.analyze_s + stats.factor_s,
@@ -353,8 +397,7 @@ pub fn run(prep: &Prepared, settings: RunSettings, opts: &RunOptions) -> Result<
     if prep.case.output.plots {
         plot_history(&opts.out.join("plots"), &prep.case.name, method.name(), &history)?;
     }
-    summary.timing_s.total =
-        t_total.elapsed().as_secs_f64() + prep.setup_s + prep.assembly_s + prep.system.bem_matrices_s;
+    summary.timing_s.total = t_total.elapsed().as_secs_f64() + prep.setup_s + prep.assembly_s + bem_matrices_s;
     write_json(&opts.out.join("summary.json"), &summary)?;
     Ok(RunReport {
         summary,

@@ -4,6 +4,7 @@
 
 #![allow(non_snake_case)]
 
+use std::borrow::Cow;
 use std::sync::atomic::{AtomicBool, Ordering};
 use std::time::Instant;
 
@@ -264,7 +265,7 @@ struct FractureState {
 /// The time loop.
 pub struct Simulation<'a> {
     model: &'a Model,
-    sys: std::borrow::Cow<'a, System>,
+    sys: Cow<'a, System>,
     settings: RunSettings,
     integrator: Box<dyn Integrator>,
     /// K* with its low-rank corrections, and its (c_M, c_K).
@@ -617,7 +618,16 @@ impl<'a> Simulation<'a> {
     /// Prepares a run: checks the explicit step, factors K* once, computes
     /// the initial acceleration `a0 = M⁻¹(F0 − K u0)`.
     pub fn new(model: &'a Model, sys: &'a System, settings: RunSettings) -> Result<Self, Error> {
+        Self::with_system(model, Cow::Borrowed(sys), settings)
+    }
+
+    /// [`new`](Self::new) with the system borrowed or handed over: a run
+    /// that breaks bonds changes K, so it copies a borrowed system and
+    /// works on an owned one in place (the copy was 57 MB, 15 % of the
+    /// page faults, on Kalthoff–Winkler at 2 mm).
+    pub fn with_system(model: &'a Model, system: Cow<'a, System>, settings: RunSettings) -> Result<Self, Error> {
         let t0 = Instant::now();
+        let sys: &System = &system;
         let n = sys.n();
         let dt = settings.time.dt;
         let n_steps = (settings.time.t_end / dt - 1e-9).ceil() as usize;
@@ -676,9 +686,9 @@ impl<'a> Simulation<'a> {
         });
         // a run that breaks bonds changes K: it works on its own copy
         let sys = if breakable {
-            std::borrow::Cow::Owned(sys.clone())
+            Cow::Owned(system.into_owned())
         } else {
-            std::borrow::Cow::Borrowed(sys)
+            system
         };
         let u: Vec<f64> = model.dofs.global_of.iter().map(|&g| model.u0[g]).collect();
         let v: Vec<f64> = model.dofs.global_of.iter().map(|&g| model.v0[g]).collect();
@@ -1283,6 +1293,11 @@ impl<'a> Simulation<'a> {
             st.accumulate(m.stats());
         }
         st
+    }
+
+    /// The system stepped (with K as the bonds broken so far leave it).
+    pub fn system(&self) -> &System {
+        &self.sys
     }
 
     /// The coefficients of the factored `K* = c_M M + c_K K + c_B K_B`;

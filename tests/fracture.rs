@@ -10,7 +10,7 @@
 
 use bempd::case::Case;
 use bempd::integrate::Method;
-use bempd::run::{run, Prepared, RunOptions};
+use bempd::run::{run, run_once, Prepared, RunOptions};
 use bempd::simulation::Simulation;
 
 fn bar(extra: &str) -> Prepared {
@@ -128,6 +128,52 @@ fn low_rank_updates_and_refactoring_give_the_same_run() {
         .fold(0.0, f64::max);
     assert!(diff <= 1e-10 * peak, "{diff:e} vs peak {peak:e}");
     assert_eq!(hl.column(nb), hr.column(nb));
+}
+
+/// `run_once` hands the system to the simulation, which breaks bonds in it
+/// where `run` works on a copy: the same run. The histories agree to
+/// round-off, not bit for bit: when to refactor is decided on measured
+/// times (`LowRankSolver::wants_refactor`), so two runs may refactor at
+/// different steps, and the test above bounds what that moves (1e-10 of
+/// the peak); every bond breaks at the same step. `run` leaves the
+/// prepared system intact: its K is the one assembled.
+#[test]
+fn a_run_given_its_system_breaks_as_a_run_that_copies_it() {
+    let prep = bar("");
+    let assembled = prep.system.K.clone();
+    let copied = run_bar(&prep, "copied");
+    assert_eq!(prep.system.K, assembled);
+    let out = std::env::temp_dir().join(format!("bempd-fracture-given-{}", std::process::id()));
+    let settings = prep.settings(None, None, None, None);
+    let given = run_once(
+        prep,
+        settings,
+        &RunOptions {
+            out: out.clone(),
+            quiet: true,
+            stop: None,
+            dump_matrices: None,
+        },
+    )
+    .unwrap();
+    std::fs::remove_dir_all(&out).ok();
+    assert!(given.error.is_none(), "{:?}", given.error);
+    assert!(copied.summary.bonds.broken > 20);
+    assert_eq!(given.summary.bonds.broken, copied.summary.bonds.broken);
+    let (hg, hc) = (&given.history, &copied.history);
+    let (ux, nb) = (
+        hc.column_index("mid.ux").unwrap(),
+        hc.column_index("broken_bonds").unwrap(),
+    );
+    assert_eq!(hg.column(nb), hc.column(nb));
+    let peak = hc.column(ux).iter().map(|v| v.abs()).fold(0.0, f64::max);
+    let diff = hg
+        .column(ux)
+        .iter()
+        .zip(hc.column(ux))
+        .map(|(a, b)| (a - b).abs())
+        .fold(0.0, f64::max);
+    assert!(diff <= 1e-10 * peak, "{diff:e} vs peak {peak:e}");
 }
 
 #[test]
