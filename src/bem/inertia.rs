@@ -81,6 +81,14 @@ pub fn interpolation_weights(points: &[[f64; 2]], E: &DMatrix<f64>, support: f64
         .collect()
 }
 
+/// Sources integrated × elements × nodes below which the RIM runs on one
+/// thread (about a microsecond each). Measured on one-step runs: the
+/// two-subdomain cantilever (8 528) took 2–4 ms less CPU of its 12–16 ms on
+/// one thread than on two; the BEM-only cantilever at 3.0 m (23 180) the
+/// same CPU either way, and less wall time on two; the notched plate has
+/// 2.6 million.
+const PARALLEL_WORK: usize = 20_000;
+
 /// The inertia matrix `M_B` (2N × 2N over the application points, rows the
 /// same points as sources) for density `rho` (kg/m³) and RBF support `d` (m).
 ///
@@ -181,7 +189,14 @@ fn inertia_matrix_with(
     let mirrors = if use_mirrors { mirror_maps(&pts) } else { Vec::new() };
     let orbits = orbits(n, &mirrors);
     let computed: Vec<usize> = orbits.iter().map(|o| o[0].0).collect();
-    let integrated: Vec<Vec<[f64; 3]>> = computed.par_iter().map(|&s| source_row(s)).collect();
+    // on two threads where that pays: on a small region rayon's pool costs
+    // more CPU than the wall time it saves (`PARALLEL_WORK`)
+    let work = computed.len() * mesh.elements.len() * n;
+    let integrated: Vec<Vec<[f64; 3]>> = if work < PARALLEL_WORK {
+        computed.iter().map(|&s| source_row(s)).collect()
+    } else {
+        computed.par_iter().map(|&s| source_row(s)).collect()
+    };
     let mut rows: Vec<Vec<[f64; 3]>> = vec![Vec::new(); n];
     for (orbit, row) in orbits.iter().zip(integrated) {
         for &(t, flips) in &orbit[1..] {
