@@ -437,8 +437,18 @@ fn dense_mul_kernel<const K: usize>(a: &Mat<f64>, x: [&[f64]; K], y: [&mut [f64]
     }
     let mut j = 0;
     while j + W <= a.ncols() {
-        let c: [&[f64]; W] = std::array::from_fn(|k| &a.col_as_slice(j + k)[..m]);
-        let p: [[f64; W]; K] = std::array::from_fn(|v| std::array::from_fn(|k| x[v][j + k]));
+        // plain loops, not `array::from_fn`: where its closures were not
+        // inlined (it happened with unrelated changes elsewhere in the
+        // crate) the row loop lost the slices' lengths, kept its bounds
+        // checks and stayed scalar, 5 times the instructions
+        let mut c: [&[f64]; W] = [&[]; W];
+        for (k, c) in c.iter_mut().enumerate() {
+            *c = &a.col_as_slice(j + k)[..m];
+        }
+        let mut p = [[0.0; W]; K];
+        for (p, x) in p.iter_mut().zip(&x) {
+            p.copy_from_slice(&x[j..j + W]);
+        }
         for i in 0..m {
             let mut s = [0.0; K];
             for k in 0..W {
