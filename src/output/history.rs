@@ -1,6 +1,7 @@
 //! Probe histories: `history.csv` with header `t,<probe>.ux,<probe>.uy,...`,
 //! one row per recorded step, and reading it back (regression, compare).
 
+use std::fmt::Write as _;
 use std::path::Path;
 
 use super::atomic::write_atomic_with;
@@ -85,12 +86,16 @@ impl History {
             header.extend(self.columns.iter().cloned());
             csv.write_record(&header)?;
             let width = self.columns.len();
-            let mut row: Vec<String> = Vec::with_capacity(width + 1);
+            // one buffer for every field (a String a value was a third of
+            // the CSV's time)
+            let mut field = String::new();
             for r in 0..self.len() {
-                row.clear();
-                row.push(format!("{:e}", self.t[r]));
-                row.extend(self.values[r * width..(r + 1) * width].iter().map(|v| format!("{v:e}")));
-                csv.write_record(&row)?;
+                for v in std::iter::once(&self.t[r]).chain(&self.values[r * width..(r + 1) * width]) {
+                    field.clear();
+                    write!(field, "{v:e}").expect("a String takes any write");
+                    csv.write_field(&field)?;
+                }
+                csv.write_record(None::<&[u8]>)?;
             }
             csv.flush()?;
             Ok(())
