@@ -495,6 +495,7 @@ impl Tracked {
 
     /// After the step solved `K* u = rhs` (with K as it was then, before the
     /// step's breaks): the products of the new state.
+    #[inline(always)]
     fn advance(&mut self, sys: &System, u: &[f64]) {
         let integrate::Coefs { m, k, kb: cb } = self.coef;
         self.kv_start.copy_from_slice(&self.x[4]);
@@ -557,6 +558,7 @@ impl Tracked {
 /// from those at its start, by the step's own formulas
 /// (`Integrator::newmark_parameters`): `X a' = c0 (X u_new − X u) − c1 X v −
 /// c2 X a`, `X v' = X v + Δt ((1 − γ) X a + γ X a')`.
+#[inline(always)]
 fn newmark_products(x: [&mut Vec<f64>; 3], xu_new: &[f64], [c0, c1, c2]: [f64; 3], gamma: f64, h: f64) {
     let [xu, xv, xa] = x;
     // zipped slices, so that the loop vectorizes
@@ -760,6 +762,7 @@ impl<'a> Simulation<'a> {
     }
 
     /// Fills `f_n` (`current`) or `f_np1` with F(t).
+    #[inline(always)]
     fn load_at(&mut self, t: f64, current: bool) {
         let model = self.model;
         let u_p = if self.homogeneous_dirichlet {
@@ -794,6 +797,25 @@ impl<'a> Simulation<'a> {
     /// is taken again from its start without them, until it breaks none
     /// (at most [`crate::case::MAX_RECHECKS`] times).
     pub fn advance(&mut self) -> Result<(), Error> {
+        #[cfg(target_arch = "x86_64")]
+        if crate::cpu::has_avx2_fma() {
+            // SAFETY: the CPU has the features the function is compiled for
+            return unsafe { self.advance_avx2() };
+        }
+        self.advance_any()
+    }
+
+    /// [`advance`](Self::advance) compiled for AVX2 and FMA, with the
+    /// step's vector loops inlined into it (Rust fuses no multiply-add, so
+    /// both builds give the same bits).
+    #[cfg(target_arch = "x86_64")]
+    #[target_feature(enable = "avx2,fma")]
+    fn advance_avx2(&mut self) -> Result<(), Error> {
+        self.advance_any()
+    }
+
+    #[inline(always)]
+    fn advance_any(&mut self) -> Result<(), Error> {
         let recheck = self.settings.recheck && self.fracture.is_some();
         if recheck {
             self.save_step_start();
@@ -896,6 +918,7 @@ impl<'a> Simulation<'a> {
     }
 
     /// One step and its bond check; true when bonds broke.
+    #[inline(always)]
     fn advance_once(&mut self) -> Result<bool, Error> {
         let t_next = self.time_of(self.step + 1);
         self.load_at(t_next, false);
@@ -981,6 +1004,7 @@ impl<'a> Simulation<'a> {
     /// C (β K); the step was taken with those bonds, so their share
     /// `β k_b (wᵀ v̄)²` is added back: the work is that of the unfused order,
     /// which multiplies before the breaks.
+    #[inline(always)]
     fn fused_damping_products(&mut self) {
         let Some(fd) = self.fused.as_mut() else {
             return;
@@ -1148,6 +1172,7 @@ impl<'a> Simulation<'a> {
         self.fracture.as_ref().map_or(0, |f| f.refactored_bonds)
     }
 
+    #[inline(always)]
     fn check_divergence(&self) -> Result<(), Error> {
         let limit = self.divergence_limit;
         let mut worst = 0.0f64;
