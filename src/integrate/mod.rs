@@ -240,6 +240,7 @@ impl StepCx<'_> {
     /// True when [`StepCx::mass_times_tmp`] takes all of `M tmp` from the
     /// time loop and does not read `ws.tmp` (the predictor need not be
     /// formed).
+    #[inline(always)]
     fn carries_mass_product(&self) -> bool {
         matches!(
             (&*self.mass, self.mass_product),
@@ -248,6 +249,7 @@ impl StepCx<'_> {
     }
 
     /// `ws.rhs ← M ws.tmp` (elementwise for a diagonal M).
+    #[inline(always)]
     fn mass_times_tmp(&mut self) {
         match &*self.mass {
             MassSolver::Diagonal(inv) => {
@@ -285,6 +287,7 @@ impl StepCx<'_> {
     /// `ws.rhs += C damp` with the damp vector of `coefs` at the state `s`:
     /// the product handed over from the last step where there is one, else
     /// multiplied here (nothing when C = 0).
+    #[inline(always)]
     fn add_damping_of(&mut self, coefs: [f64; 3], s: &State) {
         if self.damping.is_zero() {
             return;
@@ -321,6 +324,7 @@ impl StepCx<'_> {
     }
 
     /// `ws.rhs ← K*⁻¹ ws.rhs` (first copied to `kept_rhs` if there is one).
+    #[inline(always)]
     fn solve_rhs(&mut self) -> Result<(), Error> {
         if let Some(k) = self.kept_rhs.as_deref_mut() {
             k.copy_from_slice(&self.ws.rhs);

@@ -46,8 +46,26 @@ fn damp_coefficients(gamma: f64, beta: f64, h: f64) -> [f64; 3] {
     [gamma / (beta * h), gamma / beta - 1.0, h * (0.5 * gamma / beta - 1.0)]
 }
 
-/// One Newmark step (shared with Houbolt's starter).
+/// One Newmark step (shared with Houbolt's starter), compiled for AVX2
+/// where the CPU has it (as the time loop's own part of the step,
+/// `Simulation::advance`; the same bits).
 pub(crate) fn newmark_step(gamma: f64, beta: f64, cx: &mut StepCx<'_>, s: &mut State) -> Result<(), Error> {
+    #[cfg(target_arch = "x86_64")]
+    if crate::cpu::has_avx2_fma() {
+        // SAFETY: the CPU has the features the function is compiled for
+        return unsafe { newmark_step_avx2(gamma, beta, cx, s) };
+    }
+    newmark_step_any(gamma, beta, cx, s)
+}
+
+#[cfg(target_arch = "x86_64")]
+#[target_feature(enable = "avx2,fma")]
+fn newmark_step_avx2(gamma: f64, beta: f64, cx: &mut StepCx<'_>, s: &mut State) -> Result<(), Error> {
+    newmark_step_any(gamma, beta, cx, s)
+}
+
+#[inline(always)]
+fn newmark_step_any(gamma: f64, beta: f64, cx: &mut StepCx<'_>, s: &mut State) -> Result<(), Error> {
     let h = cx.dt;
     let [c0, c1, c2] = super::newmark_coefficients(beta, h);
     // predict: tmp = c0 u + c1 v + c2 a, unless the time loop carries all
