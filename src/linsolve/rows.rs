@@ -33,6 +33,11 @@ pub struct Rows {
     /// The rows that hold entries (a coupled model's BEM rows are all in
     /// dense blocks: the products skip them).
     active: Vec<u32>,
+    /// The active rows of one entry (a lumped mass's), each with its
+    /// entry's position, and the other active rows: `mul_acc_rows` takes
+    /// the former without a row's set-up (36 instructions a row before).
+    single: Vec<(u32, u32)>,
+    multi: Vec<u32>,
     col: Vec<u32>,
     val: Vec<f64>,
     dense: Vec<DenseBlock>,
@@ -258,10 +263,19 @@ impl Rows {
                 }
             }
         }
-        let active = (0..n).filter(|&i| ptr[i + 1] > ptr[i]).map(|i| i as u32).collect();
+        let active: Vec<u32> = (0..n).filter(|&i| ptr[i + 1] > ptr[i]).map(|i| i as u32).collect();
+        let one = |i: u32| ptr[i as usize + 1] - ptr[i as usize] == 1;
+        let single = active
+            .iter()
+            .filter(|&&i| one(i))
+            .map(|&i| (i, ptr[i as usize] as u32))
+            .collect();
+        let multi = active.iter().copied().filter(|&i| !one(i)).collect();
         Self {
             ptr,
             active,
+            single,
+            multi,
             col,
             val,
             dense,
@@ -299,14 +313,18 @@ impl Rows {
     /// (everything outside the dense blocks).
     pub fn mul_acc_rows(&self, alpha: f64, x: &[f64], y: &mut [f64]) {
         assert_eq!(y.len() + 1, self.ptr.len());
-        for &i in &self.active {
+        for &(i, at) in &self.single {
+            // the sum below of one term, from 0 (the same bits)
+            y[i as usize] += alpha * (0.0 + self.val[at as usize] * x[self.col[at as usize] as usize]);
+        }
+        for &i in &self.multi {
             let i = i as usize;
             let yi = &mut y[i];
             let (lo, hi) = (self.ptr[i], self.ptr[i + 1]);
             if hi - lo < 4 {
                 // the sum below with no chunk of four, without setting the
-                // chunks up: a lumped mass row has one entry (the same terms
-                // in the same order from 0, so the same bits)
+                // chunks up (the same terms in the same order from 0, so
+                // the same bits)
                 let mut t = 0.0;
                 for (&c, &v) in self.col[lo..hi].iter().zip(&self.val[lo..hi]) {
                     t += v * x[c as usize];
