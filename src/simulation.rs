@@ -13,7 +13,7 @@ use crate::case::{Backend, TimeSettings};
 use crate::error::{Error, InputError};
 use crate::integrate::{self, Damping, DampingMatrices, Integrator, MassSolver, Method, State, StepCx, Workspace};
 use crate::linsolve::lowrank::LowRankSolver;
-use crate::linsolve::{mul_into, new_solver_with, LinearSolver, MatrixKind, SolverChoice, SolverStats};
+use crate::linsolve::{mul_into, new_solver_with, sum4, LinearSolver, MatrixKind, SolverChoice, SolverStats};
 use crate::model::Model;
 
 /// The explicit stable step estimate `Δt < 2/ω_max`.
@@ -975,11 +975,9 @@ impl<'a> Simulation<'a> {
             t.advance(&self.sys, &self.state.u);
         }
         self.state.t = t_next;
-        let mut dw = 0.0;
-        for (((f0, f1), u1), u0) in self.f_n.iter().zip(&self.f_np1).zip(&self.state.u).zip(&self.ws.tmp2) {
-            dw += 0.5 * (f0 + f1) * (u1 - u0);
-        }
-        self.external_work += dw;
+        let n = self.state.u.len();
+        let (f0, f1, u1, u0) = (&self.f_n[..n], &self.f_np1[..n], &self.state.u[..n], &self.ws.tmp2[..n]);
+        self.external_work += sum4(n, |i| 0.5 * (f0[i] + f1[i]) * (u1[i] - u0[i]));
         if let Some(d) = &mut self.driven {
             d.evaluate(self.model, &self.sys, &self.state.u, t_next, 1);
             d.work += d.step_work(&self.sys, &self.ws.tmp2, &self.state.u);
@@ -1009,8 +1007,7 @@ impl<'a> Simulation<'a> {
         let Some(fd) = self.fused.as_mut() else {
             return;
         };
-        let mut power = 0.0;
-        if let Some(t) = &self.tracked {
+        let mut power = if let Some(t) = &self.tracked {
             // C = β_B K_B (or β K): both products from the carried ones, in
             // one pass with v̄ and the power v̄ᵀ C v̄ (summed in the order of
             // `dot`)
@@ -1018,12 +1015,14 @@ impl<'a> Simulation<'a> {
             let [d0, d1, d2] = fd.coefs;
             let [_, _, _, ku, kv, ka] = &t.x;
             let v = self.ws.damp.iter_mut().zip(self.v_prev.iter().zip(&self.state.v));
-            let carried = t.kv_start.iter().zip(kv).zip(ku.iter().zip(ka));
-            for (((m, (a, b)), p), ((ks, kv), (ku, ka))) in v.zip(fd.product.iter_mut()).zip(carried) {
+            let carried = ku.iter().zip(kv).zip(ka);
+            for ((m, (a, b)), (p, ((ku, kv), ka))) in v.zip(fd.product.iter_mut().zip(carried)) {
                 *m = 0.5 * (a + b);
-                power += 0.5 * bb * (ks + kv) * *m;
                 *p = bb * (d0 * ku + d1 * kv + d2 * ka);
             }
+            let n = kv.len();
+            let (ks, kv, m) = (&t.kv_start[..n], &kv[..n], &self.ws.damp[..n]);
+            sum4(n, |i| 0.5 * bb * (ks[i] + kv[i]) * m[i])
         } else {
             for ((m, a), b) in self.ws.damp.iter_mut().zip(&self.v_prev).zip(&self.state.v) {
                 *m = 0.5 * (a + b);
@@ -1033,8 +1032,8 @@ impl<'a> Simulation<'a> {
             fd.product.fill(0.0);
             damping_matrices(&self.sys, &self.mass, self.damping)
                 .mul_acc2([&self.ws.damp, &fd.damp], [&mut self.ws.tmp, &mut fd.product]);
-            power = dot(&self.ws.tmp, &self.ws.damp);
-        }
+            dot(&self.ws.tmp, &self.ws.damp)
+        };
         fd.made_at = Some(self.step);
         self.n_damping_products += 1;
         if let (Some(fr), true) = (&self.fracture, self.damping.beta != 0.0) {
@@ -1175,17 +1174,26 @@ impl<'a> Simulation<'a> {
     #[inline(always)]
     fn check_divergence(&self) -> Result<(), Error> {
         let limit = self.divergence_limit;
-        let mut worst = 0.0f64;
-        for &x in &self.state.u {
-            if !x.is_finite() {
-                return Err(Error::Diverged {
-                    step: self.step,
-                    time: self.state.t,
-                    reason: "non-finite displacement".into(),
-                });
-            }
-            worst = worst.max(x.abs());
+        let u = &self.state.u[..];
+        // `x · 0` is ±0 for a finite x and NaN otherwise, so one sum finds a
+        // non-finite entry, and the largest |x| is taken in four lanes: no
+        // branch an entry, and both loops vectorize
+        if sum4(u.len(), |i| u[i] * 0.0).is_nan() {
+            return Err(Error::Diverged {
+                step: self.step,
+                time: self.state.t,
+                reason: "non-finite displacement".into(),
+            });
         }
+        let mut lanes = [0.0f64; 4];
+        let chunks = u.chunks_exact(4);
+        let tail = chunks.remainder().iter().fold(0.0f64, |w, x| w.max(x.abs()));
+        for c in chunks {
+            for (w, x) in lanes.iter_mut().zip(c) {
+                *w = w.max(x.abs());
+            }
+        }
+        let worst = lanes.iter().fold(tail, |w, &x| w.max(x));
         if worst > limit {
             return Err(Error::Diverged {
                 step: self.step,
@@ -1375,5 +1383,67 @@ fn damping_matrices<'s>(sys: &'s System, mass: &'s MassSolver, damping: Damping)
 }
 
 fn dot(a: &[f64], b: &[f64]) -> f64 {
-    a.iter().zip(b).map(|(x, y)| x * y).sum()
+    let n = a.len();
+    let b = &b[..n];
+    sum4(n, |i| a[i] * b[i])
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use crate::case::Case;
+    use crate::run::Prepared;
+
+    /// A small PD plate clamped on one edge.
+    fn small() -> Prepared {
+        let text = r#"name = "small"
+[material]
+young = 1.0e9
+poisson = 0.25
+density = 1000.0
+plane = "stress"
+
+[[region]]
+kind = "pd"
+min = [0.0, 0.0]
+max = [3.0, 2.0]
+spacing = 0.5
+
+[[bc]]
+segment = [[0.0, 0.0], [0.0, 2.0]]
+
+[time]
+integrator = "newmark"
+dt = 1.0e-4
+t_end = 1.0e-3
+"#;
+        Prepared::new(Case::from_toml_str(text).unwrap()).unwrap()
+    }
+
+    /// The divergence check finds a NaN or an infinity anywhere in u (the
+    /// lanes of its branch-free sum: each position of four, and the tail),
+    /// and a finite |u| above the limit, and passes a state within it.
+    #[test]
+    fn the_divergence_check_finds_non_finite_and_too_large_displacements() {
+        let prep = small();
+        let mut sim = Simulation::new(&prep.model, &prep.system, prep.settings(None, None, None, None)).unwrap();
+        let n = sim.state.u.len();
+        assert!(n >= 5, "a tail past the lanes: {n} DOFs");
+        assert!(sim.check_divergence().is_ok());
+        let reason = |sim: &Simulation<'_>| match sim.check_divergence() {
+            Err(Error::Diverged { reason, .. }) => reason,
+            other => panic!("not diverged: {other:?}"),
+        };
+        for k in 0..n {
+            for bad in [f64::NAN, f64::INFINITY, f64::NEG_INFINITY] {
+                sim.state.u[k] = bad;
+                assert_eq!(reason(&sim), "non-finite displacement", "u[{k}] = {bad}");
+            }
+            sim.state.u[k] = -2.0 * sim.divergence_limit;
+            assert!(reason(&sim).contains("exceeds 10 body sizes"), "u[{k}]");
+            sim.state.u[k] = 0.5 * sim.divergence_limit;
+            assert!(sim.check_divergence().is_ok());
+            sim.state.u[k] = 0.0;
+        }
+    }
 }

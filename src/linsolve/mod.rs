@@ -504,6 +504,26 @@ pub(crate) fn solve_needed(factored: bool, ncols: usize) -> Result<bool, Error> 
     Ok(ncols > 0)
 }
 
+/// `Σ term(i)` over `i < n` in four partial sums: lane k takes the `i ≡ k
+/// (mod 4)` below the last multiple of four, the remaining terms are summed
+/// in order and added last. The lanes' additions do not wait on each other,
+/// so the loop vectorizes, where one running sum waits on every addition
+/// before it. The order depends on `n` alone.
+#[inline(always)]
+pub(crate) fn sum4(n: usize, mut term: impl FnMut(usize) -> f64) -> f64 {
+    let full = n - n % 4;
+    let mut s = [0.0; 4];
+    let mut i = 0;
+    while i < full {
+        for (k, s) in s.iter_mut().enumerate() {
+            *s += term(i + k);
+        }
+        i += 4;
+    }
+    let tail: f64 = (full..n).map(term).sum();
+    (s[0] + s[1]) + (s[2] + s[3]) + tail
+}
+
 /// Runs `f`, adding its wall time to `*acc`.
 pub(crate) fn timed<T>(acc: &mut f64, f: impl FnOnce() -> T) -> T {
     let t0 = Instant::now();
