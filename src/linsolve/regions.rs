@@ -106,6 +106,41 @@ fn sub<const FMA: bool>(y: f64, c: f64, a: f64) -> f64 {
     }
 }
 
+/// `y −= Σ_k c_k a_k` over four columns, the columns in order on each row
+/// (`sub::<true>`'s fused operations, so the same bits), four rows to a
+/// vector. The compiler's own vector loop over the zipped columns took
+/// eight or sixteen rows an iteration and left the rest of a span (about
+/// 28 rows on the coupled cantilever's LU) to a scalar loop: the
+/// substitution took 19 000 instructions a solve there.
+///
+/// # Safety
+/// The CPU must have AVX2 and FMA.
+#[cfg(target_arch = "x86_64")]
+#[target_feature(enable = "avx2,fma")]
+#[inline]
+unsafe fn update4_avx2(y: &mut [f64], c: [&[f64]; 4], a: [f64; 4]) {
+    use std::arch::x86_64::*;
+    let len = y.len();
+    assert!(c.iter().all(|c| c.len() >= len), "four columns of the span's length");
+    let na = a.map(|v| _mm256_set1_pd(-v));
+    let (yp, cp) = (y.as_mut_ptr(), c.map(<[f64]>::as_ptr));
+    let mut i = 0;
+    // SAFETY: i + 4 <= len, and every column holds len entries
+    unsafe {
+        while i + 4 <= len {
+            let mut v = _mm256_loadu_pd(yp.add(i));
+            for k in 0..4 {
+                v = _mm256_fmadd_pd(_mm256_loadu_pd(cp[k].add(i)), na[k], v);
+            }
+            _mm256_storeu_pd(yp.add(i), v);
+            i += 4;
+        }
+    }
+    for (i, yi) in y.iter_mut().enumerate().skip(i) {
+        *yi = (0..4).fold(*yi, |v, k| c[k][i].mul_add(-a[k], v));
+    }
+}
+
 /// A dense LU of `R M` (R the power-of-two row scales): `R M = Pᵀ L U`.
 pub(super) struct DenseLu {
     lu: Mat<f64>,
@@ -417,6 +452,13 @@ impl DenseLu {
                 let (c0, rest) = cols.split_at(len);
                 let (c1, rest) = rest.split_at(len);
                 let (c2, c3) = rest.split_at(len);
+                #[cfg(target_arch = "x86_64")]
+                if FMA {
+                    // SAFETY: only `substitute_avx2` substitutes with FMA,
+                    // where the CPU has AVX2 and FMA
+                    unsafe { update4_avx2(y, [c0, c1, c2, c3], [*a0, *a1, *a2, *a3]) };
+                    return;
+                }
                 for ((((yi, &l0), &l1), &l2), &l3) in y.iter_mut().zip(c0).zip(c1).zip(c2).zip(c3) {
                     *yi = sub::<FMA>(
                         sub::<FMA>(sub::<FMA>(sub::<FMA>(*yi, l0, *a0), l1, *a1), l2, *a2),
@@ -1033,6 +1075,30 @@ mod tests {
     fn trimmed_substitution_has_the_bits_of_the_whole_one() {
         for (n, width) in [(42, BLOCK), (300, 1)] {
             trimmed_substitution_at(n, width);
+        }
+    }
+
+    /// The four-column update in AVX2 vectors has the bits of the fused
+    /// scalar one (`sub::<true>`, the columns in order on each row), at
+    /// every length from 0 to 13 (whole vectors and tails of 1–3 rows).
+    #[cfg(target_arch = "x86_64")]
+    #[test]
+    fn the_vector_update_has_the_bits_of_the_fused_scalar_one() {
+        if !crate::cpu::has_avx2_fma() {
+            return;
+        }
+        for len in 0..14 {
+            let col = |k: usize| -> Vec<f64> { (0..len).map(|i| ((3 * i + 7 * k) as f64).sin()).collect() };
+            let c = [col(0), col(1), col(2), col(3)];
+            let a = [0.3, -1.7, 2.9e-3, 41.0];
+            let y0: Vec<f64> = (0..len).map(|i| (i as f64 + 0.5).cos()).collect();
+            let mut y = y0.clone();
+            // SAFETY: the CPU has AVX2 and FMA (checked above)
+            unsafe { update4_avx2(&mut y, [&c[0], &c[1], &c[2], &c[3]], a) };
+            for i in 0..len {
+                let want = (0..4).fold(y0[i], |v, k| sub::<true>(v, c[k][i], a[k]));
+                assert_eq!(y[i].to_bits(), want.to_bits(), "len {len}, row {i}");
+            }
         }
     }
 
