@@ -48,6 +48,7 @@ impl BorderedLu {
         self.perm.clear();
     }
 
+    #[inline(always)]
     fn u(&self, r: usize, c: usize) -> f64 {
         self.shells[c * c + r]
     }
@@ -56,6 +57,26 @@ impl BorderedLu {
     /// S (any of the new rows or columns). An error when a pivot of the
     /// new block is zero or not finite (S is singular).
     pub fn extend(&mut self, k_new: usize, s: impl Fn(usize, usize) -> f64) -> Result<(), Error> {
+        #[cfg(target_arch = "x86_64")]
+        if crate::cpu::has_avx2_fma() {
+            // SAFETY: the CPU has the features the function is compiled for
+            return unsafe { self.extend_avx2(k_new, s) };
+        }
+        self.extend_any(k_new, s)
+    }
+
+    /// [`extend`](Self::extend) compiled for AVX2: its dot products and
+    /// updates four lanes to a vector instead of two (the same operations,
+    /// so the same bits). On Kalthoff–Winkler at 2 mm the capacitance
+    /// matrix's growth and solves were 9 % of the run's instructions.
+    #[cfg(target_arch = "x86_64")]
+    #[target_feature(enable = "avx2,fma")]
+    fn extend_avx2(&mut self, k_new: usize, s: impl Fn(usize, usize) -> f64) -> Result<(), Error> {
+        self.extend_any(k_new, s)
+    }
+
+    #[inline(always)]
+    fn extend_any(&mut self, k_new: usize, s: impl Fn(usize, usize) -> f64) -> Result<(), Error> {
         let k = self.order();
         assert!(k_new >= k, "the factors only grow");
         let m = k_new - k;
@@ -135,6 +156,23 @@ impl BorderedLu {
 
     /// `x ← S⁻¹ x`, with `y` scratch of the same length.
     pub fn solve(&self, x: &mut [f64], y: &mut [f64]) {
+        #[cfg(target_arch = "x86_64")]
+        if crate::cpu::has_avx2_fma() {
+            // SAFETY: the CPU has the features the function is compiled for
+            return unsafe { self.solve_avx2(x, y) };
+        }
+        self.solve_any(x, y)
+    }
+
+    /// [`solve`](Self::solve) compiled for AVX2 (as [`extend_avx2`](Self::extend_avx2)).
+    #[cfg(target_arch = "x86_64")]
+    #[target_feature(enable = "avx2,fma")]
+    fn solve_avx2(&self, x: &mut [f64], y: &mut [f64]) {
+        self.solve_any(x, y)
+    }
+
+    #[inline(always)]
+    fn solve_any(&self, x: &mut [f64], y: &mut [f64]) {
         let k = self.order();
         debug_assert_eq!(x.len(), k);
         // L y = P x
@@ -156,6 +194,7 @@ impl BorderedLu {
 /// `Σ a_i b_i` in four interleaved partial sums: a single running sum is
 /// a chain of dependent additions, one per entry (the forward
 /// substitution's rows are its only use of the k² entries).
+#[inline(always)]
 fn dot(a: &[f64], b: &[f64]) -> f64 {
     let (ca, cb) = (a.chunks_exact(4), b.chunks_exact(4));
     let tail: f64 = ca.remainder().iter().zip(cb.remainder()).map(|(x, y)| x * y).sum();

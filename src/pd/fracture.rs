@@ -81,11 +81,13 @@ impl BreakCheck {
     /// bounds (broken bonds marked by [`broken`](Self::broken)).
     pub fn newly_broken(&self, bonds: &Bonds, intact: &[bool], u: &[f64], out: &mut Vec<usize>) {
         out.clear();
+        // u by nodes: one bounds check and one load a node
+        let (nodes, _) = u.as_chunks::<2>();
         let ends = bonds.i.iter().zip(&bonds.j);
         for (b, ((&i, &j), (e, &bound))) in ends.zip(bonds.e.iter().zip(&self.bound)).enumerate() {
-            let (i, j) = (i as usize, j as usize);
+            let (ui, uj) = (nodes[i as usize], nodes[j as usize]);
             // the numerator of `Bonds::stretch`, the same operations
-            let p = e[0] * (u[2 * j] - u[2 * i]) + e[1] * (u[2 * j + 1] - u[2 * i + 1]);
+            let p = e[0] * (uj[0] - ui[0]) + e[1] * (uj[1] - ui[1]);
             if p >= bound && intact[b] && bonds.stretch(b, u) >= bonds.critical_stretch[b] {
                 out.push(b);
             }
