@@ -13,7 +13,9 @@ use crate::case::{Backend, TimeSettings};
 use crate::error::{Error, InputError};
 use crate::integrate::{self, Damping, DampingMatrices, Integrator, MassSolver, Method, State, StepCx, Workspace};
 use crate::linsolve::lowrank::LowRankSolver;
-use crate::linsolve::{mul_into, new_solver_with, sum4, LinearSolver, MatrixKind, SolverChoice, SolverStats};
+use crate::linsolve::{
+    dot4 as dot, mul_into, new_solver_with, sum4, LinearSolver, MatrixKind, SolverChoice, SolverStats,
+};
 use crate::model::Model;
 
 /// The explicit stable step estimate `Δt < 2/ω_max`.
@@ -1380,12 +1382,6 @@ fn damping_matrices<'s>(sys: &'s System, mass: &'s MassSolver, damping: Damping)
         symmetric: sys.symmetric,
         damping,
     }
-}
-
-fn dot(a: &[f64], b: &[f64]) -> f64 {
-    let n = a.len();
-    let b = &b[..n];
-    sum4(n, |i| a[i] * b[i])
 }
 
 #[cfg(test)]

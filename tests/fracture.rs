@@ -63,21 +63,20 @@ plots = false
     Prepared::new(Case::from_toml_str(&text).unwrap()).unwrap()
 }
 
+/// Quiet options writing into a scratch folder named after `name`.
+fn options(name: &str) -> RunOptions<'static> {
+    RunOptions {
+        out: std::env::temp_dir().join(format!("bempd-fracture-{name}-{}", std::process::id())),
+        quiet: true,
+        stop: None,
+        dump_matrices: None,
+    }
+}
+
 fn run_bar(prep: &Prepared, name: &str) -> bempd::run::RunReport {
-    let out = std::env::temp_dir().join(format!("bempd-fracture-{name}-{}", std::process::id()));
-    let settings = prep.settings(None, None, None, None);
-    let report = run(
-        prep,
-        settings,
-        &RunOptions {
-            out: out.clone(),
-            quiet: true,
-            stop: None,
-            dump_matrices: None,
-        },
-    )
-    .unwrap();
-    std::fs::remove_dir_all(&out).ok();
+    let opts = options(name);
+    let report = run(prep, prep.settings(None, None, None, None), &opts).unwrap();
+    std::fs::remove_dir_all(&opts.out).ok();
     assert!(report.error.is_none(), "{name}: {:?}", report.error);
     report
 }
@@ -143,20 +142,9 @@ fn a_run_given_its_system_breaks_as_a_run_that_copies_it() {
     let assembled = prep.system.K.clone();
     let copied = run_bar(&prep, "copied");
     assert_eq!(prep.system.K, assembled);
-    let out = std::env::temp_dir().join(format!("bempd-fracture-given-{}", std::process::id()));
-    let settings = prep.settings(None, None, None, None);
-    let given = run_once(
-        prep,
-        settings,
-        &RunOptions {
-            out: out.clone(),
-            quiet: true,
-            stop: None,
-            dump_matrices: None,
-        },
-    )
-    .unwrap();
-    std::fs::remove_dir_all(&out).ok();
+    let (opts, settings) = (options("given"), prep.settings(None, None, None, None));
+    let given = run_once(prep, settings, &opts).unwrap();
+    std::fs::remove_dir_all(&opts.out).ok();
     assert!(given.error.is_none(), "{:?}", given.error);
     assert!(copied.summary.bonds.broken > 20);
     assert_eq!(given.summary.bonds.broken, copied.summary.bonds.broken);

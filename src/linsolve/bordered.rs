@@ -22,6 +22,7 @@
 //! row c of L (columns 0..c, its unit diagonal implied), so a new block
 //! appends shells and a solve reads each shell once in each direction.
 
+use super::dot4 as dot;
 use crate::error::Error;
 
 /// `P S = L U`, grown block by block.
@@ -189,22 +190,6 @@ impl BorderedLu {
             }
         }
     }
-}
-
-/// `Σ a_i b_i` in four interleaved partial sums: a single running sum is
-/// a chain of dependent additions, one per entry (the forward
-/// substitution's rows are its only use of the k² entries).
-#[inline(always)]
-fn dot(a: &[f64], b: &[f64]) -> f64 {
-    let (ca, cb) = (a.chunks_exact(4), b.chunks_exact(4));
-    let tail: f64 = ca.remainder().iter().zip(cb.remainder()).map(|(x, y)| x * y).sum();
-    let mut s = [0.0; 4];
-    for (x, y) in ca.zip(cb) {
-        for k in 0..4 {
-            s[k] += x[k] * y[k];
-        }
-    }
-    (s[0] + s[1]) + (s[2] + s[3]) + tail
 }
 
 #[cfg(test)]

@@ -504,6 +504,24 @@ pub(crate) fn solve_needed(factored: bool, ncols: usize) -> Result<bool, Error> 
     Ok(ncols > 0)
 }
 
+/// `Σ a_i b_i` (slices of one length) in four partial sums, in the order of
+/// [`sum4`] (so the same bits as `sum4(n, |i| a[i] * b[i])`), by chunks of
+/// four: the form whose loops the compiler vectorizes, inlined so that it
+/// takes the caller's target features.
+#[inline(always)]
+pub(crate) fn dot4(a: &[f64], b: &[f64]) -> f64 {
+    debug_assert_eq!(a.len(), b.len());
+    let (ca, cb) = (a.chunks_exact(4), b.chunks_exact(4));
+    let tail: f64 = ca.remainder().iter().zip(cb.remainder()).map(|(x, y)| x * y).sum();
+    let mut s = [0.0; 4];
+    for (x, y) in ca.zip(cb) {
+        for k in 0..4 {
+            s[k] += x[k] * y[k];
+        }
+    }
+    (s[0] + s[1]) + (s[2] + s[3]) + tail
+}
+
 /// `Σ term(i)` over `i < n` in four partial sums: lane k takes the `i ≡ k
 /// (mod 4)` below the last multiple of four, the remaining terms are summed
 /// in order and added last. The lanes' additions do not wait on each other,

@@ -8,6 +8,7 @@
 //! columns with their row indices, and its products run over contiguous
 //! rows.
 
+use super::dot4 as dot;
 use faer::linalg::matmul::matmul;
 use faer::{Accum, Mat, MatMut, MatRef, Par};
 
@@ -31,20 +32,6 @@ pub(super) struct RowPanels {
     vals: Vec<f64>,
     /// The panel holding each row (`usize::MAX`: none).
     panel_of: Vec<usize>,
-}
-
-/// `Σ a_i b_i` with four partial sums (vectorizes; the order of the sum is
-/// fixed by the lengths, so results do not depend on the call).
-pub(super) fn dot(a: &[f64], b: &[f64]) -> f64 {
-    let (ac, bc) = (a.chunks_exact(4), b.chunks_exact(4));
-    let tail: f64 = ac.remainder().iter().zip(bc.remainder()).map(|(x, y)| x * y).sum();
-    let mut s = [0.0; 4];
-    for (x, y) in ac.zip(bc) {
-        for k in 0..4 {
-            s[k] += x[k] * y[k];
-        }
-    }
-    (s[0] + s[1]) + (s[2] + s[3]) + tail
 }
 
 impl RowPanels {
