@@ -213,6 +213,9 @@ fn run_parts(
     if fracture {
         history.columns.push(crate::regress::BROKEN_BONDS.into());
     }
+    // every row the run records (the first, the recorded steps, the last),
+    // room made once; past a million rows the history grows as it goes
+    history.reserve((sim.n_steps / out_cfg.record_every.max(1) + 2).min(1 << 20));
     let mut tracker = crate::crack::CrackTracker::new(
         model,
         &prep.case.fracture.precracks,

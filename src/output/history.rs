@@ -1,7 +1,6 @@
 //! Probe histories: `history.csv` with header `t,<probe>.ux,<probe>.uy,...`,
 //! one row per recorded step, and reading it back (regression, compare).
 
-use std::fmt::Write as _;
 use std::path::Path;
 
 use super::atomic::write_atomic_with;
@@ -36,6 +35,12 @@ impl History {
         debug_assert_eq!(row.len(), self.columns.len());
         self.t.push(t);
         self.values.extend_from_slice(row);
+    }
+
+    /// Makes room for `rows` more rows.
+    pub fn reserve(&mut self, rows: usize) {
+        self.t.reserve(rows);
+        self.values.reserve(rows * self.columns.len());
     }
 
     /// Number of rows.
@@ -86,14 +91,13 @@ impl History {
             header.extend(self.columns.iter().cloned());
             csv.write_record(&header)?;
             let width = self.columns.len();
-            // one buffer for every field (a String a value was a third of
-            // the CSV's time)
-            let mut field = String::new();
+            // shortest round-trip text by ryu (std's `{:e}` took 2.7x its
+            // time; ryu writes `0.0015` where `{:e}` wrote `1.5e-3`, the
+            // same f64 read back)
+            let mut text = ryu::Buffer::new();
             for r in 0..self.len() {
-                for v in std::iter::once(&self.t[r]).chain(&self.values[r * width..(r + 1) * width]) {
-                    field.clear();
-                    write!(field, "{v:e}").expect("a String takes any write");
-                    csv.write_field(&field)?;
+                for &v in std::iter::once(&self.t[r]).chain(&self.values[r * width..(r + 1) * width]) {
+                    csv.write_field(float_text(&mut text, v))?;
                 }
                 csv.write_record(None::<&[u8]>)?;
             }
@@ -125,6 +129,20 @@ impl History {
             h.push(nums[0], &nums[1..]);
         }
         Ok(h)
+    }
+}
+
+/// `v` as the shortest text that reads back as the same f64 (`NaN`, `inf`
+/// and `-inf` for the non-finite values, as Rust parses them).
+pub(crate) fn float_text(buf: &mut ryu::Buffer, v: f64) -> &str {
+    if v.is_finite() {
+        buf.format_finite(v)
+    } else if v.is_nan() {
+        "NaN"
+    } else if v > 0.0 {
+        "inf"
+    } else {
+        "-inf"
     }
 }
 

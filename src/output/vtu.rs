@@ -4,7 +4,7 @@
 //! Each point becomes one `VTK_VERTEX` cell, so ParaView shows the cloud
 //! directly (e.g. with the "Points" or "Point Gaussian" representation).
 //! Everything is written in the ASCII format with full round-trip precision
-//! for `f64` (Rust's shortest exact representation, `{:e}`). Points are
+//! for `f64` (the shortest text that reads back exactly, by `ryu`). Points are
 //! written with `z = 0`; 2-component vector fields are padded to 3 components
 //! with a zero `z` so that ParaView recognises them as vectors (glyphs,
 //! "Warp By Vector", magnitude colouring).
@@ -258,8 +258,8 @@ fn write_wrapped<T: std::fmt::Display>(w: &mut dyn Write, values: impl Iterator<
     Ok(())
 }
 
-/// Displays a finite `f64` in round-trip exponent form (`1.5e-3`), flushing
-/// subnormals to a signed zero (see the module docs).
+/// Displays a finite `f64` as its shortest round-trip text (ryu: `0.0015`,
+/// `1.5e-7`), flushing subnormals to a signed zero (see the module docs).
 struct Real(f64);
 
 impl std::fmt::Display for Real {
@@ -269,7 +269,7 @@ impl std::fmt::Display for Real {
         } else {
             self.0
         };
-        write!(f, "{v:e}")
+        f.write_str(ryu::Buffer::new().format_finite(v))
     }
 }
 
