@@ -20,8 +20,10 @@ use std::path::Path;
 use std::sync::OnceLock;
 
 use plotters::coord::Shift;
+use plotters::element::{Drawable, PointCollection};
 use plotters::prelude::*;
 use plotters::style::{register_font, FontStyle, RGBColor};
+use plotters_backend::{BackendCoord, DrawingErrorKind};
 
 use super::atomic::write_atomic_with;
 
@@ -276,7 +278,11 @@ fn draw_plot<DB: DrawingBackend>(area: &DrawingArea<DB, Shift>, plot: &LinePlot)
                     .map_err(drawing_error)?
             } else {
                 chart
-                    .draw_series(LineSeries::new(segment, style))
+                    .draw_series(std::iter::once(ThickLine {
+                        points: segment,
+                        color: PALETTE[k % PALETTE.len()],
+                        width: px(2.0),
+                    }))
                     .map_err(drawing_error)?
             };
             if !labelled {
@@ -309,6 +315,53 @@ fn draw_plot<DB: DrawingBackend>(area: &DrawingArea<DB, Shift>, plot: &LinePlot)
             .map_err(drawing_error)?;
     }
     Ok(())
+}
+
+/// A polyline `width` pixels thick, drawn as `width` one-pixel lines side
+/// by side, offset across each segment's main direction (vertically for a
+/// segment flatter than 45°, else horizontally). plotters draws a line
+/// thicker than one pixel as one polygon around the whole path and fills
+/// it: on the two-subdomain cantilever's history plot (four series of 2001
+/// samples) that was 17M of the run's 528M instructions, the one-pixel
+/// lines about 1M (callgrind).
+struct ThickLine {
+    points: Vec<(f64, f64)>,
+    color: RGBColor,
+    width: u32,
+}
+
+impl<'a> PointCollection<'a, (f64, f64)> for &'a ThickLine {
+    type Point = &'a (f64, f64);
+    type IntoIter = &'a [(f64, f64)];
+    fn point_iter(self) -> &'a [(f64, f64)] {
+        &self.points
+    }
+}
+
+impl<DB: DrawingBackend> Drawable<DB> for ThickLine {
+    fn draw<I: Iterator<Item = BackendCoord>>(
+        &self,
+        points: I,
+        backend: &mut DB,
+        _: (u32, u32),
+    ) -> Result<(), DrawingErrorKind<DB::ErrorType>> {
+        let style = self.color.stroke_width(1);
+        let w = i32::try_from(self.width.max(1)).unwrap_or(1);
+        // offsets lo..lo + w about the line: 0, 1 for two pixels
+        let lo = -(w - 1) / 2;
+        let mut from: Option<BackendCoord> = None;
+        for to in points {
+            if let Some(a) = from {
+                let flat = (to.0 - a.0).abs() >= (to.1 - a.1).abs();
+                for k in lo..lo + w {
+                    let (dx, dy) = if flat { (0, k) } else { (k, 0) };
+                    backend.draw_line((a.0 + dx, a.1 + dy), (to.0 + dx, to.1 + dy), &style)?;
+                }
+            }
+            from = Some(to);
+        }
+        Ok(())
+    }
 }
 
 /// Picks the legend corner covering the fewest samples: upper right, upper
