@@ -224,9 +224,9 @@ impl LowRankSolver {
         let start = self.z.len() - k * n;
         let single_s = self.plain_solve_s;
         self.z.extend_from_slice(rhs);
-        let t0 = Instant::now();
+        let before = self.base.stats().solve_s;
         let solved = self.base.solve_many_in_place(&mut self.z[start..], k + 1);
-        let dt = t0.elapsed().as_secs_f64();
+        let dt = self.base.stats().solve_s - before;
         rhs.copy_from_slice(&self.z[start + k * n..]);
         self.z.truncate(start + k * n);
         solved?;
@@ -383,9 +383,11 @@ impl LinearSolver for LowRankSolver {
         if self.pending > 0 {
             self.solve_with_pending(rhs)?;
         } else {
-            let t0 = Instant::now();
+            // the base times its own solve (a second pair of clock reads
+            // here was 1 % of a small run)
+            let before = self.base.stats().solve_s;
             self.base.solve_in_place(rhs)?;
-            self.plain_solve_s = t0.elapsed().as_secs_f64();
+            self.plain_solve_s = self.base.stats().solve_s - before;
         }
         if self.d.is_empty() {
             self.sync();
