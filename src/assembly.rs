@@ -560,6 +560,25 @@ impl System {
         out
     }
 
+    /// The free rows where `F(t)` can be nonzero at some time: those of a
+    /// nonzero entry of a load vector, and with prescribed motion
+    /// (`prescribed`) those of `K_fp`; increasing. Off them
+    /// [`System::load_into`] writes zeros.
+    pub fn load_rows(&self, prescribed: bool) -> Vec<usize> {
+        let mut on = vec![false; self.n()];
+        for (_, vec) in &self.loads {
+            for (o, &v) in on.iter_mut().zip(vec) {
+                *o |= v != 0.0;
+            }
+        }
+        if prescribed {
+            for &(r, _, _) in &self.K_fp {
+                on[r] = true;
+            }
+        }
+        (0..on.len()).filter(|&i| on[i]).collect()
+    }
+
     /// `F(t)` on the free DOFs from the loads (`g` evaluates time function
     /// k at t) and the prescribed displacements `u_p`: `F = Σ g_l f_l − K_fp u_p`.
     pub fn load_into(&self, g: impl Fn(usize) -> f64, u_p: Option<&[f64]>, f: &mut [f64]) {

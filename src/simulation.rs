@@ -14,7 +14,7 @@ use crate::error::{Error, InputError};
 use crate::integrate::{self, Damping, DampingMatrices, Integrator, MassSolver, Method, State, StepCx, Workspace};
 use crate::linsolve::lowrank::LowRankSolver;
 use crate::linsolve::{
-    dot4 as dot, mul_into, new_solver_with, sum4, LinearSolver, MatrixKind, SolverChoice, SolverStats,
+    dot4 as dot, mul_into, new_solver_with, sum4, sum4_rows, LinearSolver, MatrixKind, SolverChoice, SolverStats,
 };
 use crate::model::Model;
 
@@ -293,6 +293,11 @@ pub struct Simulation<'a> {
     /// Total number of steps.
     pub n_steps: usize,
     external_work: f64,
+    /// The rows where F can be nonzero, where they are under half of
+    /// them: the work increment `Δuᵀ F̄` is summed over them alone (the
+    /// cantilevers' end load is on 10 of 152 rows; `sum4_rows`, the bits
+    /// of the sum over all).
+    load_rows: Option<Vec<usize>>,
     /// Time spent factorizing K* (and M), s.
     pub factor_s: f64,
     /// The explicit stable step, when the scheme is explicit.
@@ -696,6 +701,7 @@ impl<'a> Simulation<'a> {
         };
         let u: Vec<f64> = model.dofs.global_of.iter().map(|&g| model.u0[g]).collect();
         let v: Vec<f64> = model.dofs.global_of.iter().map(|&g| model.v0[g]).collect();
+        let load_rows = Some(sys.load_rows(!model.homogeneous_dirichlet())).filter(|r| 2 * r.len() < n);
         let mut sim = Self {
             model,
             sys,
@@ -718,6 +724,7 @@ impl<'a> Simulation<'a> {
             step: 0,
             n_steps,
             external_work: 0.0,
+            load_rows,
             factor_s: 0.0,
             stable,
             settings,
@@ -979,7 +986,11 @@ impl<'a> Simulation<'a> {
         self.state.t = t_next;
         let n = self.state.u.len();
         let (f0, f1, u1, u0) = (&self.f_n[..n], &self.f_np1[..n], &self.state.u[..n], &self.ws.tmp2[..n]);
-        self.external_work += sum4(n, |i| 0.5 * (f0[i] + f1[i]) * (u1[i] - u0[i]));
+        let work = |i: usize| 0.5 * (f0[i] + f1[i]) * (u1[i] - u0[i]);
+        self.external_work += match &self.load_rows {
+            Some(rows) => sum4_rows(n, rows, work),
+            None => sum4(n, work),
+        };
         if let Some(d) = &mut self.driven {
             d.evaluate(self.model, &self.sys, &self.state.u, t_next, 1);
             d.work += d.step_work(&self.sys, &self.ws.tmp2, &self.state.u);
@@ -1177,33 +1188,32 @@ impl<'a> Simulation<'a> {
     fn check_divergence(&self) -> Result<(), Error> {
         let limit = self.divergence_limit;
         let u = &self.state.u[..];
-        // `x · 0` is ±0 for a finite x and NaN otherwise, so one sum finds a
-        // non-finite entry, and the largest |x| is taken in four lanes: no
-        // branch an entry, and both loops vectorize
-        if sum4(u.len(), |i| u[i] * 0.0).is_nan() {
-            return Err(Error::Diverged {
-                step: self.step,
-                time: self.state.t,
-                reason: "non-finite displacement".into(),
-            });
-        }
-        let mut lanes = [0.0f64; 4];
+        // a NaN, an infinity or a too-large x, in one pass of four lanes
+        // with no branch an entry (it vectorizes); the reason is looked for
+        // only once one is found
+        let out_of_bounds = |x: &f64| (x.abs() > limit) | x.is_nan();
+        let mut out = [false; 4];
         let chunks = u.chunks_exact(4);
-        let tail = chunks.remainder().iter().fold(0.0f64, |w, x| w.max(x.abs()));
+        let tail = chunks.remainder().iter().any(out_of_bounds);
         for c in chunks {
-            for (w, x) in lanes.iter_mut().zip(c) {
-                *w = w.max(x.abs());
+            for (o, x) in out.iter_mut().zip(c) {
+                *o |= out_of_bounds(x);
             }
         }
-        let worst = lanes.iter().fold(tail, |w, &x| w.max(x));
-        if worst > limit {
-            return Err(Error::Diverged {
-                step: self.step,
-                time: self.state.t,
-                reason: format!("|u| = {worst:.3e} m exceeds 10 body sizes ({limit:.3e} m)"),
-            });
+        if !(tail || out.iter().any(|&o| o)) {
+            return Ok(());
         }
-        Ok(())
+        let reason = if u.iter().any(|x| !x.is_finite()) {
+            "non-finite displacement".to_string()
+        } else {
+            let worst = u.iter().fold(0.0f64, |w, x| w.max(x.abs()));
+            format!("|u| = {worst:.3e} m exceeds 10 body sizes ({limit:.3e} m)")
+        };
+        Err(Error::Diverged {
+            step: self.step,
+            time: self.state.t,
+            reason,
+        })
     }
 
     /// Steps to the end, calling `observe` after every step; stops early

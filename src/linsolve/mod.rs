@@ -542,6 +542,25 @@ pub(crate) fn sum4(n: usize, mut term: impl FnMut(usize) -> f64) -> f64 {
     (s[0] + s[1]) + (s[2] + s[3]) + tail
 }
 
+/// [`sum4`] of a `term` that is ±0 off `rows` (increasing, below `n`),
+/// from those rows alone: each adds into the lane, or the tail, that
+/// `sum4` gives it, in the same order, so the sum has `sum4`'s bits (but
+/// for the sign of an all-zero sum: adding a zero changes nothing else).
+#[inline(always)]
+pub(crate) fn sum4_rows(n: usize, rows: &[usize], mut term: impl FnMut(usize) -> f64) -> f64 {
+    let full = n - n % 4;
+    let mut s = [0.0; 4];
+    let mut tail = 0.0;
+    for &i in rows {
+        if i < full {
+            s[i % 4] += term(i);
+        } else {
+            tail += term(i);
+        }
+    }
+    (s[0] + s[1]) + (s[2] + s[3]) + tail
+}
+
 /// Runs `f`, adding its wall time to `*acc`.
 pub(crate) fn timed<T>(acc: &mut f64, f: impl FnOnce() -> T) -> T {
     let t0 = Instant::now();
@@ -613,6 +632,27 @@ pub(crate) fn backends_for(kind: MatrixKind) -> Vec<Backend> {
 #[cfg(test)]
 mod tests {
     use super::*;
+
+    /// The sum over a term's nonzero rows has the bits of `sum4` over all
+    /// rows, for lengths with and without a tail and rows in every lane and
+    /// in the tail. The terms are thirds of varied size, so the order of
+    /// the additions shows in the last bits: the comparison is exact.
+    #[test]
+    fn sum4_over_the_nonzero_rows_has_the_bits_of_sum4() {
+        for n in [1, 3, 4, 7, 12, 13, 150, 152] {
+            let rows: Vec<usize> = (0..n).filter(|i| i % 3 != 1 || *i + 2 >= n).collect();
+            let on: Vec<bool> = (0..n).map(|i| rows.contains(&i)).collect();
+            let term = |i: usize| {
+                if on[i] {
+                    (i as f64 + 1.0).powi(3) / 3.0 - 7.0
+                } else {
+                    0.0
+                }
+            };
+            let all = sum4(n, term);
+            assert_eq!(sum4_rows(n, &rows, term).to_bits(), all.to_bits(), "n = {n}");
+        }
+    }
 
     /// Columns pushed entry by entry come as runs of consecutive rows (a
     /// new column starts its own run, even where it goes on from the last
