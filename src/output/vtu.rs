@@ -63,7 +63,11 @@ const VTK_VERTEX: u8 = 1;
 /// writing the file (the previous file, if any, is then left untouched).
 pub fn write_vtu(path: &Path, points: &[[f64; 2]], fields: &[PointData], ints: &[IntData]) -> io::Result<()> {
     validate(points, fields, ints)?;
-    write_atomic_with(path, |w| write_vtu_body(w, points, fields, ints))
+    // the body is built in memory and written with one call: through the
+    // file's buffered writer, a `writeln!` a line was most of the time
+    let mut body = Text::with_capacity(points.len() * (40 + 30 * fields.len()));
+    write_vtu_body(&mut body, points, fields, ints)?;
+    write_atomic_with(path, |w| w.write_all(&body.bytes))
 }
 
 /// Writes a ParaView Data collection (`.pvd`) listing time steps, atomically.
@@ -161,7 +165,7 @@ fn validate(points: &[[f64; 2]], fields: &[PointData], ints: &[IntData]) -> io::
     Ok(())
 }
 
-fn write_vtu_body(w: &mut dyn Write, points: &[[f64; 2]], fields: &[PointData], ints: &[IntData]) -> io::Result<()> {
+fn write_vtu_body(w: &mut Text, points: &[[f64; 2]], fields: &[PointData], ints: &[IntData]) -> io::Result<()> {
     let n = points.len();
     writeln!(w, "<?xml version=\"1.0\"?>")?;
     writeln!(
@@ -183,8 +187,8 @@ fn write_vtu_body(w: &mut dyn Write, points: &[[f64; 2]], fields: &[PointData], 
         )?;
         for tuple in f.values.chunks_exact(f.components) {
             match tuple {
-                [v] => writeln!(w, "          {}", Real(*v))?,
-                [x, y] => writeln!(w, "          {} {} 0", Real(*x), Real(*y))?,
+                [v] => w.reals(&[*v], false),
+                [x, y] => w.reals(&[*x, *y], true),
                 _ => unreachable!("components validated to be 1 or 2"),
             }
         }
@@ -196,7 +200,7 @@ fn write_vtu_body(w: &mut dyn Write, points: &[[f64; 2]], fields: &[PointData], 
             "        <DataArray type=\"Int32\" Name=\"{}\" format=\"ascii\">",
             XmlEscaped(f.name)
         )?;
-        write_wrapped(w, f.values.iter())?;
+        write_wrapped(w, f.values.iter().map(|&v| i64::from(v)));
         writeln!(w, "        </DataArray>")?;
     }
     writeln!(w, "      </PointData>")?;
@@ -206,8 +210,8 @@ fn write_vtu_body(w: &mut dyn Write, points: &[[f64; 2]], fields: &[PointData], 
         w,
         "        <DataArray type=\"Float64\" Name=\"Points\" NumberOfComponents=\"3\" format=\"ascii\">"
     )?;
-    for [x, y] in points {
-        writeln!(w, "          {} {} 0", Real(*x), Real(*y))?;
+    for p in points {
+        w.reals(p, true);
     }
     writeln!(w, "        </DataArray>")?;
     writeln!(w, "      </Points>")?;
@@ -218,16 +222,16 @@ fn write_vtu_body(w: &mut dyn Write, points: &[[f64; 2]], fields: &[PointData], 
         w,
         "        <DataArray type=\"Int64\" Name=\"connectivity\" format=\"ascii\">"
     )?;
-    write_wrapped(w, 0..n)?;
+    write_wrapped(w, (0..n).map(|i| i as i64));
     writeln!(w, "        </DataArray>")?;
     writeln!(
         w,
         "        <DataArray type=\"Int64\" Name=\"offsets\" format=\"ascii\">"
     )?;
-    write_wrapped(w, 1..=n)?;
+    write_wrapped(w, (1..=n).map(|i| i as i64));
     writeln!(w, "        </DataArray>")?;
     writeln!(w, "        <DataArray type=\"UInt8\" Name=\"types\" format=\"ascii\">")?;
-    write_wrapped(w, std::iter::repeat_n(VTK_VERTEX, n))?;
+    write_wrapped(w, std::iter::repeat_n(i64::from(VTK_VERTEX), n));
     writeln!(w, "        </DataArray>")?;
     writeln!(w, "      </Cells>")?;
 
@@ -237,25 +241,76 @@ fn write_vtu_body(w: &mut dyn Write, points: &[[f64; 2]], fields: &[PointData], 
 }
 
 /// Writes integers 16 per line, indented, so large arrays stay readable.
-fn write_wrapped<T: std::fmt::Display>(w: &mut dyn Write, values: impl Iterator<Item = T>) -> io::Result<()> {
+fn write_wrapped(w: &mut Text, values: impl Iterator<Item = i64>) {
     const PER_LINE: usize = 16;
     let mut in_line = 0usize;
+    let mut digits = itoa::Buffer::new();
     for v in values {
         if in_line == PER_LINE {
-            writeln!(w)?;
+            w.bytes.push(b'\n');
             in_line = 0;
         }
-        if in_line == 0 {
-            write!(w, "          {v}")?;
-        } else {
-            write!(w, " {v}")?;
-        }
+        w.bytes
+            .extend_from_slice(if in_line == 0 { INDENT.as_bytes() } else { b" " });
+        w.bytes.extend_from_slice(digits.format(v).as_bytes());
         in_line += 1;
     }
     if in_line > 0 {
-        writeln!(w)?;
+        w.bytes.push(b'\n');
     }
-    Ok(())
+}
+
+/// The indent of the data lines.
+const INDENT: &str = "          ";
+
+/// A file's text in memory: `write!` for the XML lines, [`Text::reals`]
+/// for the data lines (no formatting machinery a value).
+struct Text {
+    bytes: Vec<u8>,
+    real: ryu::Buffer,
+}
+
+impl Text {
+    fn with_capacity(n: usize) -> Self {
+        Self {
+            bytes: Vec::with_capacity(n),
+            real: ryu::Buffer::new(),
+        }
+    }
+
+    /// One data line: the values as [`Real`] writes them, space-separated,
+    /// and a zero `z` when `pad`.
+    fn reals(&mut self, values: &[f64], pad: bool) {
+        self.bytes.extend_from_slice(INDENT.as_bytes());
+        for (k, &v) in values.iter().enumerate() {
+            if k > 0 {
+                self.bytes.push(b' ');
+            }
+            self.bytes
+                .extend_from_slice(self.real.format_finite(flush_subnormal(v)).as_bytes());
+        }
+        self.bytes.extend_from_slice(if pad { b" 0\n" } else { b"\n" });
+    }
+}
+
+impl Write for Text {
+    fn write(&mut self, buf: &[u8]) -> io::Result<usize> {
+        self.bytes.extend_from_slice(buf);
+        Ok(buf.len())
+    }
+
+    fn flush(&mut self) -> io::Result<()> {
+        Ok(())
+    }
+}
+
+/// A subnormal as the zero of its sign (see the module docs).
+fn flush_subnormal(v: f64) -> f64 {
+    if v.is_subnormal() {
+        0.0f64.copysign(v)
+    } else {
+        v
+    }
 }
 
 /// Displays a finite `f64` as its shortest round-trip text (ryu: `0.0015`,
@@ -264,12 +319,7 @@ struct Real(f64);
 
 impl std::fmt::Display for Real {
     fn fmt(&self, f: &mut std::fmt::Formatter<'_>) -> std::fmt::Result {
-        let v = if self.0.is_subnormal() {
-            0.0f64.copysign(self.0)
-        } else {
-            self.0
-        };
-        f.write_str(ryu::Buffer::new().format_finite(v))
+        f.write_str(ryu::Buffer::new().format_finite(flush_subnormal(self.0)))
     }
 }
 
