@@ -85,29 +85,26 @@ impl History {
 
     /// Writes the CSV atomically (round-trip precision).
     pub fn write_csv(&self, path: &Path) -> Result<(), Error> {
-        let io = |e: std::io::Error| Error::io(path, e);
-        // the header through csv (column names may need quoting), the
-        // rows, numbers only, straight into the same buffer: csv's writer
-        // cost more a field than the number's text
-        let mut csv = csv::Writer::from_writer(Vec::with_capacity(24 * (self.columns.len() + 1) * (self.len() + 1)));
-        let mut header = vec!["t".to_string()];
-        header.extend(self.columns.iter().cloned());
-        csv.write_record(&header).map_err(|e| io(e.into()))?;
-        let mut bytes = csv.into_inner().map_err(|e| io(e.into_error()))?;
-        let width = self.columns.len();
-        // shortest round-trip text by ryu (std's `{:e}` took 2.7x its
-        // time; ryu writes `0.0015` where `{:e}` wrote `1.5e-3`, the
-        // same f64 read back)
-        let mut text = ryu::Buffer::new();
-        for r in 0..self.len() {
-            bytes.extend_from_slice(float_text(&mut text, self.t[r]).as_bytes());
-            for &v in &self.values[r * width..(r + 1) * width] {
-                bytes.push(b',');
-                bytes.extend_from_slice(float_text(&mut text, v).as_bytes());
+        write_atomic_with(path, |w| {
+            let mut csv = csv::Writer::from_writer(w);
+            let mut header = vec!["t".to_string()];
+            header.extend(self.columns.iter().cloned());
+            csv.write_record(&header)?;
+            let width = self.columns.len();
+            // shortest round-trip text by ryu (std's `{:e}` took 2.7x its
+            // time; ryu writes `0.0015` where `{:e}` wrote `1.5e-3`, the
+            // same f64 read back)
+            let mut text = ryu::Buffer::new();
+            for r in 0..self.len() {
+                for &v in std::iter::once(&self.t[r]).chain(&self.values[r * width..(r + 1) * width]) {
+                    csv.write_field(float_text(&mut text, v))?;
+                }
+                csv.write_record(None::<&[u8]>)?;
             }
-            bytes.push(b'\n');
-        }
-        write_atomic_with(path, |w| w.write_all(&bytes)).map_err(io)
+            csv.flush()?;
+            Ok(())
+        })
+        .map_err(|e| Error::io(path, e))
     }
 
     /// Reads a CSV written by [`History::write_csv`].
