@@ -209,8 +209,7 @@ fn write_png(out: &mut dyn io::Write, rgb: &[u8], (w, h): (u32, u32)) -> io::Res
     encoder.set_color(png::ColorType::Rgb);
     encoder.set_depth(png::BitDepth::Eight);
     encoder.set_compression(png::Compression::Fast);
-    encoder.set_filter(png::FilterType::Paeth);
-    encoder.set_adaptive_filter(png::AdaptiveFilterType::NonAdaptive);
+    encoder.set_filter(png::Filter::Paeth);
     let mut writer = encoder.write_header().map_err(io::Error::other)?;
     writer.write_image_data(rgb).map_err(io::Error::other)?;
     writer.finish().map_err(io::Error::other)
