@@ -674,6 +674,8 @@ impl<'a> Simulation<'a> {
                 let max_rank = settings.max_rank.unwrap_or_else(|| default_max_rank(n));
                 let choice = settings.solver().resolved(kind);
                 let mut s = LowRankSolver::new(new_solver_with(choice, kind)?, n, max_rank);
+                // only breaks ask what a solve costs (the refactor rule)
+                s.time_solves(breakable);
                 s.factorize(&sys.combination(c))?;
                 Some(s)
             }

@@ -41,6 +41,8 @@ pub struct FaerDense {
     order: Option<Vec<usize>>,
     mem: Scratch,
     stats: SolverStats,
+    /// The solves are not timed ([`LinearSolver::time_solves`]).
+    untimed_solves: bool,
 }
 
 /// The profile of the symmetric pattern `s` (rows' sorted columns, CSR
@@ -152,13 +154,19 @@ impl LinearSolver for FaerDense {
         if !super::solve_needed(self.lu.is_some(), ncols)? {
             return Ok(());
         }
-        let t0 = std::time::Instant::now();
+        let t0 = (!self.untimed_solves).then(std::time::Instant::now);
         let n = rhs.len() / ncols;
         let lu = self.lu.as_ref().expect("factored");
         lu.solve(MatMut::from_column_major_slice_mut(rhs, n, ncols), &mut self.mem);
         self.stats.solves += ncols;
-        self.stats.solve_s += t0.elapsed().as_secs_f64();
+        if let Some(t0) = t0 {
+            self.stats.solve_s += t0.elapsed().as_secs_f64();
+        }
         Ok(())
+    }
+
+    fn time_solves(&mut self, on: bool) {
+        self.untimed_solves = !on;
     }
 
     fn stats(&self) -> &SolverStats {
@@ -205,6 +213,36 @@ mod tests {
         assert_eq!(d.stats().solves, 3);
         assert_eq!(d.stats().factor_nnz, Some(n * n));
         assert!(d.stats().probe_backward_error < 1e-14);
+    }
+
+    /// With its solves untimed (through the low-rank layer and the block
+    /// solver that hand the setting down) the dense LU solves the same and
+    /// counts its solves, with no time booked; timed again, it books some.
+    #[test]
+    fn untimed_solves_solve_the_same_and_book_no_time() {
+        let (n, bonds, a) = grid_system(6, 5, 0.1);
+        let a = a(&vec![true; bonds.len()]);
+        let mut timed = FaerDense::default();
+        timed.factorize(&a).unwrap();
+        let mut s = LowRankSolver::new(Box::new(super::super::schur::FaerSchur::default()), n, 1000);
+        s.time_solves(false);
+        s.factorize(&a).unwrap();
+        assert_eq!(s.name(), "faer-dense");
+        let b = rhs(n);
+        let (mut x, mut y) = (b.clone(), b.clone());
+        for _ in 0..3 {
+            x.copy_from_slice(&b);
+            y.copy_from_slice(&b);
+            s.solve_in_place(&mut x).unwrap();
+            timed.solve_in_place(&mut y).unwrap();
+            assert_eq!(x, y, "the same operations: the same bits");
+        }
+        assert_eq!((s.stats().solves, s.stats().solve_s), (3, 0.0));
+        s.time_solves(true);
+        for _ in 0..100 {
+            s.solve_in_place(&mut x).unwrap();
+        }
+        assert!(s.stats().solve_s > 0.0, "100 timed solves of 60 DOFs take some time");
     }
 
     /// Woodbury corrections on top of the dense LU (k = 1, 10 and 100

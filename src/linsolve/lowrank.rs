@@ -416,6 +416,10 @@ impl LinearSolver for LowRankSolver {
     fn stats(&self) -> &SolverStats {
         &self.stats
     }
+
+    fn time_solves(&mut self, on: bool) {
+        self.base.time_solves(on);
+    }
 }
 
 impl LowRankSolver {

@@ -152,6 +152,11 @@ pub trait LinearSolver {
     }
     /// Counters and times.
     fn stats(&self) -> &SolverStats;
+    /// Whether the solves are timed into `stats().solve_s` (they are unless
+    /// this turns it off): a run that never asks for the time of a solve
+    /// (one that breaks no bonds) saves a pair of clock reads a step. A
+    /// backend may keep timing regardless.
+    fn time_solves(&mut self, _on: bool) {}
     /// True when [`updown`](Self::updown) modifies the factors in place.
     fn supports_updown(&self) -> bool {
         false

@@ -374,6 +374,9 @@ pub struct FaerSchur {
     /// Not to try the dense LU (its probe was not accurate on this matrix,
     /// or a test wants the other paths).
     skip_dense: bool,
+    /// The solves are not timed ([`LinearSolver::time_solves`]; the dense
+    /// LU's, the one that skips its clock reads).
+    untimed_solves: bool,
 }
 
 impl FaerSchur {
@@ -561,6 +564,14 @@ impl FaerSchur {
     }
 
     /// The counters of the solver in use.
+    /// The dense LU of a small matrix, made where there is none yet.
+    fn dense_lu(&mut self) -> &mut FaerDense {
+        let on = !self.untimed_solves;
+        let d = self.dense.get_or_insert_with(FaerDense::default);
+        d.time_solves(on);
+        d
+    }
+
     fn sync(&mut self) {
         if let Some(d) = &self.dense {
             self.stats = d.stats().clone();
@@ -585,7 +596,7 @@ impl LinearSolver for FaerSchur {
 
     fn analyze(&mut self, a: &CsMat<f64>) -> Result<(), Error> {
         if a.rows() <= dense::MAX_N && !self.skip_dense {
-            let r = self.dense.get_or_insert_with(FaerDense::default).analyze(a);
+            let r = self.dense_lu().analyze(a);
             self.sync();
             return r;
         }
@@ -601,7 +612,7 @@ impl LinearSolver for FaerSchur {
     fn factorize(&mut self, a: &CsMat<f64>) -> Result<(), Error> {
         // a small matrix: its dense LU, where that is accurate
         if a.rows() <= dense::MAX_N && !self.skip_dense {
-            let d = self.dense.get_or_insert_with(FaerDense::default);
+            let d = self.dense_lu();
             let ok = d.factorize(a).is_ok() && d.stats().probe_backward_error <= PROBE_LIMIT;
             self.sync();
             if ok {
@@ -698,6 +709,13 @@ impl LinearSolver for FaerSchur {
 
     fn stats(&self) -> &SolverStats {
         &self.stats
+    }
+
+    fn time_solves(&mut self, on: bool) {
+        self.untimed_solves = !on;
+        if let Some(d) = &mut self.dense {
+            d.time_solves(on);
+        }
     }
 
     fn supports_split(&self) -> bool {
