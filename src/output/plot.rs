@@ -316,13 +316,16 @@ fn draw_plot<DB: DrawingBackend>(area: &DrawingArea<DB, Shift>, plot: &LinePlot)
     Ok(())
 }
 
-/// A polyline `width` pixels thick, drawn as `width` one-pixel lines side
-/// by side, offset across each segment's main direction (vertically for a
-/// segment flatter than 45°, else horizontally). plotters draws a line
-/// thicker than one pixel as one polygon around the whole path and fills
-/// it: on the two-subdomain cantilever's history plot (four series of 2001
-/// samples) that was 17M of the run's 528M instructions, the one-pixel
-/// lines about 1M (callgrind).
+/// A polyline `width` pixels thick, drawn segment by segment as runs of
+/// pixels: a steep segment (|dy| ≥ |dx|) as one vertical run per column it
+/// crosses, `width` pixels wide; a flatter one as one horizontal run per
+/// row, `width` pixels high. Each run is one filled rectangle. plotters
+/// draws a line thicker than one pixel as one polygon around the whole
+/// path and fills it, and its one-pixel lines pixel by pixel with
+/// anti-aliasing: on the two-subdomain cantilever's history plot (four
+/// series of 2001 samples, under half a pixel apart) the polygon took 17M
+/// of the run's 528M instructions, two one-pixel lines side by side 14M
+/// (callgrind).
 struct ThickLine {
     points: Vec<(f64, f64)>,
     color: RGBColor,
@@ -344,23 +347,68 @@ impl<DB: DrawingBackend> Drawable<DB> for ThickLine {
         backend: &mut DB,
         _: (u32, u32),
     ) -> Result<(), DrawingErrorKind<DB::ErrorType>> {
-        let style = self.color.stroke_width(1);
+        let style = self.color.filled();
         let w = i32::try_from(self.width.max(1)).unwrap_or(1);
-        // offsets lo..lo + w about the line: 0, 1 for two pixels
+        // the runs' thickness lo..lo + w about the line: 0, 1 for two pixels
         let lo = -(w - 1) / 2;
         let mut from: Option<BackendCoord> = None;
         for to in points {
             if let Some(a) = from {
-                let flat = (to.0 - a.0).abs() >= (to.1 - a.1).abs();
-                for k in lo..lo + w {
-                    let (dx, dy) = if flat { (0, k) } else { (k, 0) };
-                    backend.draw_line((a.0 + dx, a.1 + dy), (to.0 + dx, to.1 + dy), &style)?;
+                let steep = (to.0 - a.0).abs() <= (to.1 - a.1).abs();
+                // as (along, across): runs along `across`, one per `along`
+                let (p, q) = if steep {
+                    ((a.0, a.1), (to.0, to.1))
+                } else {
+                    ((a.1, a.0), (to.1, to.0))
+                };
+                let (p, q) = if p.0 <= q.0 { (p, q) } else { (q, p) };
+                for (k, first, last) in runs(p, q) {
+                    let (lo_k, hi_k) = (p.0 + k + lo, p.0 + k + lo + w);
+                    // a filled rectangle's corner past the last pixel (the
+                    // bitmap backend fills up to it, exclusive)
+                    let (ul, br) = if steep {
+                        ((lo_k, first), (hi_k, last + 1))
+                    } else {
+                        ((first, lo_k), (last + 1, hi_k))
+                    };
+                    backend.draw_rect(ul, br, &style, true)?;
                 }
             }
             from = Some(to);
         }
         Ok(())
     }
+}
+
+/// The runs of a segment from `p` to `q` (`p.0 ≤ q.0`, steep: |Δ1| ≥ |Δ0|)
+/// in its own coordinates (along, across): for each step k = 0..=Δ0 along,
+/// the first and last pixel across, those of the line over [k − ½, k + ½]
+/// (clamped to the segment); neighbouring runs share their end pixel, so
+/// the line has no gap.
+fn runs((a0, a1): (i32, i32), (b0, b1): (i32, i32)) -> impl Iterator<Item = (i32, i32, i32)> {
+    let n = b0 - a0;
+    let at = move |t: f64| {
+        if n == 0 {
+            if t <= 0.0 {
+                a1
+            } else {
+                b1
+            }
+        } else {
+            a1 + (f64::from(b1 - a1) * t / f64::from(n)).round() as i32
+        }
+    };
+    (0..=n).map(move |k| {
+        let (s, e) = if n == 0 {
+            (a1, b1)
+        } else {
+            (
+                at((f64::from(k) - 0.5).max(0.0)),
+                at((f64::from(k) + 0.5).min(f64::from(n))),
+            )
+        };
+        (k, s.min(e), s.max(e))
+    })
 }
 
 /// Picks the legend corner covering the fewest samples: upper right, upper
@@ -834,6 +882,35 @@ mod tests {
         assert!(matches!(pos, SeriesLabelPosition::UpperRight));
         let pos = legend_corner(std::iter::empty(), (0.0, 1.0), (0.0, 1.0));
         assert!(matches!(pos, SeriesLabelPosition::UpperRight));
+    }
+
+    /// A thick line's runs start at its first pixel and end at its last,
+    /// one per step along, each touching or overlapping the one before (no
+    /// gap across), for steep segments up, down, vertical and at 45°.
+    #[test]
+    fn thick_line_runs_cover_the_segment_without_gaps() {
+        for (p, q) in [
+            ((0, 0), (0, 7)),
+            ((0, 7), (0, 0)),
+            ((2, 1), (5, 40)),
+            ((2, 40), (5, 1)),
+            ((0, 0), (3, 3)),
+            ((4, 4), (4, 4)),
+        ] {
+            let r: Vec<(i32, i32, i32)> = runs(p, q).collect();
+            assert_eq!(r.len() as i32, q.0 - p.0 + 1, "{p:?} {q:?}");
+            let (lo, hi) = (p.1.min(q.1), p.1.max(q.1));
+            assert_eq!(r.iter().map(|x| x.1).min(), Some(lo), "{p:?} {q:?}");
+            assert_eq!(r.iter().map(|x| x.2).max(), Some(hi), "{p:?} {q:?}");
+            for (k, w) in r.iter().enumerate() {
+                assert_eq!(w.0, k as i32);
+                assert!(w.1 <= w.2);
+            }
+            for w in r.windows(2) {
+                // the next run starts within one pixel of this one's rows
+                assert!(w[1].1 <= w[0].2 + 1 && w[1].2 >= w[0].1 - 1, "{p:?} {q:?}: {w:?}");
+            }
+        }
     }
 
     #[test]
