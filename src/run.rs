@@ -204,8 +204,13 @@ fn run_parts(
         crate::output::mtx::dump_system(dir, sim.system(), sim.kstar_coefficients())?;
     }
     let fields_dir = opts.out.join("fields");
+    let plots_dir = opts.out.join("plots");
     for d in [&opts.out, &fields_dir] {
         std::fs::create_dir_all(d).map_err(|e| Error::io(d, e))?;
+    }
+    // an earlier run's field files and damage maps go (`remove_series`)
+    for (dir, prefix, suffix) in [(&fields_dir, "field_", ".vtu"), (&plots_dir, "damage_", ".png")] {
+        crate::output::remove_series(dir, prefix, suffix).map_err(|e| Error::io(dir, e))?;
     }
     let mut history = History::for_probes(model.probes.iter().map(|p| p.name.as_str()));
     // a fracture run also records the number of broken bonds
@@ -223,7 +228,6 @@ fn run_parts(
         prep.case.fracture.angle_length,
     );
     let plots = prep.case.output.plots;
-    let plots_dir = opts.out.join("plots");
     if fracture && plots {
         std::fs::create_dir_all(&plots_dir).map_err(|e| Error::io(&plots_dir, e))?;
     }

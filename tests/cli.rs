@@ -35,6 +35,9 @@ fn read_json(p: &Path) -> serde_json::Value {
 #[test]
 fn run_writes_every_output() {
     let out = scratch("run");
+    // a field file of an earlier, longer run in the same folder goes
+    std::fs::create_dir_all(out.join("fields")).unwrap();
+    std::fs::write(out.join("fields/field_000900.vtu"), "stale").unwrap();
     bempd_ok(&[
         "run",
         SHORT,
@@ -72,6 +75,10 @@ fn run_writes_every_output() {
     let pvd = std::fs::read_to_string(out.join("fields.pvd")).unwrap();
     assert!(pvd.contains("fields/field_000000.vtu") && pvd.contains("fields/field_000100.vtu"));
     assert!(out.join("fields/field_000100.vtu").exists());
+    assert!(
+        !out.join("fields/field_000900.vtu").exists(),
+        "the earlier run's field file is left"
+    );
     let png = std::fs::read(out.join("plots/history.png")).unwrap();
     assert_eq!(&png[..8], b"\x89PNG\r\n\x1a\n");
     std::fs::remove_dir_all(&out).unwrap();
