@@ -329,10 +329,47 @@ impl StepCx<'_> {
         if let Some(k) = self.kept_rhs.as_deref_mut() {
             k.copy_from_slice(&self.ws.rhs);
         }
+        self.solve_kept_rhs()
+    }
+
+    /// `ws.rhs ← K*⁻¹ ws.rhs`, its copy (if one is kept) already made.
+    #[inline(always)]
+    fn solve_kept_rhs(&mut self) -> Result<(), Error> {
         self.kstar
             .as_deref_mut()
             .expect("implicit scheme is given its factored K*")
             .solve_in_place(&mut self.ws.rhs)
+    }
+
+    /// Where the time loop carries both `M tmp` and `C damp` (a Newmark
+    /// step of the tracked products with damping): `ws.rhs ← (M tmp +
+    /// C damp) + F_{n+1}` and its copy into `kept_rhs` in one pass, and
+    /// true. The sums go in the order of
+    /// [`mass_times_tmp`](Self::mass_times_tmp),
+    /// [`add_damping_of`](Self::add_damping_of) and the load's addition,
+    /// so the bits are theirs (where those took a copy and two more
+    /// passes). False, and nothing done, elsewhere.
+    #[inline(always)]
+    fn carried_rhs(&mut self) -> bool {
+        let (MassSolver::Factored(_), Some(MassProduct::Whole(m)), Some(cd), Some(kept)) = (
+            &*self.mass,
+            self.mass_product,
+            self.damping_product,
+            self.kept_rhs.as_deref_mut(),
+        ) else {
+            return false;
+        };
+        if self.damping.is_zero() {
+            return false;
+        }
+        let n = self.ws.rhs.len();
+        let (m, cd, f, kept) = (&m[..n], &cd[..n], &self.f_np1[..n], &mut kept[..n]);
+        for (i, r) in self.ws.rhs.iter_mut().enumerate() {
+            let v = (m[i] + cd[i]) + f[i];
+            *r = v;
+            kept[i] = v;
+        }
+        true
     }
 }
 

@@ -76,14 +76,17 @@ fn newmark_step_any(gamma: f64, beta: f64, cx: &mut StepCx<'_>, s: &mut State) -
             *t = c0 * u + c1 * v + c2 * a;
         }
     }
-    // effective_rhs: F_{n+1} + M tmp + C damp
-    cx.mass_times_tmp();
-    cx.add_damping_of(damp_coefficients(gamma, beta, h), s);
-    for (r, f) in cx.ws.rhs.iter_mut().zip(cx.f_np1) {
-        *r += f;
+    // effective_rhs: F_{n+1} + M tmp + C damp, and solve
+    if cx.carried_rhs() {
+        cx.solve_kept_rhs()?;
+    } else {
+        cx.mass_times_tmp();
+        cx.add_damping_of(damp_coefficients(gamma, beta, h), s);
+        for (r, f) in cx.ws.rhs.iter_mut().zip(cx.f_np1) {
+            *r += f;
+        }
+        cx.solve_rhs()?;
     }
-    // solve
-    cx.solve_rhs()?;
     // correct
     for (((&u_new, u), v), a) in cx.ws.rhs.iter().zip(&mut s.u).zip(&mut s.v).zip(&mut s.a) {
         let a_new = c0 * (u_new - *u) - c1 * *v - c2 * *a;
