@@ -193,14 +193,64 @@ fn render_atomic(
     draw: impl FnOnce(&DrawingArea<BitMapBackend<'_>, Shift>) -> Result<(), PlotError>,
 ) -> Result<(), PlotError> {
     let (w, h) = size;
-    let mut rgb = vec![255u8; 3 * w as usize * h as usize];
+    let mut image = White::new(3 * w as usize * h as usize);
+    let rgb = image.as_mut_slice();
     {
-        let root = BitMapBackend::with_buffer(&mut rgb, size).into_drawing_area();
+        let root = BitMapBackend::with_buffer(rgb, size).into_drawing_area();
         draw(&root)?;
         root.present().map_err(drawing_error)?;
     }
-    write_atomic_with(path, |out| write_png(out, &rgb, size))?;
+    write_atomic_with(path, |out| write_png(out, rgb, size))?;
     Ok(())
+}
+
+/// A white image buffer (every byte 255). One of 2 MiB or more is placed on
+/// 2 MiB boundaries and, on Linux, marked for transparent huge pages: its
+/// first touch then faults in a few 2 MiB pages instead of a 4 KiB page at
+/// a time (the 1000 × 900 history plot's 2.7 MB: 0.45 against 3.0 ms of
+/// CPU to allocate and fill, 660 page faults against 4, measured in
+/// separate processes on the machine of PERFORMANCE.md).
+struct White {
+    ptr: std::ptr::NonNull<u8>,
+    len: usize,
+    layout: std::alloc::Layout,
+}
+
+impl White {
+    const HUGE: usize = 2 << 20;
+
+    fn new(len: usize) -> Self {
+        let align = if len >= Self::HUGE { Self::HUGE } else { 64 };
+        let layout = std::alloc::Layout::from_size_align(len.max(1).next_multiple_of(align), align)
+            .expect("an image buffer's layout");
+        // SAFETY: the layout's size is nonzero
+        let raw = unsafe { std::alloc::alloc(layout) };
+        let Some(ptr) = std::ptr::NonNull::new(raw) else {
+            std::alloc::handle_alloc_error(layout)
+        };
+        #[cfg(target_os = "linux")]
+        if align == Self::HUGE {
+            // SAFETY: the range is the allocation just made; the advice
+            // changes how pages are backed, not their contents (an error,
+            // e.g. without huge-page support, leaves 4 KiB pages)
+            unsafe { libc::madvise(ptr.as_ptr().cast(), layout.size(), libc::MADV_HUGEPAGE) };
+        }
+        // SAFETY: `len` bytes from ptr are allocated (layout.size() >= len)
+        unsafe { ptr.as_ptr().write_bytes(255, len) };
+        Self { ptr, len, layout }
+    }
+
+    fn as_mut_slice(&mut self) -> &mut [u8] {
+        // SAFETY: `len` bytes from ptr are allocated and initialized
+        unsafe { std::slice::from_raw_parts_mut(self.ptr.as_ptr(), self.len) }
+    }
+}
+
+impl Drop for White {
+    fn drop(&mut self) {
+        // SAFETY: allocated in `new` with this layout
+        unsafe { std::alloc::dealloc(self.ptr.as_ptr(), self.layout) };
+    }
 }
 
 /// Encodes an 8-bit RGB image as PNG into `out`.
