@@ -226,6 +226,14 @@ impl DenseLu {
         if self.order.len() != n {
             self.order = (0..n).collect();
         }
+        // `solve_column` indexes by order and gather unchecked
+        let mut seen = vec![false; n];
+        for &o in &self.order {
+            assert!(
+                o < n && !std::mem::replace(&mut seen[o], true),
+                "the order is a permutation"
+            );
+        }
         self.gather = self.perm.iter().map(|&p| self.order[p]).collect();
         self.gather_scale = self.perm.iter().map(|&p| self.row_scale[p]).collect();
         self.pack();
@@ -281,8 +289,18 @@ impl DenseLu {
     /// triangular solves spend more on their recursion than on the
     /// arithmetic at these orders (PERFORMANCE.md §2).
     fn solve_column(&self, x: &mut [f64], y: &mut Vec<f64>) {
+        assert_eq!(x.len(), self.order.len(), "a column of the factored order");
         y.clear();
-        y.extend(self.gather.iter().zip(&self.gather_scale).map(|(&g, &s)| s * x[g]));
+        // SAFETY (here and in the scatter below): gather and order are
+        // permutations of 0..n (checked in `factor`; faer's pivoting
+        // permutation composed with the order), and x holds n entries. The
+        // bounds checks were a fifth of the gather and scatter.
+        y.extend(
+            self.gather
+                .iter()
+                .zip(&self.gather_scale)
+                .map(|(&g, &s)| s * unsafe { *x.get_unchecked(g) }),
+        );
         #[cfg(target_arch = "x86_64")]
         if crate::cpu::has_avx2_fma() {
             // SAFETY: the CPU has the features the function is compiled for
@@ -293,7 +311,7 @@ impl DenseLu {
         #[cfg(not(target_arch = "x86_64"))]
         self.substitute::<false>(y);
         for (&o, &v) in self.order.iter().zip(y.iter()) {
-            x[o] = v;
+            unsafe { *x.get_unchecked_mut(o) = v };
         }
     }
 
