@@ -134,7 +134,7 @@ impl History {
 
 /// `v` as the shortest text that reads back as the same f64 (`NaN`, `inf`
 /// and `-inf` for the non-finite values, as Rust parses them).
-pub(crate) fn float_text(buf: &mut ryu::Buffer, v: f64) -> &str {
+fn float_text(buf: &mut ryu::Buffer, v: f64) -> &str {
     if v.is_finite() {
         buf.format_finite(v)
     } else if v.is_nan() {

@@ -437,17 +437,8 @@ impl<DB: DrawingBackend> Drawable<DB> for ThickLine {
 /// the line has no gap.
 fn runs((a0, a1): (i32, i32), (b0, b1): (i32, i32)) -> impl Iterator<Item = (i32, i32, i32)> {
     let n = b0 - a0;
-    let at = move |t: f64| {
-        if n == 0 {
-            if t <= 0.0 {
-                a1
-            } else {
-                b1
-            }
-        } else {
-            a1 + (f64::from(b1 - a1) * t / f64::from(n)).round() as i32
-        }
-    };
+    // the pixel across at t steps along (n > 0)
+    let at = move |t: f64| a1 + (f64::from(b1 - a1) * t / f64::from(n)).round() as i32;
     (0..=n).map(move |k| {
         let (s, e) = if n == 0 {
             (a1, b1)
