@@ -176,6 +176,11 @@ fn run_once(bin: &Path, case: &Path, out: &Path) -> Run {
 
 /// The case file a benchmark runs: the shipped one, or its variant
 /// written under `dir`.
+/// The benchmark's label as a file name.
+fn slug(b: &Benchmark) -> String {
+    b.label.replace([' ', ',', '(', ')', '.'], "_")
+}
+
 fn case_file(b: &Benchmark, dir: &Path) -> PathBuf {
     let shipped = common::root().join(b.case);
     if b.edits.is_empty() {
@@ -192,7 +197,7 @@ fn case_file(b: &Benchmark, dir: &Path) -> PathBuf {
             .collect::<Vec<_>>()
             .join("\n");
     }
-    let path = dir.join(format!("{}.toml", b.label.replace([' ', ',', '(', ')', '.'], "_")));
+    let path = dir.join(format!("{}.toml", slug(b)));
     std::fs::write(&path, text).expect("variant case");
     path
 }
@@ -275,8 +280,13 @@ fn main() {
             continue;
         }
         let case = case_file(b, &dir);
-        let out = dir.join("out");
-        let gauge_out = dir.join("gauge_out");
+        // a folder per benchmark: a run into a folder that holds another
+        // case's series removes it first (`output::remove_series`), work
+        // on files that are not its own (32 MB after Kalthoff–Winkler's
+        // full PD); the runs of one benchmark share theirs, as a user
+        // rerunning a case does
+        let out = dir.join("out").join(slug(b));
+        let gauge_out = dir.join("gauge_out").join(slug(b));
         let mut runs = Vec::with_capacity(o.reps);
         let (mut ratios, mut gauge_cpu) = (Vec::new(), Vec::new());
         for rep in 0..o.reps {
