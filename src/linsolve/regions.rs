@@ -164,6 +164,11 @@ pub(super) struct DenseLu {
     /// Columns per block: [`BLOCK`], or 1 for factors of more than
     /// [`BLOCKED_BYTES`].
     width: usize,
+    /// Whether `packed` and `spans` hold whole blocks of four columns
+    /// only, every span inside y: checked by `pack` for
+    /// [`substitute4_avx2`](Self::substitute4_avx2), which then reads
+    /// them unchecked.
+    whole_blocks: bool,
     row_scale: Vec<f64>,
     perm: Vec<usize>,
     perm_inv: Vec<usize>,
@@ -184,6 +189,7 @@ impl DenseLu {
             packed: Vec::new(),
             spans: Vec::new(),
             width: BLOCK,
+            whole_blocks: false,
             row_scale: Vec::new(),
             perm: Vec::new(),
             perm_inv: Vec::new(),
@@ -303,8 +309,14 @@ impl DenseLu {
         );
         #[cfg(target_arch = "x86_64")]
         if crate::cpu::has_avx2_fma() {
-            // SAFETY: the CPU has the features the function is compiled for
-            unsafe { self.substitute_avx2(y) };
+            if self.whole_blocks {
+                // SAFETY: the CPU has the features the function is compiled
+                // for, and `pack` checked the blocks (`whole_blocks`)
+                unsafe { self.substitute4_avx2(y) };
+            } else {
+                // SAFETY: the CPU has the features the function is compiled for
+                unsafe { self.substitute_avx2(y) };
+            }
         } else {
             self.substitute::<false>(y);
         }
@@ -322,6 +334,92 @@ impl DenseLu {
     #[target_feature(enable = "avx2,fma")]
     fn substitute_avx2(&self, y: &mut [f64]) {
         self.substitute::<true>(y)
+    }
+
+    /// [`substitute_avx2`](Self::substitute_avx2) for factors of whole
+    /// blocks of four columns (`whole_blocks`): the same operations in the
+    /// same order on every entry, so the same bits, with the blocks'
+    /// bookkeeping cut to a pointer and two span fields. The general loop
+    /// spent about 130 instructions a block outside its vector loops
+    /// (slices split and checked, the partial block's cases), as many as
+    /// the coupled cantilever's 152-DOF substitution spends in them.
+    ///
+    /// # Safety
+    /// The CPU must have AVX2 and FMA, `whole_blocks` must hold, and y
+    /// must have the factors' order.
+    #[cfg(target_arch = "x86_64")]
+    #[target_feature(enable = "avx2,fma")]
+    unsafe fn substitute4_avx2(&self, y: &mut [f64]) {
+        use std::arch::x86_64::*;
+        let n = y.len();
+        assert!(self.whole_blocks && n == self.lu.nrows(), "whole blocks of this order");
+        let blocks = n / 4;
+        let (l_spans, u_spans) = self.spans.split_at(blocks);
+        let yp = y.as_mut_ptr();
+        let mut p = self.packed.as_ptr();
+        #[inline(always)]
+        fn sub(y: f64, c: f64, a: f64) -> f64 {
+            c.mul_add(-a, y)
+        }
+        /// `y[first..first + len] −= Σ_k c_k a_k`, column k at `c + k len`,
+        /// as `update4_avx2`; skipped where every `a_k` is zero.
+        ///
+        /// # Safety
+        /// AVX2 and FMA; len a multiple of four; the rows and the 4 len
+        /// entries at c exist.
+        #[inline(always)]
+        unsafe fn update(y: *mut f64, c: *const f64, len: usize, a: [f64; 4]) {
+            if a == [0.0; 4] {
+                return;
+            }
+            // SAFETY: the caller's rows and columns
+            unsafe {
+                let na = a.map(|v| _mm256_set1_pd(-v));
+                let cols = [c, c.add(len), c.add(2 * len), c.add(3 * len)];
+                let mut i = 0;
+                while i < len {
+                    let mut v = _mm256_loadu_pd(y.add(i));
+                    for k in 0..4 {
+                        v = _mm256_fmadd_pd(_mm256_loadu_pd(cols[k].add(i)), na[k], v);
+                    }
+                    _mm256_storeu_pd(y.add(i), v);
+                    i += 4;
+                }
+            }
+        }
+        // SAFETY: `whole_blocks`: `packed` holds, in order, every L block's
+        // 6 triangle entries and 4 columns of its span's length, then every
+        // U block's 10 and 4 columns, and every span lies inside 0..n, its
+        // length a multiple of four
+        unsafe {
+            for (j, &(first, len)) in l_spans.iter().enumerate() {
+                let (w, len) = (yp.add(4 * j), len as usize);
+                // `substitute`'s written-out triangle
+                let y0 = *w;
+                let y1 = sub(*w.add(1), *p, y0);
+                let y2 = sub(sub(*w.add(2), *p.add(1), y0), *p.add(3), y1);
+                let y3 = sub(sub(sub(*w.add(3), *p.add(2), y0), *p.add(4), y1), *p.add(5), y2);
+                (*w.add(1), *w.add(2), *w.add(3)) = (y1, y2, y3);
+                update(yp.add(first as usize), p.add(6), len, [y0, y1, y2, y3]);
+                p = p.add(6 + 4 * len);
+            }
+            for (j, &(first, len)) in u_spans.iter().enumerate() {
+                let (w, len) = (yp.add(n - 4 * (j + 1)), len as usize);
+                let x3 = *w.add(3) * *p;
+                let (w0, w1, w2) = (
+                    sub(*w, *p.add(1), x3),
+                    sub(*w.add(1), *p.add(2), x3),
+                    sub(*w.add(2), *p.add(3), x3),
+                );
+                let x2 = w2 * *p.add(4);
+                let (w0, w1) = (sub(w0, *p.add(5), x2), sub(w1, *p.add(6), x2));
+                let x1 = w1 * *p.add(7);
+                let x0 = sub(w0, *p.add(8), x1) * *p.add(9);
+                (*w, *w.add(1), *w.add(2), *w.add(3)) = (x0, x1, x2, x3);
+                update(yp.add(first as usize), p.add(10), len, [x3, x2, x1, x0]);
+                p = p.add(10 + 4 * len);
+            }
+        }
     }
 
     /// `x1 ← M⁻¹ x1` and `x2 ← M⁻¹ x2` with one pass over the factors,
@@ -453,6 +551,26 @@ impl DenseLu {
             }
             spans.push((span.start as u32, span.len() as u32));
         }
+        // what `substitute4_avx2` reads unchecked: whole blocks of four,
+        // each block's entries where it looks for them, every span in y
+        // and of whole vectors (`padded` makes them so wherever the rows
+        // on the span's side are, as here, a multiple of four)
+        let blocks = n / 4;
+        let l_len: usize = spans[..blocks.min(spans.len())]
+            .iter()
+            .map(|&(_, l)| 6 + 4 * l as usize)
+            .sum();
+        let u_len: usize = spans[blocks.min(spans.len())..]
+            .iter()
+            .map(|&(_, l)| 10 + 4 * l as usize)
+            .sum();
+        self.whole_blocks = width == 4
+            && n.is_multiple_of(4)
+            && spans.len() == 2 * blocks
+            && l_len + u_len == packed.len()
+            && spans
+                .iter()
+                .all(|&(first, len)| first as usize + len as usize <= n && len.is_multiple_of(4));
         self.packed = packed;
         self.spans = spans;
     }
@@ -1087,11 +1205,13 @@ mod tests {
     /// with a zero leaves y alone), on a banded matrix whose LU keeps most
     /// of its zeros there: the packed factors hold fewer than a third of
     /// the n² entries. At 42 DOFs by blocks of `BLOCK` columns (42 is not a
-    /// multiple: the last blocks are narrower), at 300 (720 KB of n²
-    /// entries) one column at a time.
+    /// multiple: the last blocks are narrower), at 44 by whole blocks
+    /// (`substitute4_avx2` where the CPU has AVX2), at 300
+    /// (720 KB of n² entries) one column at a time. Each with a right-hand
+    /// side zero on its first rows, whose first blocks update nothing.
     #[test]
     fn trimmed_substitution_has_the_bits_of_the_whole_one() {
-        for (n, width) in [(42, BLOCK), (300, 1)] {
+        for (n, width) in [(42, BLOCK), (44, BLOCK), (300, 1)] {
             trimmed_substitution_at(n, width);
         }
     }
@@ -1149,10 +1269,22 @@ mod tests {
         let mut mem = Scratch::default();
         assert!(lu.factor(m.clone(), &mut mem));
         assert_eq!(lu.width, width);
+        assert_eq!(lu.whole_blocks, width == BLOCK && n.is_multiple_of(BLOCK));
         assert!(lu.packed_len() * 3 < n * n, "{} of {}", lu.packed_len(), n * n);
-        let b: Vec<f64> = (0..n).map(|i| (i as f64 * 0.77).sin()).collect();
+        for zeros in [0, 9] {
+            substitution_of(&m, &lu, &mut mem, zeros);
+        }
+    }
+
+    /// [`trimmed_substitution_at`] for the right-hand side `sin(0.77 i)`,
+    /// zero on its first `zeros` rows.
+    fn substitution_of(m: &Mat<f64>, lu: &DenseLu, mem: &mut Scratch, zeros: usize) {
+        let n = m.nrows();
+        let b: Vec<f64> = (0..n)
+            .map(|i| if i < zeros { 0.0 } else { (i as f64 * 0.77).sin() })
+            .collect();
         let mut x = Mat::from_fn(n, 1, |i, _| b[i]);
-        lu.solve(x.as_mut(), &mut mem);
+        lu.solve(x.as_mut(), mem);
         // the whole columns of L and U, in the same order and with the same
         // operations as `substitute` (which multiplies by the reciprocals of
         // U's diagonal: a division sat on the chain from column to column)
@@ -1180,7 +1312,7 @@ mod tests {
             assert_eq!(x[(i, 0)].to_bits(), y[i].to_bits(), "row {i}");
         }
         // and it solves: M x = b to round-off of the scaled rows
-        let r = &m * &x;
+        let r = m * &x;
         for i in 0..n {
             let scale = if i % 7 == 0 { 1e12 } else { 1.0 };
             assert!((r[(i, 0)] - b[i]).abs() <= 1e-13 * scale, "row {i}");
