@@ -416,11 +416,12 @@ impl Rows {
     }
 }
 
-/// `y[k] = A x[k]` for a square column-major A and `K` vectors, reading A
-/// once: eight columns at a time into each product's partial sums, then
-/// the last columns one by one. Compiled for AVX2 where the CPU has it (the
-/// portable build of the same loop took 1.2 times longer); Rust does not
-/// fuse the multiplies and adds, so both builds give the same bits.
+/// `y[k] = A x[k]` for a square column-major A and `K` vectors (one or
+/// two), reading A once: where the CPU has AVX2 and FMA by blocks of rows
+/// in fused chains over the columns ([`dense_mul_avx2`]), elsewhere eight
+/// columns at a time into each product's partial sums, then the last
+/// columns one by one. The two builds sum in different orders (round-off
+/// apart, the same product).
 ///
 /// Two vectors: faer's `matmul` with two columns packs A for its kernel
 /// and took longer than two matrix–vector products (0.81 against 0.69 ms
@@ -438,10 +439,106 @@ fn dense_mul_into<const K: usize>(a: &Mat<f64>, x: [&[f64]; K], y: [&mut [f64]; 
     dense_mul_kernel(a, x, y)
 }
 
+/// [`dense_mul_into`] by AVX2 fused multiply-adds: each row of y is the
+/// chain `fma(a_i,n−1, x_n−1, … fma(a_i0, x_0, 0))` over the columns in
+/// order, taken by blocks of eight four-row vectors of rows (`32 / K` rows
+/// for K vectors: eight independent chains, as many as keep the FMA units
+/// busy at their latency), every column read once per block. The rows
+/// past the last whole block go as one more block of as many vectors as
+/// they need, the last one's loads and stores masked. The portable loop sums eight products at a time without fusing
+/// them: these bits are the AVX2 build's own (round-off apart, the same
+/// product). Half the instructions of that loop under AVX2 on the coupled
+/// cantilever's 82-DOF mass block (callgrind: 5.5k → 2.6k a product).
 #[cfg(target_arch = "x86_64")]
 #[target_feature(enable = "avx2,fma")]
 fn dense_mul_avx2<const K: usize>(a: &Mat<f64>, x: [&[f64]; K], y: [&mut [f64]; K]) {
-    dense_mul_kernel(a, x, y)
+    use std::arch::x86_64::*;
+    /// Four-row vectors per vector of x in a block: eight chains in all.
+    const fn vectors(k: usize) -> usize {
+        8 / k
+    }
+    let (m, n) = (a.nrows(), a.ncols());
+    assert!(K > 0 && K <= 2, "one or two vectors");
+    assert!(x.iter().all(|x| x.len() >= n) && y.iter().all(|y| y.len() >= m));
+    let stride = a.col_stride();
+    assert!(n == 0 || stride >= m as isize, "columns of m contiguous rows");
+    let base = a.as_ptr();
+    /// One block of `R` four-row vectors from row `i0` for every vector of
+    /// x; `MASKED`: the last vector's rows at and past `m` are neither read
+    /// nor written (one mask: the rest of the block is below m).
+    ///
+    /// # Safety
+    /// AVX2 and FMA; the block's rows below `m` (all of them unless
+    /// `MASKED`) exist in every column of A and in y.
+    #[inline(always)]
+    unsafe fn block<const K: usize, const R: usize, const MASKED: bool>(
+        base: *const f64,
+        stride: isize,
+        n: usize,
+        m: usize,
+        i0: usize,
+        x: &[&[f64]; K],
+        y: &mut [&mut [f64]; K],
+    ) {
+        // SAFETY: the caller's rows; masked lanes touch no memory
+        unsafe {
+            let last = i0 + 4 * (R - 1);
+            let row = |l: usize| if last + l < m { -1i64 } else { 0 };
+            let mask = _mm256_setr_epi64x(row(0), row(1), row(2), row(3));
+            let mut acc = [[_mm256_setzero_pd(); R]; K];
+            for j in 0..n {
+                let col = base.offset(j as isize * stride).add(i0);
+                for (acc, x) in acc.iter_mut().zip(x) {
+                    let xb = _mm256_set1_pd(*x.get_unchecked(j));
+                    for (r, acc) in acc.iter_mut().enumerate() {
+                        let c = if MASKED && r == R - 1 {
+                            _mm256_maskload_pd(col.add(4 * r), mask)
+                        } else {
+                            _mm256_loadu_pd(col.add(4 * r))
+                        };
+                        *acc = _mm256_fmadd_pd(c, xb, *acc);
+                    }
+                }
+            }
+            for (acc, y) in acc.iter().zip(y.iter_mut()) {
+                let out = y.as_mut_ptr().add(i0);
+                for (r, &acc) in acc.iter().enumerate() {
+                    if MASKED && r == R - 1 {
+                        _mm256_maskstore_pd(out.add(4 * r), mask, acc);
+                    } else {
+                        _mm256_storeu_pd(out.add(4 * r), acc);
+                    }
+                }
+            }
+        }
+    }
+    let mut y = y;
+    let rows = 4 * vectors(K);
+    let mut i0 = 0;
+    // SAFETY: the CPU has the features (this function's); whole blocks
+    // below m, the last one masked at m; x and y checked long enough
+    unsafe {
+        while i0 + rows <= m {
+            match K {
+                1 => block::<K, 8, false>(base, stride, n, m, i0, &x, &mut y),
+                _ => block::<K, 4, false>(base, stride, n, m, i0, &x, &mut y),
+            }
+            i0 += rows;
+        }
+        // the rest: as many vectors as it needs, the last one masked
+        match (m - i0).div_ceil(4) {
+            0 => {}
+            1 => block::<K, 1, true>(base, stride, n, m, i0, &x, &mut y),
+            2 => block::<K, 2, true>(base, stride, n, m, i0, &x, &mut y),
+            3 => block::<K, 3, true>(base, stride, n, m, i0, &x, &mut y),
+            4 => block::<K, 4, true>(base, stride, n, m, i0, &x, &mut y),
+            5 => block::<K, 5, true>(base, stride, n, m, i0, &x, &mut y),
+            6 => block::<K, 6, true>(base, stride, n, m, i0, &x, &mut y),
+            7 => block::<K, 7, true>(base, stride, n, m, i0, &x, &mut y),
+            8 => block::<K, 8, true>(base, stride, n, m, i0, &x, &mut y),
+            _ => unreachable!("fewer rows than a whole block"),
+        }
+    }
 }
 
 /// The loop of [`dense_mul_into`].
@@ -553,24 +650,48 @@ mod tests {
     /// Blocks of 13 (one pass of eight columns and five left over) and 6
     /// DOFs (only the columns left over), sharing a DOF, and rows outside
     /// them.
-    /// The one-vector dense product sums each row as written out below:
-    /// eight columns at a time into a partial sum added to y, then the
-    /// last columns one by one; a 13 × 13 block takes one group of eight
-    /// and five single columns. Compared bit for bit (Rust does not fuse
-    /// the multiplies and adds, so the AVX2 build sums alike).
+    /// The dense product sums each row as written out below. The portable
+    /// loop: eight columns at a time into a partial sum added to y, then
+    /// the last columns one by one (a 13-column block takes one group of
+    /// eight and five single columns). The AVX2 build: one fused chain
+    /// over the columns in order, by blocks of 32 rows for one vector and
+    /// 16 for two, the rows past the last whole block masked. Compared
+    /// bit for bit, one vector and two, at 13 rows (a masked block only),
+    /// 31 (eight vectors past the whole blocks of one vector), 45 (one or
+    /// two whole blocks, then a masked one) and 64 (whole blocks only);
+    /// each of two vectors gets the bits it gets alone.
     #[test]
-    fn one_dense_product_sums_eight_columns_at_a_time() {
-        let m = 13;
-        let a = Mat::from_fn(m, m, |i, j| {
-            ((i * 7 + j * 3) as f64 * 0.37).sin() * 10f64.powi((i % 3) as i32)
-        });
-        let x: Vec<f64> = (0..m).map(|j| (j as f64 * 1.3).cos()).collect();
-        let mut y = vec![f64::NAN; m];
-        dense_mul_into(&a, [&x], [&mut y]);
-        for (i, &yi) in y.iter().enumerate() {
-            let s = (0..8).fold(0.0, |s, k| s + a[(i, k)] * x[k]);
-            let want = (8..m).fold(0.0 + s, |t, k| t + a[(i, k)] * x[k]);
-            assert_eq!(yi.to_bits(), want.to_bits(), "row {i}");
+    fn dense_products_sum_in_the_order_of_their_build() {
+        let fused = cfg!(target_arch = "x86_64") && crate::cpu::has_avx2_fma();
+        for m in [13, 31, 45, 64] {
+            let a = Mat::from_fn(m, m, |i, j| {
+                ((i * 7 + j * 3) as f64 * 0.37).sin() * 10f64.powi((i % 3) as i32)
+            });
+            let x: Vec<f64> = (0..m).map(|j| (j as f64 * 1.3).cos()).collect();
+            let x2: Vec<f64> = (0..m).map(|j| 1.0 / (1.0 + j as f64)).collect();
+            let want = |x: &[f64], i: usize| {
+                if fused {
+                    (0..m).fold(0.0f64, |s, k| a[(i, k)].mul_add(x[k], s))
+                } else {
+                    let s = (0..8).fold(0.0, |s, k| s + a[(i, k)] * x[k]);
+                    (8..m).fold(0.0 + s, |t, k| t + a[(i, k)] * x[k])
+                }
+            };
+            let mut y = vec![f64::NAN; m + 3];
+            dense_mul_into(&a, [&x], [&mut y]);
+            let (mut y0, mut y1) = (vec![f64::NAN; m], vec![f64::NAN; m]);
+            dense_mul_into(&a, [&x, &x2], [&mut y0, &mut y1]);
+            for i in 0..m {
+                assert_eq!(y[i].to_bits(), want(&x, i).to_bits(), "{m} rows, row {i}");
+                assert_eq!(y0[i].to_bits(), want(&x, i).to_bits(), "{m} rows, two vectors, row {i}");
+                assert_eq!(
+                    y1[i].to_bits(),
+                    want(&x2, i).to_bits(),
+                    "{m} rows, second vector, row {i}"
+                );
+            }
+            // the rows past m are the caller's: neither read nor written
+            assert!(y[m..].iter().all(|v| v.is_nan()), "{m} rows: y past m untouched");
         }
     }
 
