@@ -118,19 +118,65 @@ fn forward_node<const FMA: bool>(llt: SupernodalLltRef<'_, usize, f64>, s: usize
     buf.clear();
     buf.extend_from_slice(&x[start..start + w]);
     buf.resize(w + pattern.len(), 0.0);
-    for j in 0..w {
+    // two columns a pass over the rows below them: each entry takes column
+    // j's update, then column j + 1's, as one column at a time would (plain
+    // loops and functions: closures here might not inherit AVX2 and FMA)
+    let mut j = 0;
+    while j + 2 <= w {
+        let (c0, c1) = (column(v, j), column(v, j + 1));
+        let b0 = buf[j] * c0[j].recip();
+        buf[j] = b0;
+        let t = if b0 != 0.0 {
+            sub::<FMA>(buf[j + 1], c0[j + 1], b0)
+        } else {
+            buf[j + 1]
+        };
+        let b1 = t * c1[j + 1].recip();
+        buf[j + 1] = b1;
+        let (below, p, q) = (&mut buf[j + 2..], &c0[j + 2..], &c1[j + 2..]);
+        match (b0 != 0.0, b1 != 0.0) {
+            (true, true) => {
+                for ((b, &p), &q) in below.iter_mut().zip(p).zip(q) {
+                    *b = sub::<FMA>(sub::<FMA>(*b, p, b0), q, b1);
+                }
+            }
+            (true, false) => {
+                for (b, &p) in below.iter_mut().zip(p) {
+                    *b = sub::<FMA>(*b, p, b0);
+                }
+            }
+            (false, true) => {
+                for (b, &q) in below.iter_mut().zip(q) {
+                    *b = sub::<FMA>(*b, q, b1);
+                }
+            }
+            (false, false) => {}
+        }
+        j += 2;
+    }
+    if j < w {
         let col = column(v, j);
         let bj = buf[j] * col[j].recip();
         buf[j] = bj;
         if bj != 0.0 {
-            for (b, c) in buf[j + 1..].iter_mut().zip(&col[j + 1..]) {
-                *b = if FMA { c.mul_add(-bj, *b) } else { *b - c * bj };
+            for (b, &c) in buf[j + 1..].iter_mut().zip(&col[j + 1..]) {
+                *b = sub::<FMA>(*b, c, bj);
             }
         }
     }
     x[start..start + w].copy_from_slice(&buf[..w]);
     for (&r, b) in pattern.iter().zip(&buf[w..]) {
         x[r] += b;
+    }
+}
+
+/// `b − c a`, fused where `FMA` (the caller is compiled for it).
+#[inline(always)]
+fn sub<const FMA: bool>(b: f64, c: f64, a: f64) -> f64 {
+    if FMA {
+        c.mul_add(-a, b)
+    } else {
+        b - c * a
     }
 }
 
@@ -357,16 +403,47 @@ mod tests {
 
     #[test]
     fn both_builds_of_the_sweeps_match_faers_triangular_solves() {
-        use faer::dyn_stack::{MemBuffer, MemStack};
-        use faer::{Conj, MatMut, Par};
         let a = lattice(17, 11);
         let n = a.rows();
         let mut chol = FaerCholesky::supernodal();
         chol.factorize(&a).unwrap();
         let llt = chol.supernodal_factor().unwrap();
-        let y: Vec<f64> = (0..n).map(|i| ((i * 53 % 17) as f64 - 8.0) * 0.1).collect();
+        // a dense right-hand side, and one zero up to the second column of a
+        // supernode past the first (as a load on a few nodes gives): the
+        // forward sweep skips the pairs of columns whose values are both
+        // zero, then meets a pair with only its second one nonzero
+        let second = (1..llt.symbolic().n_supernodes())
+            .map(|s| llt.supernode(s))
+            .find(|node| node.val().ncols() >= 3)
+            .map(|node| node.start() + 1)
+            .expect("a supernode of three columns or more");
+        for zeros in [0, second] {
+            let y: Vec<f64> = (0..n)
+                .map(|i| {
+                    if i < zeros {
+                        0.0
+                    } else {
+                        ((i * 53 % 17) as f64 - 8.0) * 0.1
+                    }
+                })
+                .collect();
+            sweeps_match_faers(llt, &y);
+        }
+        // supernodes wider than the eight sums of a dot product took part,
+        // and odd ones, whose last column the forward sweep takes alone
+        let widths: Vec<usize> = (0..llt.symbolic().n_supernodes())
+            .map(|s| llt.supernode(s).val().ncols())
+            .collect();
+        assert!(widths.iter().any(|&w| w > 8), "widths {widths:?}");
+        assert!(widths.iter().any(|&w| w % 2 == 1), "widths {widths:?}");
+    }
+
+    fn sweeps_match_faers(llt: SupernodalLltRef<'_, usize, f64>, y: &[f64]) {
+        use faer::dyn_stack::{MemBuffer, MemStack};
+        use faer::{Conj, MatMut, Par};
+        let n = y.len();
         let faers = |backward: bool| {
-            let mut x = y.clone();
+            let mut x = y.to_vec();
             let mut mem = MemBuffer::new(llt.symbolic().solve_in_place_scratch::<f64>(1, Par::Seq));
             let (xm, stack) = (
                 MatMut::from_column_major_slice_mut(&mut x, n, 1),
@@ -386,28 +463,23 @@ mod tests {
             let err = got.iter().zip(want).map(|(p, q)| (p - q).abs()).fold(0.0, f64::max);
             assert!(err < 1e-13, "{what}: {err:e}");
         };
-        let mut x = y.clone();
+        let mut x = y.to_vec();
         forward::<false>(llt, None, &mut x, &mut buf);
         check(&x, &want_f, "portable forward");
-        let mut x = y.clone();
+        let mut x = y.to_vec();
         backward::<false>(llt, &mut x, &mut buf);
         check(&x, &want_b, "portable backward");
         #[cfg(target_arch = "x86_64")]
         if crate::cpu::has_avx2_fma() {
-            let mut x = y.clone();
+            let mut x = y.to_vec();
             // SAFETY: the CPU has the features
             unsafe { forward_avx2(llt, None, &mut x, &mut buf) };
             check(&x, &want_f, "AVX2 forward");
-            let mut x = y.clone();
+            let mut x = y.to_vec();
             // SAFETY: the CPU has the features
             unsafe { backward_avx2(llt, &mut x, &mut buf) };
             check(&x, &want_b, "AVX2 backward");
         }
-        // supernodes wider than the eight sums of a dot product took part
-        let widest = (0..llt.symbolic().n_supernodes())
-            .map(|s| llt.supernode(s).val().ncols())
-            .max();
-        assert!(widest > Some(8), "widest supernode {widest:?}");
     }
 
     #[test]
