@@ -174,13 +174,13 @@ fn run_once(bin: &Path, case: &Path, out: &Path) -> Run {
     }
 }
 
-/// The case file a benchmark runs: the shipped one, or its variant
-/// written under `dir`.
 /// The benchmark's label as a file name.
 fn slug(b: &Benchmark) -> String {
     b.label.replace([' ', ',', '(', ')', '.'], "_")
 }
 
+/// The case file a benchmark runs: the shipped one, or its variant
+/// written under `dir`.
 fn case_file(b: &Benchmark, dir: &Path) -> PathBuf {
     let shipped = common::root().join(b.case);
     if b.edits.is_empty() {

@@ -509,6 +509,19 @@ pub(crate) fn solve_needed(factored: bool, ncols: usize) -> Result<bool, Error> 
     Ok(ncols > 0)
 }
 
+/// `y − c a` (one fused multiply-add where `FMA`: a library call where
+/// the target has none), the triangular substitutions' update of one
+/// entry (the dense LU's and the PD sweeps'); inlined, so that it is
+/// compiled with the caller's features.
+#[inline(always)]
+pub(crate) fn sub<const FMA: bool>(y: f64, c: f64, a: f64) -> f64 {
+    if FMA {
+        c.mul_add(-a, y)
+    } else {
+        y - c * a
+    }
+}
+
 /// `Σ a_i b_i` (slices of one length) in four partial sums, in the order of
 /// [`sum4`] (so the same bits as `sum4(n, |i| a[i] * b[i])`), by chunks of
 /// four: the form whose loops the compiler vectorizes, inlined so that it

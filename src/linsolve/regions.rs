@@ -34,6 +34,7 @@ use faer::perm::PermRef;
 use faer::{Accum, Conj, Mat, MatMut, MatRef, Par};
 
 use super::faer::power_of_two_scale;
+use super::sub;
 
 /// Columns of the factors substituted together, where the factors fit in
 /// the caches: their updates of the rows below (L) or above (U) them share
@@ -91,18 +92,6 @@ pub(super) fn join(parent: &mut [usize], i: usize, j: usize) {
     let (ri, rj) = (root(parent, i), root(parent, j));
     if ri != rj {
         parent[ri.max(rj)] = ri.min(rj);
-    }
-}
-
-/// `y − c a` (one fused multiply-add where `FMA`: a library call where
-/// the target has none), the substitutions' update of one entry; inlined,
-/// so that it is compiled with the caller's features.
-#[inline(always)]
-fn sub<const FMA: bool>(y: f64, c: f64, a: f64) -> f64 {
-    if FMA {
-        c.mul_add(-a, y)
-    } else {
-        y - c * a
     }
 }
 
@@ -357,10 +346,7 @@ impl DenseLu {
         let (l_spans, u_spans) = self.spans.split_at(blocks);
         let yp = y.as_mut_ptr();
         let mut p = self.packed.as_ptr();
-        #[inline(always)]
-        fn sub(y: f64, c: f64, a: f64) -> f64 {
-            c.mul_add(-a, y)
-        }
+        let sub = sub::<true>;
         /// `y[first..first + len] −= Σ_k c_k a_k`, column k at `c + k len`,
         /// as `update4_avx2`; skipped where every `a_k` is zero.
         ///

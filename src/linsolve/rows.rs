@@ -445,9 +445,9 @@ fn dense_mul_into<const K: usize>(a: &Mat<f64>, x: [&[f64]; K], y: [&mut [f64]; 
 /// for K vectors: eight independent chains, as many as keep the FMA units
 /// busy at their latency), every column read once per block. The rows
 /// past the last whole block go as one more block of as many vectors as
-/// they need, the last one's loads and stores masked. The portable loop sums eight products at a time without fusing
-/// them: these bits are the AVX2 build's own (round-off apart, the same
-/// product). Half the instructions of that loop under AVX2 on the coupled
+/// they need, the last one's loads and stores masked. The portable loop
+/// sums eight products at a time without fusing them: these bits are the
+/// AVX2 build's own (round-off apart, the same product). Half the instructions of that loop under AVX2 on the coupled
 /// cantilever's 82-DOF mass block (callgrind: 5.5k → 2.6k a product).
 #[cfg(target_arch = "x86_64")]
 #[target_feature(enable = "avx2,fma")]

@@ -19,6 +19,8 @@
 
 use faer::sparse::linalg::cholesky::supernodal::SupernodalLltRef;
 
+use super::sub;
+
 /// Scratch for the sweeps: the block's and the pattern's entries of `x`.
 #[derive(Default)]
 pub(super) struct Sweep {
@@ -167,16 +169,6 @@ fn forward_node<const FMA: bool>(llt: SupernodalLltRef<'_, usize, f64>, s: usize
     x[start..start + w].copy_from_slice(&buf[..w]);
     for (&r, b) in pattern.iter().zip(&buf[w..]) {
         x[r] += b;
-    }
-}
-
-/// `b − c a`, fused where `FMA` (the caller is compiled for it).
-#[inline(always)]
-fn sub<const FMA: bool>(b: f64, c: f64, a: f64) -> f64 {
-    if FMA {
-        c.mul_add(-a, b)
-    } else {
-        b - c * a
     }
 }
 
