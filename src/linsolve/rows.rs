@@ -12,8 +12,10 @@ use sprs::CsMat;
 ///
 /// The entries go two ways:
 /// - **dense blocks** (the BEM regions' blocks, given by their DOFs,
-///   [`Rows::with_dense_blocks`]): column-major dense matrices, multiplied
-///   by faer's matrix–vector product, 8 bytes read per entry;
+///   [`Rows::with_dense_blocks`]): column-major dense matrices of the
+///   columns that are dense (`SPARSE_COLUMN`: the BEM part of K's
+///   columns of internal points hold one entry each and go to the rows),
+///   multiplied by our own matrix–vector product, 8 bytes read per entry;
 /// - **the rest** by rows (CSR, 32-bit column indices, 12 bytes per
 ///   entry): the product gathers each row into four accumulators and writes
 ///   y once per row, where a CSC product scatters into y; and it skips the
@@ -23,8 +25,8 @@ use sprs::CsMat;
 ///   took 0.96 ms against the CSC product's 1.81.
 ///
 /// Both products stream their matrix from memory in the time loop (M and
-/// the BEM part of K of the notched plate BEM-PD are 6 MB each, with the
-/// factors of K* beside them): the dense blocks read 2/3 of the bytes.
+/// the BEM part of K of the notched plate BEM-PD were 6 MB each with the
+/// BEM part's blocks square, with the factors of K* beside them).
 /// [`Rows::mul_acc2`] multiplies two vectors in one pass over the entries
 /// (the damping matrix's two products of a step, `integrate`).
 #[derive(Debug, Clone)]
@@ -44,15 +46,57 @@ pub struct Rows {
 }
 
 /// The DOFs of one region a dense block serves, in the block's order, and
-/// their signs (None: all +1).
-type Instance = (Vec<u32>, Option<Vec<f64>>);
+/// their signs (None: all +1): all of them for the block's rows, and those
+/// of its dense columns ([`dense_columns`]) for the columns.
+#[derive(Debug, Clone)]
+struct Instance {
+    rows: Vec<u32>,
+    signs: Option<Vec<f64>>,
+    cols: Vec<u32>,
+    col_signs: Option<Vec<f64>>,
+}
+
+impl Instance {
+    /// The region's DOFs `rows` in the block's order with their signs, and
+    /// the positions among them of the block's dense columns.
+    fn new(rows: Vec<u32>, signs: Option<Vec<f64>>, dense_cols: &[usize]) -> Self {
+        let cols = dense_cols.iter().map(|&k| rows[k]).collect();
+        let col_signs = signs.as_ref().map(|s| dense_cols.iter().map(|&k| s[k]).collect());
+        Self {
+            rows,
+            signs,
+            cols,
+            col_signs,
+        }
+    }
+}
+
+/// A block's columns with at most `m / SPARSE_COLUMN` nonzero entries
+/// (m its order) are held by rows instead of in the block, which keeps its
+/// other columns (`m × c`): held dense, such a column costs a product 8 m
+/// bytes, by rows 12 bytes an entry. The BEM part of K has them on every
+/// BEM region's internal points, whose columns hold the identity alone
+/// (`K̄_i = H_i − G_ip K̄_b`, `bem::condense`: `H_i`'s columns of internal
+/// points are the identity's, `K̄_b`'s are zero): 324 of the 556 columns of
+/// Kalthoff–Winkler's outer regions at 2 mm (2.5 MB of the 3.6 MB of its
+/// blocks). M's blocks are dense in every column.
+const SPARSE_COLUMN: usize = 8;
+
+/// The positions of `mat`'s columns that stay in its dense block (more than
+/// `m / SPARSE_COLUMN` nonzero entries), increasing.
+fn dense_columns(mat: &Mat<f64>) -> Vec<usize> {
+    let m = mat.nrows();
+    (0..mat.ncols())
+        .filter(|&l| mat.col(l).iter().filter(|v| **v != 0.0).count() > m / SPARSE_COLUMN)
+        .collect()
+}
 
 /// One dense block and the DOFs it sits on: those of its region and of
 /// every region congruent with it ([`DenseCopy`]), which the block's
 /// matrix serves as well.
 #[derive(Debug)]
 struct DenseBlock {
-    /// `m × m`, column-major.
+    /// `m × c`, column-major: the region's m DOFs by its c dense columns.
     mat: Mat<f64>,
     /// The regions the block serves; the first is the block's own.
     instances: Vec<Instance>,
@@ -73,36 +117,37 @@ impl DenseBlock {
         }
     }
 
-    /// `xs[..m] = S x[dofs]` for an instance.
-    fn gather(xs: &mut [f64], x: &[f64], (dofs, signs): &Instance) {
-        match signs {
-            None => xs.iter_mut().zip(dofs).for_each(|(v, &g)| *v = x[g as usize]),
+    /// `xs[..c] = S x[cols]` for an instance (its dense columns' DOFs).
+    fn gather(xs: &mut [f64], x: &[f64], inst: &Instance) {
+        match &inst.col_signs {
+            None => xs.iter_mut().zip(&inst.cols).for_each(|(v, &g)| *v = x[g as usize]),
             Some(s) => xs
                 .iter_mut()
-                .zip(dofs)
+                .zip(&inst.cols)
                 .zip(s)
                 .for_each(|((v, &g), s)| *v = s * x[g as usize]),
         }
     }
 
-    /// The block times two gathered vectors, `[A S_a x_a[dofs_a], A S_b
-    /// x_b[dofs_b]]`, in one pass over the matrix (the halves of `ys`).
+    /// The block times two gathered vectors, `[A S_a x_a[cols_a], A S_b
+    /// x_b[cols_b]]`, in one pass over the matrix (the halves of `ys`).
     fn mul2_gathered<'s>(
         &self,
         (xs, ys): &'s mut (Vec<f64>, Vec<f64>),
         [(xa, a), (xb, b)]: [(&[f64], &Instance); 2],
     ) -> (&'s [f64], &'s [f64]) {
-        let m = self.mat.nrows();
-        Self::gather(&mut xs[..m], xa, a);
-        Self::gather(&mut xs[m..], xb, b);
+        let (m, c) = (self.mat.nrows(), self.mat.ncols());
+        Self::gather(&mut xs[..c], xa, a);
+        Self::gather(&mut xs[m..m + c], xb, b);
         let (x0, x1) = xs.split_at(m);
         let (y0, y1) = ys.split_at_mut(m);
-        dense_mul_into(&self.mat, [x0, x1], [&mut *y0, &mut *y1]);
+        dense_mul_into(&self.mat, [&x0[..c], &x1[..c]], [&mut *y0, &mut *y1]);
         (y0, y1)
     }
 
-    /// `y[dofs] += alpha S ys[..m]` for an instance.
-    fn scatter(y: &mut [f64], alpha: f64, ys: &[f64], (dofs, signs): &Instance) {
+    /// `y[rows] += alpha S ys[..m]` for an instance.
+    fn scatter(y: &mut [f64], alpha: f64, ys: &[f64], inst: &Instance) {
+        let (dofs, signs) = (&inst.rows, &inst.signs);
         match signs {
             None => dofs.iter().zip(ys).for_each(|(&g, v)| y[g as usize] += alpha * v),
             Some(s) => dofs
@@ -185,7 +230,6 @@ impl Rows {
             })
         };
         let mut mats: Vec<Mat<f64>> = blocks.iter().map(|d| Mat::zeros(d.len(), d.len())).collect();
-        let mut ptr = vec![0usize; n + 1];
         let mut rest: Vec<(usize, usize, f64)> = Vec::new();
         for (j, c) in a.outer_iterator().enumerate() {
             for (i, &v) in c.iter() {
@@ -200,24 +244,9 @@ impl Rows {
                 };
                 match hit {
                     Some((b, pi, pj)) => mats[b][(pi, pj)] = v,
-                    None => {
-                        ptr[i + 1] += 1;
-                        rest.push((i, j, v));
-                    }
+                    None => rest.push((i, j, v)),
                 }
             }
-        }
-        for i in 0..n {
-            ptr[i + 1] += ptr[i];
-        }
-        let nnz = ptr[n];
-        let (mut col, mut val) = (vec![0u32; nnz], vec![0.0; nnz]);
-        let mut next = ptr[..n].to_vec();
-        // `rest` is in column order, so each row's entries land in column order
-        for (i, j, v) in rest {
-            col[next[i]] = j as u32;
-            val[next[i]] = v;
-            next[i] += 1;
         }
         // which blocks serve which: a copy joins its original's instances
         let agrees = |b: usize, c: &DenseCopy, own: &[bool]| -> bool {
@@ -247,19 +276,60 @@ impl Rows {
             served[b] = copies[b].iter().find(|c| agrees(b, c, &own));
             own[b] = served[b].is_none();
         }
-        let own = |b: usize| (blocks[b].iter().map(|&d| d as u32).collect::<Vec<u32>>(), None);
+        // each held block's dense columns, in its DOFs' order; the entries
+        // of the others go to the rows, a copy's with its own values
+        let dense_cols: Vec<Vec<usize>> = (0..blocks.len())
+            .map(|b| if own[b] { dense_columns(&mats[b]) } else { Vec::new() })
+            .collect();
+        for (b, mat) in mats.iter().enumerate() {
+            let m = blocks[b].len();
+            let mut dense_here = vec![false; m];
+            match served[b] {
+                None => dense_cols[b].iter().for_each(|&k| dense_here[k] = true),
+                Some(c) => dense_cols[c.of].iter().for_each(|&k| dense_here[c.order[k]] = true),
+            }
+            for l in (0..m).filter(|&l| !dense_here[l]) {
+                for (k, &v) in mat.col(l).iter().enumerate() {
+                    if v != 0.0 {
+                        rest.push((blocks[b][k], blocks[b][l], v));
+                    }
+                }
+            }
+        }
+        // by columns (stable: a column's entries stay in row order), so each
+        // row's entries land in column order
+        rest.sort_by_key(|&(_, j, _)| j);
+        let mut ptr = vec![0usize; n + 1];
+        for &(i, _, _) in &rest {
+            ptr[i + 1] += 1;
+        }
+        for i in 0..n {
+            ptr[i + 1] += ptr[i];
+        }
+        let nnz = ptr[n];
+        let (mut col, mut val) = (vec![0u32; nnz], vec![0.0; nnz]);
+        let mut next = ptr[..n].to_vec();
+        for (i, j, v) in rest {
+            col[next[i]] = j as u32;
+            val[next[i]] = v;
+            next[i] += 1;
+        }
         let mut dense = Vec::new();
         let mut held = vec![usize::MAX; blocks.len()];
         for (b, mat) in mats.into_iter().enumerate() {
             match served[b] {
                 None => {
                     held[b] = dense.len();
-                    dense.push(DenseBlock::new(mat, vec![own(b)]));
+                    let cols = &dense_cols[b];
+                    let kept = Mat::from_fn(mat.nrows(), cols.len(), |i, q| mat[(i, cols[q])]);
+                    let dofs = blocks[b].iter().map(|&d| d as u32).collect();
+                    dense.push(DenseBlock::new(kept, vec![Instance::new(dofs, None, cols)]));
                 }
                 Some(c) => {
                     let dofs = c.order.iter().map(|&k| blocks[b][k] as u32).collect();
                     let signs = c.signs.iter().any(|&s| s != 1.0).then(|| c.signs.clone());
-                    dense[held[c.of]].instances.push((dofs, signs));
+                    let inst = Instance::new(dofs, signs, &dense_cols[c.of]);
+                    dense[held[c.of]].instances.push(inst);
                 }
             }
         }
@@ -283,9 +353,9 @@ impl Rows {
     }
 
     /// Entries held: the nonzero entries outside the dense blocks and every
-    /// entry of each block (once for a block that serves copies).
+    /// entry of each block (`m × c`, once for a block that serves copies).
     pub fn nnz(&self) -> usize {
-        let dense: usize = self.dense.iter().map(|d| d.mat.nrows().pow(2)).sum();
+        let dense: usize = self.dense.iter().map(|d| d.mat.nrows() * d.mat.ncols()).sum();
         self.val.len() + dense
     }
 
@@ -305,7 +375,7 @@ impl Rows {
         self.dense.iter().flat_map(|d| {
             d.instances
                 .iter()
-                .flat_map(|(dofs, _)| dofs.iter().map(|&g| g as usize))
+                .flat_map(|inst| inst.rows.iter().map(|&g| g as usize))
         })
     }
 
@@ -353,7 +423,7 @@ impl Rows {
     /// pass over its matrix.
     pub fn mul_acc_dense(&self, alpha: f64, x: &[f64], y: &mut [f64]) {
         for d in &self.dense {
-            let m = d.mat.nrows();
+            let (m, c) = (d.mat.nrows(), d.mat.ncols());
             let mut guard = d.scratch.lock().unwrap_or_else(|e| e.into_inner());
             for pair in d.instances.chunks(2) {
                 if let [p, q] = pair {
@@ -363,8 +433,8 @@ impl Rows {
                     continue;
                 }
                 let (xs, ys) = &mut *guard;
-                DenseBlock::gather(&mut xs[..m], x, &pair[0]);
-                dense_mul_into(&d.mat, [&xs[..m]], [&mut ys[..m]]);
+                DenseBlock::gather(&mut xs[..c], x, &pair[0]);
+                dense_mul_into(&d.mat, [&xs[..c]], [&mut ys[..m]]);
                 DenseBlock::scatter(y, alpha, &ys[..m], &pair[0]);
             }
         }
@@ -416,7 +486,7 @@ impl Rows {
     }
 }
 
-/// `y[k] = A x[k]` for a square column-major A and `K` vectors (one or
+/// `y[k] = A x[k]` for a column-major A (m × c) and `K` vectors (one or
 /// two), reading A once: where the CPU has AVX2 and FMA by blocks of rows
 /// in fused chains over the columns ([`dense_mul_avx2`]), elsewhere eight
 /// columns at a time into each product's partial sums, then the last
@@ -730,6 +800,81 @@ mod tests {
                         assert!((a - b).abs() < 1e-13, "{a} {b}");
                     }
                 }
+            }
+        }
+    }
+
+    /// A block whose columns are dense on some DOFs and hold only a
+    /// diagonal entry on the others (the BEM part of K on a region's
+    /// boundary and internal points, `SPARSE_COLUMN`) keeps the dense
+    /// columns alone and leaves the diagonal entries to the rows; so does a
+    /// reflected copy that the block serves, whose diagonal entries, its
+    /// own, differ from the original's by 1e-15 (an assembly's round-off;
+    /// within `COPY_TOLERANCE`). Both multiply as the CSC matrix (1e-13, as
+    /// above), one vector and two. A column of a single zero-valued entry
+    /// is held nowhere.
+    #[test]
+    fn sparse_columns_of_a_block_go_to_the_rows() {
+        let (n, m, dense) = (24, 9, 4);
+        let blocks: Vec<Vec<usize>> = vec![(0..m).collect(), (12..12 + m).collect()];
+        // columns 0..dense dense, the others the diagonal alone (column m − 1
+        // a stored zero)
+        let entry = |p: usize, q: usize| -> f64 {
+            match (p, q) {
+                (_, q) if q < dense => (0.9 * p as f64 + 0.4 * q as f64).cos() + 2.0,
+                (p, q) if p == q && q < m - 1 => 1.5 + 0.1 * q as f64,
+                _ => 0.0,
+            }
+        };
+        let order: Vec<usize> = (0..m).rev().collect();
+        let signs: Vec<f64> = (0..m).map(|k| if k % 3 == 0 { -1.0 } else { 1.0 }).collect();
+        // off the blocks: every row's entry in a column outside both (DOFs
+        // 9..12 and 21..24), which the rows hold
+        let outside = [9, 10, 11, 21, 22, 23];
+        let mut tri = sprs::TriMat::new((n, n));
+        for i in 0..n {
+            tri.add_triplet(i, outside[i % outside.len()], 0.2 * (i as f64).sin() + 0.3);
+        }
+        for p in 0..m {
+            for q in 0..m {
+                let v = entry(p, q);
+                tri.add_triplet(blocks[0][p], blocks[0][q], v);
+                let own = if p == q { 1e-15 * v } else { 0.0 };
+                tri.add_triplet(blocks[1][order[p]], blocks[1][order[q]], signs[p] * signs[q] * v + own);
+            }
+        }
+        let a: CsMat<f64> = tri.to_csc();
+        let copies = vec![
+            Vec::new(),
+            vec![DenseCopy {
+                of: 0,
+                order: order.clone(),
+                signs: signs.clone(),
+            }],
+        ];
+        let rows = Rows::with_dense_copies(&a, &blocks, &copies);
+        assert_eq!(rows.dense_blocks(), vec![(m, 2)]);
+        // the block holds m × dense entries; the rows the n off-block
+        // entries and the diagonal entries of columns dense..m − 1 of both
+        // regions
+        let off_block = a
+            .iter()
+            .filter(|(v, (i, j))| **v != 0.0 && !blocks.iter().any(|b| b.contains(i) && b.contains(j)))
+            .count();
+        assert_eq!(off_block, n);
+        assert_eq!(rows.nnz(), m * dense + n + 2 * (m - 1 - dense));
+        let x0: Vec<f64> = (0..n).map(|i| (0.3 * i as f64).sin() + 0.5).collect();
+        let x1: Vec<f64> = (0..n).map(|i| 1.0 / (1.0 + i as f64)).collect();
+        let (mut want0, mut want1) = (vec![0.25; n], vec![0.25; n]);
+        csc_mul_acc(&a, -1.5, &x0, &mut want0);
+        csc_mul_acc(&a, -1.5, &x1, &mut want1);
+        let mut got = vec![0.25; n];
+        rows.mul_acc(-1.5, &x0, &mut got);
+        let (mut got0, mut got1) = (vec![0.25; n], vec![0.25; n]);
+        rows.mul_acc2(-1.5, [&x0, &x1], [&mut got0, &mut got1]);
+        for (want, got) in [(&want0, &got), (&want0, &got0), (&want1, &got1)] {
+            for (a, b) in want.iter().zip(got.iter()) {
+                assert!((a - b).abs() < 1e-13, "{a} {b}");
             }
         }
     }
