@@ -865,13 +865,21 @@ mod tests {
         assert_eq!(rows.nnz(), m * dense + n + 2 * (m - 1 - dense));
         let x0: Vec<f64> = (0..n).map(|i| (0.3 * i as f64).sin() + 0.5).collect();
         let x1: Vec<f64> = (0..n).map(|i| 1.0 / (1.0 + i as f64)).collect();
-        let (mut want0, mut want1) = (vec![0.25; n], vec![0.25; n]);
-        csc_mul_acc(&a, -1.5, &x0, &mut want0);
-        csc_mul_acc(&a, -1.5, &x1, &mut want1);
-        let mut got = vec![0.25; n];
-        rows.mul_acc(-1.5, &x0, &mut got);
-        let (mut got0, mut got1) = (vec![0.25; n], vec![0.25; n]);
-        rows.mul_acc2(-1.5, [&x0, &x1], [&mut got0, &mut got1]);
+        multiplies_as_the_csc_matrix(&rows, &a, -1.5, 0.25, [&x0, &x1]);
+    }
+
+    /// `y = start + alpha A x` by `mul_acc` (x0) and by `mul_acc2` (both)
+    /// against the CSC product: the same products summed in another order
+    /// (round-off, ~1e-16 of entries of order 1; 1e-13 allowed).
+    fn multiplies_as_the_csc_matrix(rows: &Rows, a: &CsMat<f64>, alpha: f64, start: f64, [x0, x1]: [&[f64]; 2]) {
+        let n = a.rows();
+        let (mut want0, mut want1) = (vec![start; n], vec![start; n]);
+        csc_mul_acc(a, alpha, x0, &mut want0);
+        csc_mul_acc(a, alpha, x1, &mut want1);
+        let mut got = vec![start; n];
+        rows.mul_acc(alpha, x0, &mut got);
+        let (mut got0, mut got1) = (vec![start; n], vec![start; n]);
+        rows.mul_acc2(alpha, [x0, x1], [&mut got0, &mut got1]);
         for (want, got) in [(&want0, &got), (&want0, &got0), (&want1, &got1)] {
             for (a, b) in want.iter().zip(got.iter()) {
                 assert!((a - b).abs() < 1e-13, "{a} {b}");
@@ -929,17 +937,6 @@ mod tests {
         assert_eq!(dofs, blocks.concat());
         let x0: Vec<f64> = (0..n).map(|i| (0.4 * i as f64).cos()).collect();
         let x1: Vec<f64> = (0..n).map(|i| 1.0 / (2.0 + i as f64)).collect();
-        let (mut want0, mut want1) = (vec![0.5; n], vec![0.5; n]);
-        csc_mul_acc(&a, -2.0, &x0, &mut want0);
-        csc_mul_acc(&a, -2.0, &x1, &mut want1);
-        let mut got = vec![0.5; n];
-        rows.mul_acc(-2.0, &x0, &mut got);
-        let (mut got0, mut got1) = (vec![0.5; n], vec![0.5; n]);
-        rows.mul_acc2(-2.0, [&x0, &x1], [&mut got0, &mut got1]);
-        for (want, got) in [(&want0, &got), (&want0, &got0), (&want1, &got1)] {
-            for (a, b) in want.iter().zip(got.iter()) {
-                assert!((a - b).abs() < 1e-13, "{a} {b}");
-            }
-        }
+        multiplies_as_the_csc_matrix(&rows, &a, -2.0, 0.5, [&x0, &x1]);
     }
 }
